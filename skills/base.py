@@ -1,0 +1,105 @@
+"""The skill interface: a continuous parameter vector, its encoding, a sampler and an executor."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import asdict, dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from tamp.world.sim import World
+
+
+@dataclass(frozen=True)
+class Param:
+    """One continuous skill parameter with its unit and bounds [low, high].
+
+    ``angle=True`` marks a periodic parameter (rad), encoded as (cos, sin).
+    """
+
+    name: str
+    unit: str
+    low: float
+    high: float
+    doc: str = ""
+    angle: bool = False
+
+
+@dataclass
+class SkillOutcome:
+    """What executing a skill did: ``ok`` False when it could not be carried out."""
+
+    ok: bool
+    reason: str = ""
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+class Skill(ABC):
+    """A parametric skill applied to one target segment (a movable object).
+
+    Subclasses set ``name``, ``params`` and implement ``sample`` and ``execute``.
+    """
+
+    name: ClassVar[str]
+    params: ClassVar[tuple[Param, ...]]
+    target_type: ClassVar[str] = "movable"
+
+    @property
+    def dim(self) -> int:
+        return len(self.params)
+
+    @property
+    def encoding_dim(self) -> int:
+        return sum(2 if q.angle else 1 for q in self.params)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high), each (P,)."""
+        return (np.array([q.low for q in self.params]), np.array([q.high for q in self.params]))
+
+    def validate(self, theta: np.ndarray) -> np.ndarray:
+        """Check shape, finiteness and bounds; returns theta as float64 (P,)."""
+        theta = np.asarray(theta, dtype=np.float64)
+        if theta.shape != (self.dim,):
+            raise ValueError(f"skill {self.name}: expected {self.dim} parameters {[q.name for q in self.params]}, got shape {theta.shape}")
+        for q, v in zip(self.params, theta):
+            if not np.isfinite(v) or v < q.low - 1e-9 or v > q.high + 1e-9:
+                raise ValueError(f"skill {self.name}: parameter {q.name}={v} outside [{q.low}, {q.high}] {q.unit}")
+        return theta
+
+    def encode(self, theta: np.ndarray) -> np.ndarray:
+        """Network input (..., E): bounded parameters scaled to [-1, 1], angles as (cos, sin)."""
+        theta = np.asarray(theta, dtype=np.float64)
+        cols = []
+        for k, q in enumerate(self.params):
+            v = theta[..., k]
+            if q.angle:
+                cols += [np.cos(v), np.sin(v)]
+            else:
+                cols.append(2.0 * (v - q.low) / (q.high - q.low) - 1.0)
+        return np.stack(cols, axis=-1).astype(np.float32)
+
+    def uniform(self, rng: np.random.Generator) -> np.ndarray:
+        lo, hi = self.bounds()
+        return rng.uniform(lo, hi)
+
+    def clip(self, theta: np.ndarray) -> np.ndarray:
+        lo, hi = self.bounds()
+        return np.clip(theta, lo, hi)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able layout of the skill (saved in manifests and checkpoints)."""
+        return {
+            "name": self.name,
+            "target": self.target_type,
+            "params": [asdict(q) for q in self.params],
+            "encoding_dim": self.encoding_dim,
+        }
+
+    @abstractmethod
+    def sample(self, world: World, target: int, rng: np.random.Generator) -> np.ndarray:
+        """Random parameters for ``target``, biased towards ones that change relations."""
+
+    @abstractmethod
+    def execute(self, world: World, target: int, theta: np.ndarray) -> SkillOutcome:
+        """Carry the skill out in ``world`` with the fast executor; the caller settles the world."""

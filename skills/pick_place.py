@@ -1,0 +1,134 @@
+"""Pick and place: grasp the target, carry it, and set it down at a pose.
+
+Parameters (names, units, bounds):
+
+=====  ====  ==============  ================================================
+x      m     [-0.2, 1.5]     goal position of the object's box centre, world x
+y      m     [-0.9, 0.9]     world y
+z      m     [0.0, 1.8]      world z (release height of the box centre)
+yaw    rad   [-pi, pi]       goal heading of the object's x axis
+=====  ====  ==============  ================================================
+
+The floating gripper holds the object rigidly at its box centre. Path: lift
+2 cm, then either over the top (``approach: top``: up to a safe height, across,
+down) or through the shelf's open side (``approach: front``: out past the front
+plane, up or down, in). The final descent stops at first contact with anything
+but the objects riding on the carried one; then the gripper lets go. Objects
+resting on the carried one ride along (several objects lifted at once).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tamp.geometry import heading, quat_multiply, yaw_quat
+from tamp.skills._geometry import inside_convex, riders, z_range
+from tamp.skills.base import Param, Skill, SkillOutcome
+from tamp.world.effector import FloatingEffector
+from tamp.world.sim import World
+
+LIFT = 0.02  # m
+SPEED = 0.4  # m/s
+SURFACE_KINDS = ("table", "shelf_board")
+
+
+class PickPlace(Skill):
+    name = "pick_place"
+    params = (
+        Param("x", "m", -0.2, 1.5, "goal x of the object's box centre"),
+        Param("y", "m", -0.9, 0.9, "goal y of the object's box centre"),
+        Param("z", "m", 0.0, 1.8, "release height of the object's box centre"),
+        Param("yaw", "rad", -np.pi, np.pi, "goal heading of the object", angle=True),
+    )
+
+    def sample(self, world: World, target: int, rng: np.random.Generator) -> np.ndarray:
+        poses = world.poses()
+        carried = {target} | riders(world, target, poses)
+        b0, t0 = z_range(world, target, poses)
+        half_h = 0.5 * (t0 - b0)
+        r_t = float(np.linalg.norm(world.segments[target].half_extents[:2]))
+        surfaces = [i for i, s in enumerate(world.segments) if s.kind in SURFACE_KINDS]
+        objects = [i for i, s in enumerate(world.segments) if s.movable and i not in carried]
+        boxes = world.segment_boxes(poses=poses)
+        theta = self.uniform(rng)
+        theta[3] = rng.uniform(-np.pi, np.pi)
+        for _ in range(30):
+            mode = rng.random()
+            if objects and mode < 0.3:  # stack on another object
+                j = objects[int(rng.integers(len(objects)))]
+                xy = poses[j, :2] + rng.normal(0.0, 0.01, size=2)
+                z = z_range(world, j, poses)[1] + half_h + 0.005
+            else:
+                j = surfaces[int(rng.integers(len(surfaces)))] if surfaces else None
+                if j is None:
+                    break
+                if objects and mode < 0.65:  # next to an object on some surface
+                    k = objects[int(rng.integers(len(objects)))]
+                    a = rng.uniform(-np.pi, np.pi)
+                    rk = float(np.linalg.norm(world.segments[k].half_extents[:2]))
+                    xy = poses[k, :2] + (r_t + rk + rng.uniform(0.0, 0.06)) * np.array([np.cos(a), np.sin(a)])
+                    below = [s for s in surfaces if inside_convex(xy, boxes.footprints[s])]
+                    tops = {s: z_range(world, s, poses)[1] for s in below}
+                    under_k = [s for s in below if tops[s] <= poses[k, 2]]
+                    if not under_k:
+                        continue
+                    j = max(under_k, key=tops.__getitem__)
+                else:
+                    hx, hy = world.segments[j].half_extents[:2] - 0.03
+                    local = rng.uniform(-1.0, 1.0, size=2) * [max(hx, 0.0), max(hy, 0.0)]
+                    yaw = heading(poses[j, 3:])
+                    c, s = np.cos(yaw), np.sin(yaw)
+                    xy = poses[j, :2] + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
+                    if not inside_convex(xy, boxes.footprints[j]):
+                        continue
+                z = z_range(world, j, poses)[1] + half_h + 0.005
+            theta[:3] = [xy[0], xy[1], z]
+            lo, hi = self.bounds()
+            if np.all(theta >= lo) and np.all(theta <= hi):
+                return theta
+        return self.clip(theta)
+
+    def execute(self, world: World, target: int, theta: np.ndarray) -> SkillOutcome:
+        x, y, z, yaw = self.validate(theta)
+        poses = world.poses()
+        seg = world.segments[target]
+        carried = {target} | riders(world, target, poses)
+        carried_ids = {world.segments[k].body_id for k in carried}
+        start = poses[target, :3].copy()
+        q0 = poses[target, 3:]
+        goal_q = quat_multiply(yaw_quat(yaw - heading(q0)), q0)
+        goal = np.array([x, y, z])
+        eff = FloatingEffector(world, start, q0, (0.01, 0.01, 0.01), collides=False)
+        eff.grasp(seg.body_id)
+        b0, t0 = z_range(world, target, poses)
+        stack_top = max(z_range(world, k, poses)[1] for k in carried)
+        waypoints: list[tuple[np.ndarray, np.ndarray | None]] = [(start + [0, 0, LIFT], None)]
+        spec = world.spec
+        if spec.approach == "top":
+            others_top = max((z_range(world, k, poses)[1] for k in range(len(world.segments)) if k not in carried), default=0.0)
+            safe = max(others_top + (start[2] - b0) + 0.03, goal[2] + LIFT, start[2] + LIFT) + (stack_top - t0)
+            waypoints += [
+                (np.array([start[0], start[1], safe]), None),
+                (np.array([x, y, safe]), goal_q),
+                (goal + [0, 0, LIFT], None),
+            ]
+        else:
+            f = np.array([*spec.front, 0.0])
+            plane = np.array([*spec.front_origin, 0.0]) + spec.front_offset * f
+            margin = float(np.linalg.norm(seg.half_extents[:2])) + 0.05
+            p1 = waypoints[0][0]
+            out = p1 + max(0.0, margin - float((p1 - plane) @ f)) * f
+            goal_out = goal + [0, 0, LIFT]
+            goal_out = goal_out + max(0.0, margin - float((goal_out - plane) @ f)) * f
+            waypoints += [
+                (out, None),
+                (np.array([out[0], out[1], goal[2] + LIFT]), None),
+                (np.array([goal_out[0], goal_out[1], goal[2] + LIFT]), goal_q),
+                (goal + [0, 0, LIFT], None),
+            ]
+        for wp, q in waypoints:
+            eff.move_to(wp, q, speed=SPEED)
+        touched = eff.move_to(goal, None, speed=0.5 * SPEED, stop_on_contact=carried_ids)
+        eff.hold(5)
+        eff.remove()
+        return SkillOutcome(True, info={"touched_down": bool(touched), "carried": sorted(int(k) for k in carried)})

@@ -1,0 +1,97 @@
+"""Push: a paddle slides the target across its support in a straight line.
+
+Parameters (names, units, bounds):
+
+=========  ====  ===============  ==========================================
+height     1     [0.15, 0.85]     contact height as a fraction of the object's height
+offset     m     [-0.03, 0.03]    contact point's lateral offset from the centre line
+direction  rad   [-pi, pi]        push direction (world yaw)
+length     m     [0.02, 0.30]     travel after first contact
+=========  ====  ===============  ==========================================
+
+The paddle (1 x 5 x 3 cm) starts 1.5 cm behind the object's face opposite to
+``direction`` and moves at 0.2 m/s; the object slides, turns or topples under
+physics, carrying objects resting on it with it when friction allows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tamp.geometry import yaw_quat
+from tamp.skills._geometry import support_extent, z_range
+from tamp.skills.base import Param, Skill, SkillOutcome
+from tamp.world.effector import FloatingEffector
+from tamp.world.sim import World
+
+PADDLE = (0.01, 0.025, 0.015)  # half extents (m)
+CLEARANCE = 0.015  # m between paddle and face at the start
+SPEED = 0.2  # m/s
+
+
+class Push(Skill):
+    name = "push"
+    params = (
+        Param("height", "1", 0.15, 0.85, "contact height, fraction of object height"),
+        Param("offset", "m", -0.03, 0.03, "lateral contact offset from the centre line"),
+        Param("direction", "rad", -np.pi, np.pi, "push direction, world yaw", angle=True),
+        Param("length", "m", 0.02, 0.30, "travel after first contact"),
+    )
+
+    def start_and_end(self, world: World, target: int, theta: np.ndarray, poses: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Paddle start and end positions (3,) and orientation (4,) for ``theta``."""
+        height, offset, direction, length = self.validate(theta)
+        poses = world.poses() if poses is None else poses
+        u = np.array([np.cos(direction), np.sin(direction), 0.0])
+        v = np.array([-u[1], u[0], 0.0])
+        c = poses[target, :3]
+        bottom, top = z_range(world, target, poses)
+        z = bottom + height * (top - bottom)
+        z = float(np.clip(z, bottom + PADDLE[2] + 0.003, max(top - 0.005, bottom + PADDLE[2] + 0.003)))
+        r = support_extent(world, target, u, poses)
+        start = np.array([c[0], c[1], z]) - (r + CLEARANCE + PADDLE[0]) * u + offset * v
+        end = start + (CLEARANCE + length) * u
+        return start, end, yaw_quat(direction)
+
+    def start_is_free(self, world: World, target: int, theta: np.ndarray) -> bool:
+        start, _, q = self.start_and_end(world, target, theta)
+        eff = FloatingEffector(world, start, q, PADDLE)
+        try:
+            return not eff.in_collision()
+        finally:
+            eff.remove()
+
+    def sample(self, world: World, target: int, rng: np.random.Generator) -> np.ndarray:
+        poses = world.poses()
+        others = [j for j, s in enumerate(world.segments) if s.movable and j != target]
+        theta = self.uniform(rng)
+        for _ in range(15):
+            theta = self.uniform(rng)
+            theta[0] = rng.uniform(0.2, 0.8)
+            theta[1] = rng.uniform(-0.015, 0.015)
+            mode = rng.random()
+            if others and mode < 0.45:  # towards another object: contact, left/right changes
+                j = others[int(rng.integers(len(others)))]
+                d = poses[j, :2] - poses[target, :2]
+                theta[2] = np.arctan2(d[1], d[0]) + rng.normal(0.0, 0.25)
+                gap = np.linalg.norm(d) - 0.06
+                theta[3] = gap + rng.uniform(-0.04, 0.06)
+            elif mode < 0.7:  # away from the scene centre: boundary, off the support
+                d = poses[target, :2] - np.asarray(world.spec.camera.target[:2])
+                theta[2] = np.arctan2(d[1], d[0]) + rng.normal(0.0, 0.6)
+            theta[2] = (theta[2] + np.pi) % (2 * np.pi) - np.pi
+            theta = self.clip(theta)
+            if self.start_is_free(world, target, theta):
+                return theta
+        return theta
+
+    def execute(self, world: World, target: int, theta: np.ndarray) -> SkillOutcome:
+        start, end, q = self.start_and_end(world, target, theta)
+        eff = FloatingEffector(world, start, q, PADDLE)
+        hits = eff.in_collision()
+        if hits:
+            eff.remove()
+            return SkillOutcome(False, "start_in_collision", {"hits": hits})
+        eff.move_to(end, speed=SPEED)
+        eff.remove()
+        return SkillOutcome(True, info={"start": start.tolist(), "end": end.tolist()})

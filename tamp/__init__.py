@@ -1,0 +1,3 @@
+"""latent-tamp: task and motion planning with learned relational predicates."""
+
+__version__ = "0.1.0"

@@ -1,0 +1,88 @@
+"""Small rigid-body helpers on numpy arrays.
+
+Quaternions are (x, y, z, w) as in pybullet; positions are metres; angles radians.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """(..., 4) quaternions (x, y, z, w) -> (..., 3, 3) rotation matrices."""
+    q = np.asarray(q, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    m = np.empty(q.shape[:-1] + (3, 3))
+    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    m[..., 0, 1] = 2 * (x * y - z * w)
+    m[..., 0, 2] = 2 * (x * z + y * w)
+    m[..., 1, 0] = 2 * (x * y + z * w)
+    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    m[..., 1, 2] = 2 * (y * z - x * w)
+    m[..., 2, 0] = 2 * (x * z - y * w)
+    m[..., 2, 1] = 2 * (y * z + x * w)
+    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return m
+
+
+def yaw_quat(yaw: float) -> np.ndarray:
+    """Quaternion (x, y, z, w) of a rotation by `yaw` rad about world z."""
+    return np.array([0.0, 0.0, np.sin(yaw / 2.0), np.cos(yaw / 2.0)])
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a * b of (x, y, z, w) quaternions."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ]
+    )
+
+
+def heading(q: np.ndarray) -> float:
+    """Yaw (rad) of the body x axis projected on the world xy plane."""
+    r = quat_to_matrix(q)
+    return float(np.arctan2(r[1, 0], r[0, 0]))
+
+
+def pose_matrix(position: np.ndarray, quat: np.ndarray) -> np.ndarray:
+    """(4, 4) homogeneous transform from a position (3,) and quaternion (4,)."""
+    t = np.eye(4)
+    t[:3, :3] = quat_to_matrix(quat)
+    t[:3, 3] = position
+    return t
+
+
+def transform_points(t: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Apply a (4, 4) transform to (..., 3) points."""
+    return points @ t[:3, :3].T + t[:3, 3]
+
+
+_CORNER_SIGNS = np.array(
+    [[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=np.float64
+)  # (8, 3)
+
+
+def box_corners(center: np.ndarray, half_extents: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """Corners (8, 3) of a box with world `center` (3,), `half_extents` (3,), `rotation` (3, 3)."""
+    local = _CORNER_SIGNS * half_extents  # (8, 3)
+    return local @ rotation.T + center
+
+
+def point_polygon_edge_distance(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Distance (P,) from 2D points (P, 2) to the boundary of a closed polygon (V, 2)."""
+    a = polygon  # (V, 2)
+    b = np.roll(polygon, -1, axis=0)  # (V, 2)
+    ab = b - a  # (V, 2)
+    ap = points[:, None, :] - a[None, :, :]  # (P, V, 2)
+    denom = np.maximum((ab * ab).sum(-1), 1e-12)  # (V,)
+    t = np.clip((ap * ab[None]).sum(-1) / denom, 0.0, 1.0)  # (P, V)
+    closest = a[None] + t[..., None] * ab[None]  # (P, V, 2)
+    d = np.linalg.norm(points[:, None, :] - closest, axis=-1)  # (P, V)
+    return d.min(axis=1)

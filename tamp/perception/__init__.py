@@ -1,0 +1,1 @@
+"""Perception: the RGB-D camera and segmented, fixed-size point clouds."""

@@ -1,0 +1,1 @@
+"""Simulated worlds: scene specs, seeded scene families, the pybullet world."""
