@@ -21,7 +21,7 @@ from tamp.perception.camera import CameraModel, Frame, backproject
 
 VISIBLE, PADDED, CARRIED = 0, 1, 2
 FLAG_NAMES = {VISIBLE: "visible", PADDED: "padded", CARRIED: "carried"}
-FPS_PRESAMPLE = 4096  # cap on points fed to farthest-point sampling
+FPS_PRESAMPLE = 1024  # cap on points fed to farthest-point sampling (even-stride subsample)
 
 
 def farthest_point_sample(points: np.ndarray, k: int) -> np.ndarray:
@@ -35,12 +35,14 @@ def farthest_point_sample(points: np.ndarray, k: int) -> np.ndarray:
         raise ValueError("farthest_point_sample needs at least one point")
     if m <= k:
         return np.resize(np.arange(m), k)
+    pts = np.asarray(points, dtype=np.float64)
     idx = np.empty(k, dtype=np.int64)
-    idx[0] = int(np.argmax(((points - points.mean(0)) ** 2).sum(1)))
-    dist = ((points - points[idx[0]]) ** 2).sum(1)  # (M,)
+    idx[0] = int(np.argmax(((pts - pts.mean(0)) ** 2).sum(1)))
+    dist = ((pts - pts[idx[0]]) ** 2).sum(1)  # (M,)
     for s in range(1, k):
-        idx[s] = int(np.argmax(dist))
-        dist = np.minimum(dist, ((points - points[idx[s]]) ** 2).sum(1))
+        idx[s] = int(dist.argmax())
+        d = pts - pts[idx[s]]  # (M, 3)
+        np.minimum(dist, np.einsum("ij,ij->i", d, d), out=dist)
     return idx
 
 

@@ -1,0 +1,289 @@
+"""The ``tamp`` command line. Library code logs; only this module prints."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+from typing import NoReturn, Sequence
+
+from rich.console import Console
+from rich.logging import RichHandler
+from rich.table import Table
+
+from tamp import __version__
+
+console = Console()
+err_console = Console(stderr=True)
+
+
+class UsageError(Exception):
+    """Bad input from the user: printed as one line, exit code 1."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:  # one line, exit 1, as every bad input
+        err_console.print(f"[bold red]tamp: error:[/] {message} (see {self.prog} --help)", highlight=False)
+        sys.exit(1)
+
+
+def _positive(name: str):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if v < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be at least 1, got {v}")
+        return v
+
+    return parse
+
+
+def _nonneg(name: str):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if v < 0:
+            raise argparse.ArgumentTypeError(f"{name} must be non-negative, got {v}")
+        return v
+
+    return parse
+
+
+def _csv(text: str) -> tuple[str, ...]:
+    items = tuple(t.strip() for t in text.split(",") if t.strip())
+    if not items:
+        raise argparse.ArgumentTypeError("expected a comma-separated list")
+    return items
+
+
+def _image(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--image expects WIDTHxHEIGHT such as 320x240, got {text!r}") from None
+    if w < 16 or h < 16:
+        raise argparse.ArgumentTypeError(f"--image {text}: at least 16x16")
+    return w, h
+
+
+def _add_scene_family(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--domain", choices=("table", "shelf"), required=True)
+    p.add_argument("--viewpoint", choices=("train", "novel"), default="train", help="camera pose range (see docs/data.md)")
+    p.add_argument("--shapes", choices=("cuboid", "mesh", "mixed"), default="cuboid", help="object shapes: cuboids, pybullet_data meshes, or both")
+    p.add_argument("--table-shapes", type=_csv, default=("rect",), help="table top outlines to draw from: rect,round,hex")
+    p.add_argument("--boards", type=_positive("--boards"), default=2, help="shelf boards (2 in training, 3-6 for tests)")
+    p.add_argument("--varied-boards", action="store_true", help="draw each board spacing independently (varied heights)")
+    p.add_argument("--image", type=_image, default=(320, 240), help="camera resolution WIDTHxHEIGHT")
+    p.add_argument("--points", type=_positive("--points"), default=128, help="points per segment K")
+    p.add_argument("--min-points", type=_positive("--min-points"), default=20, help="fewer visible points than this flags a segment")
+    p.add_argument("--skills", type=_csv, default=("push", "pick_place"), help="skills to draw from, comma separated")
+    p.add_argument("--steps", type=_positive("--steps"), default=2, help="skills per episode")
+    p.add_argument("--no-carry", action="store_true", help="do not carry points of segments that left the view (test data)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="tamp", description="Task and motion planning with learned relational predicates.")
+    parser.add_argument("--version", action="version", version=f"latent-tamp {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    g = sub.add_parser("generate", help="generate a dataset of random skill sequences")
+    _add_scene_family(g)
+    g.add_argument("--episodes", type=_positive("--episodes"), required=True)
+    g.add_argument("--workers", type=_positive("--workers"), default=1, help="worker processes (or Ray tasks in flight)")
+    g.add_argument("--seed", type=_nonneg("--seed"), required=True)
+    g.add_argument("--out", type=Path, required=True, help="dataset folder")
+    g.add_argument("--shard-size", type=_positive("--shard-size"), default=10, help="episodes per HDF5 shard")
+    g.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
+    g.add_argument("--ray", metavar="ADDRESS", default=None, help="run shards on a Ray cluster ('local' starts one here)")
+    g.set_defaults(func=cmd_generate)
+
+    d = sub.add_parser("data", help="inspect or check a dataset")
+    dsub = d.add_subparsers(dest="data_command", metavar="SUBCOMMAND", parser_class=_Parser)
+    dsub.required = True
+    di = dsub.add_parser("info", help="counts per relation, skill and object count")
+    di.add_argument("dir", type=Path)
+    di.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    di.set_defaults(func=cmd_data_info)
+    dc = dsub.add_parser("check", help="validate every shard; names any bad one")
+    dc.add_argument("dir", type=Path)
+    dc.set_defaults(func=cmd_data_check)
+
+    s = sub.add_parser("scene", help="render one scene: RGB with labels beside the segmented cloud")
+    _add_scene_family(s)
+    s.add_argument("--seed", type=_nonneg("--seed"), default=0)
+    s.add_argument("--episode", type=_nonneg("--episode"), default=0, help="episode index of a run with --seed")
+    s.add_argument("--png", type=Path, default=None, help="write the picture here")
+    s.add_argument("--gui", action="store_true", help="open the pybullet GUI (needs a display)")
+    s.set_defaults(func=cmd_scene)
+    return parser
+
+
+def _config(args: argparse.Namespace):
+    from tamp.data.episode import GenerationConfig
+
+    cfg = GenerationConfig(
+        domain=args.domain, steps=args.steps, skills=tuple(args.skills), points_per_segment=args.points,
+        min_points=args.min_points, carry_out_of_view=not args.no_carry, viewpoint=args.viewpoint,
+        shapes=args.shapes, table_shapes=tuple(args.table_shapes), n_boards=args.boards,
+        varied_boards=args.varied_boards, image_width=args.image[0], image_height=args.image[1],
+    )
+    try:
+        cfg.validate()
+    except (ValueError, KeyError) as exc:
+        raise UsageError(str(exc).strip("'\"")) from None
+    return cfg
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from tamp.data.generate import generate
+
+    cfg = _config(args)
+    t0 = time.perf_counter()
+    counts = {"transitions": 0}
+    with Progress(
+        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("episodes"),
+        TextColumn("{task.fields[transitions]} transitions, {task.fields[rate]:.1f}/s"),
+        TimeElapsedColumn(), TimeRemainingColumn(), console=err_console, transient=False,
+    ) as bar:
+        task = bar.add_task(f"generate {cfg.domain}", total=args.episodes, transitions=0, rate=0.0)
+
+        def progress(episodes: int, transitions: int) -> None:
+            counts["transitions"] += transitions
+            rate = counts["transitions"] / max(time.perf_counter() - t0, 1e-9)
+            bar.update(task, advance=episodes, transitions=counts["transitions"], rate=rate)
+
+        manifest = generate(
+            cfg, args.out, episodes=args.episodes, seed=args.seed, workers=args.workers,
+            shard_size=args.shard_size, resume=args.resume, ray_address=args.ray, progress=progress,
+        )
+    dt = time.perf_counter() - t0
+    tot = manifest["totals"]
+    rej = sum(tot["rejected_attempts"].values())
+    console.print(
+        f"wrote {tot['episodes']} episodes, {tot['transitions']} transitions in {tot['shards_done']} shards "
+        f"to {args.out} in {dt:.1f} s; {rej} rejected attempts {tot['rejected_attempts'] or ''}",
+        highlight=False,
+    )
+    if tot["failed_episodes"]:
+        console.print(f"[yellow]episodes with every attempt rejected: {tot['failed_episodes']}[/]")
+    return 0
+
+
+def cmd_data_info(args: argparse.Namespace) -> int:
+    from tamp.data.dataset import dataset_info
+
+    info = dataset_info(args.dir)
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    console.print(
+        f"[bold]{info['path']}[/]: domain {info['domain']}, {info['episodes']} episodes, "
+        f"{info['transitions']} transitions{'' if info['complete'] else ' [yellow](incomplete)[/]'}, seed {info['seed']}",
+        highlight=False,
+    )
+    t = Table(title="relations over ordered segment pairs, all observations")
+    for col in ("relation", "true", "false", "true %"):
+        t.add_column(col, justify="right" if col != "relation" else "left")
+    for name, c in info["relations"].items():
+        total = c["true"] + c["false"]
+        t.add_row(name, str(c["true"]), str(c["false"]), f"{100.0 * c['true'] / max(total, 1):.1f}")
+    console.print(t)
+    for title, key, col in (("skills", "skills", "skill"), ("transitions by movable objects", "objects", "objects")):
+        t = Table(title=title)
+        t.add_column(col)
+        t.add_column("transitions", justify="right")
+        for k, v in info[key].items():
+            t.add_row(str(k), str(v))
+        console.print(t)
+    console.print(f"point sets: {info['point_flags']}; movable segments: {info['movable']}; rejected attempts: {info['rejected_attempts']}", highlight=False)
+    return 0
+
+
+def cmd_data_check(args: argparse.Namespace) -> int:
+    from tamp.data.dataset import check_dataset
+
+    problems, n = check_dataset(args.dir)
+    if problems:
+        for msg in problems:
+            err_console.print(f"[red]bad:[/] {msg}", highlight=False)
+        err_console.print(f"{len(problems)} problem(s) in {args.dir}", highlight=False)
+        return 1
+    console.print(f"ok: {n} shards in {args.dir} are sound", highlight=False)
+    return 0
+
+
+def cmd_scene(args: argparse.Namespace) -> int:
+    from tamp.data.episode import run_episode
+    from tamp.relations import relation_names_true
+    from tamp.viz import scene_figure
+    from tamp.world.sim import World
+    from tamp.world.spec import SceneSpec
+
+    cfg = _config(args)
+    if args.png is None and not args.gui:
+        raise UsageError("nothing to do: give --png FILE and/or --gui")
+    res = run_episode(cfg, args.seed, args.episode)
+    if res.record is None:
+        raise UsageError(f"episode {args.episode} of seed {args.seed}: every attempt was rejected ({dict(res.rejected)})")
+    rec = res.record
+    world = World(SceneSpec.from_dict(rec.scene), gui=args.gui)
+    try:
+        world.settle()
+        frame = world.render()
+        t = Table(title=f"{cfg.domain} scene, seed {args.seed}, episode {args.episode} (attempt {rec.attempt})")
+        for col in ("segment", "kind", "movable", "visible px", "points"):
+            t.add_column(col)
+        from tamp.perception.pointcloud import FLAG_NAMES
+
+        for i, name in enumerate(rec.names):
+            t.add_row(name, rec.kinds[i], "yes" if rec.movable[i] else "no", str(rec.n_visible[0, i]), FLAG_NAMES[int(rec.point_flags[0, i])])
+        console.print(t)
+        facts = relation_names_true(rec.relations[0].astype(bool), rec.names)
+        console.print("true relations: " + " ".join(f"({r} {a} {b})" for r, a, b in facts), highlight=False)
+        if args.png is not None:
+            scene_figure(
+                frame.rgb, frame.seg, world.body_ids, rec.names, rec.movable, rec.points_world[0],
+                rec.point_flags[0], f"{cfg.domain}, seed {args.seed}, episode {args.episode}, viewpoint {cfg.viewpoint}",
+                args.png,
+            )
+            console.print(f"wrote {args.png}", highlight=False)
+        if args.gui:
+            console.print("GUI open; press Ctrl-C to close")
+            try:
+                while True:
+                    time.sleep(0.1)
+            except KeyboardInterrupt:
+                pass
+    finally:
+        world.close()
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = logging.WARNING - 10 * min(args.verbose, 2)
+    logging.basicConfig(level=level, format="%(message)s", handlers=[RichHandler(console=err_console, show_path=False)])
+    from tamp.data.generate import DatasetError
+
+    try:
+        return int(args.func(args))
+    except (UsageError, DatasetError, FileNotFoundError, ValueError, KeyError, RuntimeError) as exc:
+        msg = str(exc.args[0]) if isinstance(exc, KeyError) and exc.args else str(exc)
+        err_console.print(f"[bold red]tamp: error:[/] {msg}", highlight=False)
+        return 1
+    except KeyboardInterrupt:
+        err_console.print("interrupted; completed shards are kept (rerun with --resume)")
+        return 130
+

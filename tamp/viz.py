@@ -1,0 +1,74 @@
+"""Pictures a person would rather look at than read: the camera view and the segmented cloud."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from tamp.io import atomic_write_bytes  # noqa: E402
+from tamp.perception.pointcloud import FLAG_NAMES, PADDED  # noqa: E402
+
+
+def scene_figure(
+    rgb: np.ndarray,
+    seg: np.ndarray,
+    body_ids: list[int],
+    names: list[str],
+    movable: np.ndarray,
+    points_world: np.ndarray,
+    flags: np.ndarray,
+    title: str,
+    path: str | Path,
+) -> None:
+    """Write a PNG: RGB view with segment labels (left), 3D scatter of the cloud (right).
+
+    rgb (H, W, 3) uint8; seg (H, W) body ids; points_world (N, K, 3); flags (N,).
+    """
+    cmap = plt.get_cmap("tab20")
+    colors = [cmap(i % 20) for i in range(len(names))]
+    fig = plt.figure(figsize=(13, 5.2))
+    ax = fig.add_subplot(1, 2, 1)
+    ax.imshow(rgb)
+    for i, (bid, name) in enumerate(zip(body_ids, names)):
+        vv, uu = np.nonzero(seg == bid)
+        if len(uu) == 0:
+            continue
+        ax.text(
+            float(np.median(uu)), float(np.median(vv)), name, fontsize=7, ha="center", va="center",
+            color="black", bbox={"facecolor": colors[i], "alpha": 0.8, "edgecolor": "none", "pad": 1.5},
+        )
+    ax.set_title("camera view (RGB, segment labels)")
+    ax.axis("off")
+    ax3 = fig.add_subplot(1, 2, 2, projection="3d")
+    shown = []
+    for i, name in enumerate(names):
+        if flags[i] == PADDED and not np.any(points_world[i]):
+            continue
+        pts = points_world[i]
+        marker = "o" if movable[i] else "."
+        label = f"{name}{'' if movable[i] else ' (fixed)'}"
+        if flags[i] != 0:
+            label += f" [{FLAG_NAMES[int(flags[i])]}]"
+        ax3.scatter(pts[:, 0], pts[:, 1], pts[:, 2], s=4 if movable[i] else 1.5, color=colors[i], marker=marker, label=label)
+        shown.append(pts)
+    if shown:
+        allp = np.concatenate(shown)
+        lo, hi = allp.min(0), allp.max(0)
+        ax3.set_box_aspect(np.maximum(hi - lo, 1e-3))
+    ax3.set_xlabel("x (m)")
+    ax3.set_ylabel("y (m)")
+    ax3.set_zlabel("z (m)")
+    ax3.set_title(f"segmented point cloud, world frame, K={points_world.shape[1]} per segment")
+    ax3.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
