@@ -225,7 +225,7 @@ def cmd_data_check(args: argparse.Namespace) -> int:
 
 def cmd_scene(args: argparse.Namespace) -> int:
     from tamp.data.episode import run_episode
-    from tamp.relations import relation_names_true
+    from tamp.relations import RELATIONS, relation_names_true
     from tamp.viz import scene_figure
     from tamp.world.sim import World
     from tamp.world.spec import SceneSpec
@@ -250,7 +250,13 @@ def cmd_scene(args: argparse.Namespace) -> int:
             t.add_row(name, rec.kinds[i], "yes" if rec.movable[i] else "no", str(rec.n_visible[0, i]), FLAG_NAMES[int(rec.point_flags[0, i])])
         console.print(t)
         facts = relation_names_true(rec.relations[0].astype(bool), rec.names)
-        console.print("true relations: " + " ".join(f"({r} {a} {b})" for r, a, b in facts), highlight=False)
+        rt = Table(title="ground-truth relations that hold: (relation a b)")
+        rt.add_column("relation")
+        rt.add_column("(a, b) pairs")
+        for rel in RELATIONS:
+            pairs = [f"{a} {b}" for r, a, b in facts if r == rel]
+            rt.add_row(rel, ", ".join(pairs) if pairs else "-")
+        console.print(rt)
         if args.png is not None:
             scene_figure(
                 frame.rgb, frame.seg, world.body_ids, rec.names, rec.movable, rec.points_world[0],
@@ -286,4 +292,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         err_console.print("interrupted; completed shards are kept (rerun with --resume)")
         return 130
+
+
+def run() -> None:
+    """Console-script entry point.
+
+    Exits with ``os._exit`` after flushing Python's streams: pybullet (and
+    OMPL's bindings) write messages from C buffers at interpreter exit that
+    are not part of the command's output.
+    """
+    import os
+
+    try:
+        code = main()
+    except SystemExit as exc:  # argparse --help / --version
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 

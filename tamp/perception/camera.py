@@ -3,17 +3,21 @@
 Camera frame convention (OpenCV): x right, y down, z forward, metres.
 
 Viewpoint ranges, measured around the scene centre from the robot's side
-(azimuth 0: the camera stands between the robot and the scene, looking +x):
+(azimuth 0: the camera stands between the robot and the scene, looking +x),
+per domain:
 
-========  ===================  ===============  ===========================
-name      azimuth (deg)        elevation (deg)  distance
-========  ===================  ===============  ===========================
-train     U(-35, 35)           U(25, 50)        fit * U(1.0, 1.25) + 0.2 m
-novel     +-U(40, 75)          U(50, 70)        fit * U(1.0, 1.25) + 0.2 m
-========  ===================  ===============  ===========================
+======  ========  ===================  ===============
+domain  name      azimuth (deg)        elevation (deg)
+======  ========  ===================  ===============
+table   train     U(-35, 35)           U(25, 50)
+table   novel     +-U(40, 75)          U(50, 70)
+shelf   train     U(-30, 30)           U(10, 30)
+shelf   novel     +-U(35, 60)          U(20, 35)
+======  ========  ===================  ===============
 
-``fit = extent / tan(fov / 2)`` with ``extent`` the scene's half size, so the
-whole table or shelf is in view; the look-at point is jittered by +-3 cm.
+The distance is ``fit * U(1.0, 1.25) + 0.2`` m with ``fit = extent /
+tan(fov / 2)`` and ``extent`` the scene's half size, so the whole table or
+shelf is in view; the look-at point is jittered by +-3 cm.
 """
 
 from __future__ import annotations
@@ -26,22 +30,30 @@ import pybullet as p
 from tamp.world.spec import CameraSpec
 
 VIEWPOINTS = {
-    "train": {"azimuth": (-35.0, 35.0), "elevation": (25.0, 50.0), "mirror": False},
-    "novel": {"azimuth": (40.0, 75.0), "elevation": (50.0, 70.0), "mirror": True},
+    "table": {
+        "train": {"azimuth": (-35.0, 35.0), "elevation": (25.0, 50.0), "mirror": False},
+        "novel": {"azimuth": (40.0, 75.0), "elevation": (50.0, 70.0), "mirror": True},
+    },
+    "shelf": {
+        "train": {"azimuth": (-30.0, 30.0), "elevation": (10.0, 30.0), "mirror": False},
+        "novel": {"azimuth": (35.0, 60.0), "elevation": (20.0, 35.0), "mirror": True},
+    },
 }
+VIEWPOINT_NAMES = ("train", "novel")
 
 
 def sample_camera(
     rng: np.random.Generator,
     target: np.ndarray,
     extent: float,
+    domain: str,
     viewpoint: str = "train",
     fov_deg: float = 55.0,
     width: int = 320,
     height: int = 240,
 ) -> CameraSpec:
     """Draw a camera pose looking at ``target`` (3,) from the ``viewpoint`` range."""
-    rng_def = VIEWPOINTS[viewpoint]
+    rng_def = VIEWPOINTS[domain][viewpoint]
     az = np.deg2rad(rng.uniform(*rng_def["azimuth"]))
     if rng_def["mirror"] and rng.random() < 0.5:
         az = -az

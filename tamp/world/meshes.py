@@ -10,16 +10,18 @@ import os
 import pybullet as p
 import pybullet_data
 
-MESH_CATALOG: tuple[str, ...] = (
-    "duck_vhacd.urdf",
-    "teddy_vhacd.urdf",
-    "objects/mug.urdf",
-    "random_urdfs/000/000.urdf",
-    "random_urdfs/001/001.urdf",
-    "random_urdfs/002/002.urdf",
-    "random_urdfs/003/003.urdf",
-    "random_urdfs/004/004.urdf",
-)
+# Short name (used in segment names such as ``duck_2``) -> file in pybullet_data.
+MESHES: dict[str, str] = {
+    "duck": "duck_vhacd.urdf",
+    "teddy": "teddy_vhacd.urdf",
+    "mug": "objects/mug.urdf",
+    "blob0": "random_urdfs/000/000.urdf",
+    "blob1": "random_urdfs/001/001.urdf",
+    "blob2": "random_urdfs/002/002.urdf",
+    "blob3": "random_urdfs/003/003.urdf",
+    "blob4": "random_urdfs/004/004.urdf",
+}
+MESH_CATALOG: tuple[str, ...] = tuple(MESHES)
 MESH_SUFFIXES = (".urdf", ".obj", ".stl")
 
 

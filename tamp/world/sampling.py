@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tamp.geometry import yaw_quat
-from tamp.perception.camera import VIEWPOINTS, sample_camera
-from tamp.world.meshes import MESH_CATALOG
+from tamp.perception.camera import VIEWPOINT_NAMES, sample_camera
+from tamp.world.meshes import MESH_CATALOG, MESHES
 from tamp.world.spec import BodySpec, SceneSpec
 
 SHAPE_SETS = ("cuboid", "mesh", "mixed")
@@ -72,6 +72,7 @@ def _color(rng: np.random.Generator) -> tuple[float, float, float, float]:
 
 
 def _object_shape(rng: np.random.Generator, fam: ObjectFamily) -> tuple[str, str | None]:
+    """("cuboid", None) or ("mesh", short mesh name)."""
     if fam.shapes == "cuboid":
         return "cuboid", None
     if fam.shapes == "mesh" or rng.random() < 0.5:
@@ -79,9 +80,11 @@ def _object_shape(rng: np.random.Generator, fam: ObjectFamily) -> tuple[str, str
     return "cuboid", None
 
 
-def _draw_object(rng: np.random.Generator, fam: ObjectFamily, name: str, max_h: float) -> BodySpec:
-    """An object with random size and colour, position to be filled by the caller."""
-    kind, mesh = _object_shape(rng, fam)
+def _draw_object(rng: np.random.Generator, fam: ObjectFamily, index: int, max_h: float) -> BodySpec:
+    """Object ``index`` (named block_<i> or <mesh>_<i>) with random size and colour, unplaced."""
+    kind, mesh_name = _object_shape(rng, fam)
+    name = f"block_{index}" if mesh_name is None else f"{mesh_name}_{index}"
+    mesh = None if mesh_name is None else MESHES[mesh_name]
     if kind == "mesh":
         s = float(rng.uniform(*fam.mesh_size))
         s = min(s, max_h)
@@ -150,7 +153,7 @@ def sample_table_scene(
         color=(0.55, 0.4, 0.25, 1.0), mass=0.0,
     )
     n = int(rng.integers(fam.n_objects[0], fam.n_objects[1] + 1))
-    objs = [_draw_object(rng, fam.objects, f"block_{k}", max_h=0.2) for k in range(n)]
+    objs = [_draw_object(rng, fam.objects, k, max_h=0.2) for k in range(n)]
 
     # Stacks: objects 1..s-1 sit on object 0 of the stack.
     stack = 0
@@ -188,7 +191,7 @@ def sample_table_scene(
             o.orientation = tuple(yaw_quat(float(rng.uniform(-np.pi, np.pi))))
             top_z += object_height(o)
     extent = 0.5 * float(np.hypot(sx, sy))
-    cam = sample_camera(rng, target=np.array([cx, cy, h]), extent=extent, viewpoint=viewpoint)
+    cam = sample_camera(rng, target=np.array([cx, cy, h]), extent=extent, domain="table", viewpoint=viewpoint)
     return SceneSpec(
         domain="table", bodies=[table, *objs], camera=cam, approach="top",
         meta={"table_shape": shape, "stack": stack, "viewpoint": viewpoint},
@@ -245,7 +248,7 @@ def sample_shelf_scene(
     for k in range(n):
         b = int(assign[k])
         headroom = (tops[b + 1] - BOARD_THICKNESS - tops[b]) if b + 1 < len(tops) else 0.25
-        objs.append(_draw_object(rng, fam.objects, f"block_{k}", max_h=max(headroom - 0.07, 0.03)))
+        objs.append(_draw_object(rng, fam.objects, k, max_h=max(headroom - 0.07, 0.03)))
     for b in range(fam.n_boards):
         on_b = [o for o, a in zip(objs, assign) if a == b]
         if not on_b:
@@ -266,7 +269,7 @@ def sample_shelf_scene(
     front = rot @ np.array([1.0, 0.0])
     extent = 0.5 * float(np.hypot(width, height))
     cam = sample_camera(
-        rng, target=np.array([cx, cy, height / 2.0]), extent=extent, viewpoint=viewpoint,
+        rng, target=np.array([cx, cy, height / 2.0]), extent=extent, domain="shelf", viewpoint=viewpoint,
     )
     return SceneSpec(
         domain="shelf", bodies=[frame, *boards, *objs], camera=cam, approach="front",
@@ -283,8 +286,8 @@ def sample_scene(
     shelf: ShelfFamily | None = None,
 ) -> SceneSpec:
     """Draw a scene of ``domain`` ("table" or "shelf")."""
-    if viewpoint not in VIEWPOINTS:
-        raise ValueError(f"viewpoint {viewpoint!r} not one of {tuple(VIEWPOINTS)}")
+    if viewpoint not in VIEWPOINT_NAMES:
+        raise ValueError(f"viewpoint {viewpoint!r} not one of {VIEWPOINT_NAMES}")
     if domain == "table":
         return sample_table_scene(rng, table, viewpoint)
     if domain == "shelf":
