@@ -67,6 +67,14 @@ class Skill(ABC):
                 raise ValueError(f"skill {self.name}: parameter {q.name}={v} outside [{q.low}, {q.high}] {q.unit}")
         return theta
 
+    def check_target(self, world: World, target: int) -> None:
+        """Raise ValueError unless ``target`` indexes a movable segment of ``world``."""
+        n = len(world.segments)
+        if not (0 <= target < n):
+            raise ValueError(f"skill {self.name}: target index {target} outside 0..{n - 1}")
+        if self.target_type == "movable" and not world.segments[target].movable:
+            raise ValueError(f"skill {self.name}: target {world.segments[target].name!r} is not movable")
+
     def encode(self, theta: np.ndarray) -> np.ndarray:
         """Network input (..., E): bounded parameters scaled to [-1, 1], angles as (cos, sin)."""
         theta = np.asarray(theta, dtype=np.float64)

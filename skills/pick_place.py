@@ -89,6 +89,7 @@ class PickPlace(Skill):
         return self.clip(theta)
 
     def execute(self, world: World, target: int, theta: np.ndarray) -> SkillOutcome:
+        self.check_target(world, target)
         x, y, z, yaw = self.validate(theta)
         poses = world.poses()
         seg = world.segments[target]

@@ -86,6 +86,7 @@ class Push(Skill):
         return theta
 
     def execute(self, world: World, target: int, theta: np.ndarray) -> SkillOutcome:
+        self.check_target(world, target)
         start, end, q = self.start_and_end(world, target, theta)
         eff = FloatingEffector(world, start, q, PADDLE)
         hits = eff.in_collision()

@@ -41,9 +41,12 @@ class FloatingEffector:
     ) -> None:
         self.world = world
         c = world.client
-        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half_extents, physicsClientId=c) if collides else -1
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half_extents, physicsClientId=c)
         vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half_extents, rgbaColor=[0.9, 0.9, 0.1, 1], physicsClientId=c)
         self.body = p.createMultiBody(1.0, col, vis, basePosition=list(position), baseOrientation=list(orientation), physicsClientId=c)
+        if not collides:  # keep the shape for its inertia (so the constraint can turn it), drop its contacts
+            p.setCollisionFilterGroupMask(self.body, -1, 0, 0, physicsClientId=c)
+        self.collides = collides
         self.cid = p.createConstraint(
             self.body, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], list(position),
             childFrameOrientation=list(orientation), physicsClientId=c,
@@ -56,7 +59,9 @@ class FloatingEffector:
 
     def in_collision(self, margin: float = 0.0) -> list[str]:
         """Names of segments (and 'floor') the effector overlaps right now."""
-        hits = []
+        hits: list[str] = []
+        if not self.collides:
+            return hits
         for s in self.world.segments + [None]:
             bid = self.world.floor if s is None else s.body_id
             if bid == self.held:

@@ -1,0 +1,3 @@
+from tamp.cli import run
+
+run()

@@ -1,0 +1,34 @@
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def cuboid(name, pos, size, yaw=0.0, movable=True, mass=0.1):
+    from tamp.geometry import yaw_quat
+    from tamp.world.spec import BodySpec
+
+    return BodySpec(name=name, kind="cuboid", movable=movable, position=tuple(pos), orientation=tuple(yaw_quat(yaw)), size=tuple(size), mass=mass)
+
+
+def make_world(bodies, eye=(-0.6, 0.0, 1.2), target=(0.5, 0.0, 0.3)):
+    """A World with the given bodies and a camera behind the robot looking +x."""
+    from tamp.world.sim import World
+    from tamp.world.spec import CameraSpec, SceneSpec
+
+    spec = SceneSpec(domain="table", bodies=list(bodies), camera=CameraSpec(eye=eye, target=target))
+    return World(spec)
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(0)
+
+
+def tamp_exe() -> list[str]:
+    exe = Path(sys.executable).with_name("tamp")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "tamp"]
