@@ -20,13 +20,18 @@ console = Console()
 err_console = Console(stderr=True)
 
 
+def _error_line(message: str) -> None:
+    """One plain line on stderr (never wrapped, so scripts and people can grep it)."""
+    print(f"tamp: error: {message}", file=sys.stderr, flush=True)
+
+
 class UsageError(Exception):
     """Bad input from the user: printed as one line, exit code 1."""
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:  # one line, exit 1, as every bad input
-        err_console.print(f"[bold red]tamp: error:[/] {message} (see {self.prog} --help)", highlight=False)
+        _error_line(f"{message} (see {self.prog} --help)")
         sys.exit(1)
 
 
@@ -170,10 +175,10 @@ def cmd_generate(args: argparse.Namespace) -> int:
     dt = time.perf_counter() - t0
     tot = manifest["totals"]
     rej = sum(tot["rejected_attempts"].values())
-    console.print(
+    print(
         f"wrote {tot['episodes']} episodes, {tot['transitions']} transitions in {tot['shards_done']} shards "
-        f"to {args.out} in {dt:.1f} s; {rej} rejected attempts {tot['rejected_attempts'] or ''}",
-        highlight=False,
+        f"to {args.out} in {dt:.1f} s ({tot['transitions'] / max(dt, 1e-9):.1f} transitions/s); "
+        f"{rej} rejected attempts {tot['rejected_attempts'] or ''}".rstrip()
     )
     if tot["failed_episodes"]:
         console.print(f"[yellow]episodes with every attempt rejected: {tot['failed_episodes']}[/]")
@@ -216,16 +221,17 @@ def cmd_data_check(args: argparse.Namespace) -> int:
     problems, n = check_dataset(args.dir)
     if problems:
         for msg in problems:
-            err_console.print(f"[red]bad:[/] {msg}", highlight=False)
-        err_console.print(f"{len(problems)} problem(s) in {args.dir}", highlight=False)
+            print(f"bad: {msg}", file=sys.stderr)
+        print(f"tamp: error: {len(problems)} problem(s) in {args.dir}", file=sys.stderr)
         return 1
-    console.print(f"ok: {n} shards in {args.dir} are sound", highlight=False)
+    print(f"ok: {n} shards in {args.dir} are sound")
     return 0
 
 
 def cmd_scene(args: argparse.Namespace) -> int:
     from tamp.data.episode import run_episode
-    from tamp.relations import RELATIONS, relation_names_true
+    from tamp.predicates import atoms_from_relations
+    from tamp.relations import RELATIONS
     from tamp.viz import scene_figure
     from tamp.world.sim import World
     from tamp.world.spec import SceneSpec
@@ -249,12 +255,12 @@ def cmd_scene(args: argparse.Namespace) -> int:
         for i, name in enumerate(rec.names):
             t.add_row(name, rec.kinds[i], "yes" if rec.movable[i] else "no", str(rec.n_visible[0, i]), FLAG_NAMES[int(rec.point_flags[0, i])])
         console.print(t)
-        facts = relation_names_true(rec.relations[0].astype(bool), rec.names)
+        atoms = atoms_from_relations(rec.relations[0], rec.names)
         rt = Table(title="ground-truth relations that hold: (relation a b)")
         rt.add_column("relation")
         rt.add_column("(a, b) pairs")
         for rel in RELATIONS:
-            pairs = [f"{a} {b}" for r, a, b in facts if r == rel]
+            pairs = [" ".join(a.args) for a in atoms if a.predicate == rel]
             rt.add_row(rel, ", ".join(pairs) if pairs else "-")
         console.print(rt)
         if args.png is not None:
@@ -287,7 +293,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except (UsageError, DatasetError, FileNotFoundError, ValueError, KeyError, RuntimeError) as exc:
         msg = str(exc.args[0]) if isinstance(exc, KeyError) and exc.args else str(exc)
-        err_console.print(f"[bold red]tamp: error:[/] {msg}", highlight=False)
+        _error_line(msg)
         return 1
     except KeyboardInterrupt:
         err_console.print("interrupted; completed shards are kept (rerun with --resume)")

@@ -157,8 +157,3 @@ def _near_edge(boxes: SegmentBoxes) -> np.ndarray:
         near[:, j] = d < BOUNDARY_EDGE_DISTANCE
     return near
 
-
-def relation_names_true(rel: np.ndarray, names: list[str]) -> list[tuple[str, str, str]]:
-    """List of (relation, a, b) that hold in a relation tensor (N, N, R)."""
-    i, j, k = np.nonzero(rel)
-    return [(RELATIONS[kk], names[ii], names[jj]) for ii, jj, kk in zip(i, j, k)]

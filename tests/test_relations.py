@@ -157,3 +157,13 @@ def test_relations_hold_for_segments_out_of_view():
         assert r[1, 0, RELATION_INDEX["in-front"]] and r[0, 1, RELATION_INDEX["behind"]]
     finally:
         w.close()
+
+
+def test_atoms_print_as_pddl():
+    from tamp.predicates import GroundAtom, atoms_from_relations
+
+    b = boxes(((0.0, 0, 0.05), (0.05, 0.05, 0.1)), ((0.2, 0, 0.05), (0.05, 0.05, 0.1)))
+    r = compute_relations(b, np.zeros((2, 2), bool))
+    atoms = atoms_from_relations(r, ["mug", "box"], movable=np.array([True, False]))
+    assert sorted(a.pddl_str() for a in atoms) == ["(left mug box)", "(movable mug)", "(right box mug)"]
+    assert GroundAtom("contact", ("mug", "box"), negated=True).pddl_str() == "(not (contact mug box))"
