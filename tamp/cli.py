@@ -35,30 +35,28 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(1)
 
 
-def _positive(name: str):
+def _int_at_least(name: str, minimum: int):
+    """argparse type: an integer >= ``minimum``, with an error naming the flag."""
+
     def parse(text: str) -> int:
         try:
             v = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if v < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be at least 1, got {v}")
+        if v < minimum:
+            what = "non-negative" if minimum == 0 else f"at least {minimum}"
+            raise argparse.ArgumentTypeError(f"{name} must be {what}, got {v}")
         return v
 
     return parse
+
+
+def _positive(name: str):
+    return _int_at_least(name, 1)
 
 
 def _nonneg(name: str):
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if v < 0:
-            raise argparse.ArgumentTypeError(f"{name} must be non-negative, got {v}")
-        return v
-
-    return parse
+    return _int_at_least(name, 0)
 
 
 def _csv(text: str) -> tuple[str, ...]:
@@ -198,12 +196,15 @@ def cmd_data_info(args: argparse.Namespace) -> int:
         highlight=False,
     )
     t = Table(title="relations over ordered segment pairs, all observations")
-    for col in ("relation", "true", "false", "true %"):
+    for col in ("relation", "true", "false", "true %", "changes in % of transitions"):
         t.add_column(col, justify="right" if col != "relation" else "left")
+    n_tr = max(info["transitions"], 1)
     for name, c in info["relations"].items():
         total = c["true"] + c["false"]
-        t.add_row(name, str(c["true"]), str(c["false"]), f"{100.0 * c['true'] / max(total, 1):.1f}")
+        t.add_row(name, str(c["true"]), str(c["false"]), f"{100.0 * c['true'] / max(total, 1):.1f}",
+                  f"{100.0 * info['changed'][name] / n_tr:.0f}")
     console.print(t)
+    console.print(f"{100.0 * info['transitions_with_change'] / n_tr:.0f}% of transitions change at least one relation", highlight=False)
     for title, key, col in (("skills", "skills", "skill"), ("transitions by movable objects", "objects", "objects")):
         t = Table(title=title)
         t.add_column(col)

@@ -77,6 +77,8 @@ def test_info_counts(table_set):
     for c in info["relations"].values():
         assert c["true"] + c["false"] == pairs
     assert info["relations"]["above"]["true"] > 0 and info["relations"]["contact"]["true"] > 0
+    assert all(0 <= v <= 12 for v in info["changed"].values())
+    assert 0 < info["transitions_with_change"] <= 12  # the samplers are biased towards changes
 
 
 def test_workers_do_not_change_content(table_set, tmp_path):

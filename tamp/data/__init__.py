@@ -1,0 +1,1 @@
+"""Datasets: episode generation, HDF5 shards, manifests, inspection."""
