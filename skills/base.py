@@ -16,6 +16,9 @@ class Param:
     """One continuous skill parameter with its unit and bounds [low, high].
 
     ``angle=True`` marks a periodic parameter (rad), encoded as (cos, sin).
+    ``frame`` says how the parameter changes with the observer's frame: ``"x"``,
+    ``"y"``, ``"z"`` are coordinates of one world position (m), ``"yaw"`` a
+    heading about world z (rad); ``""`` is frame independent.
     """
 
     name: str
@@ -24,6 +27,7 @@ class Param:
     high: float
     doc: str = ""
     angle: bool = False
+    frame: str = ""
 
 
 @dataclass
@@ -75,14 +79,38 @@ class Skill(ABC):
         if self.target_type == "movable" and not world.segments[target].movable:
             raise ValueError(f"skill {self.name}: target {world.segments[target].name!r} is not movable")
 
+    def to_frame(self, theta: np.ndarray, rotation: np.ndarray, origin: np.ndarray) -> np.ndarray:
+        """Express world-frame parameters (..., P) in a frame ``p' = rotation @ (p - origin)``.
+
+        ``rotation`` (3, 3) must keep world z up (a rotation about z), as the
+        view frame does; positions move, headings turn, the rest stay.
+        """
+        theta = np.array(theta, dtype=np.float64)
+        pos = [next((k for k, q in enumerate(self.params) if q.frame == a), None) for a in "xyz"]
+        if any(k is not None for k in pos):
+            if any(k is None for k in pos):
+                raise ValueError(f"skill {self.name}: a position needs all of frame x, y and z")
+            p = theta[..., pos] - np.asarray(origin, dtype=np.float64)
+            theta[..., pos] = p @ np.asarray(rotation).T
+        turn = float(np.arctan2(rotation[1, 0], rotation[0, 0]))
+        for k, q in enumerate(self.params):
+            if q.frame == "yaw":
+                theta[..., k] = (theta[..., k] + turn + np.pi) % (2 * np.pi) - np.pi
+        return theta
+
     def encode(self, theta: np.ndarray) -> np.ndarray:
-        """Network input (..., E): bounded parameters scaled to [-1, 1], angles as (cos, sin)."""
+        """Network input (..., E): angles as (cos, sin), positions in metres, others scaled to [-1, 1].
+
+        Give ``theta`` in the frame the network sees (see ``to_frame``).
+        """
         theta = np.asarray(theta, dtype=np.float64)
         cols = []
         for k, q in enumerate(self.params):
             v = theta[..., k]
             if q.angle:
                 cols += [np.cos(v), np.sin(v)]
+            elif q.frame in ("x", "y", "z"):
+                cols.append(v)
             else:
                 cols.append(2.0 * (v - q.low) / (q.high - q.low) - 1.0)
         return np.stack(cols, axis=-1).astype(np.float32)

@@ -35,10 +35,10 @@ SURFACE_KINDS = ("table", "shelf_board")
 class PickPlace(Skill):
     name = "pick_place"
     params = (
-        Param("x", "m", -0.2, 1.5, "goal x of the object's box centre"),
-        Param("y", "m", -0.9, 0.9, "goal y of the object's box centre"),
-        Param("z", "m", 0.0, 1.8, "release height of the object's box centre"),
-        Param("yaw", "rad", -np.pi, np.pi, "goal heading of the object", angle=True),
+        Param("x", "m", -0.2, 1.5, "goal x of the object's box centre", frame="x"),
+        Param("y", "m", -0.9, 0.9, "goal y of the object's box centre", frame="y"),
+        Param("z", "m", 0.0, 1.8, "release height of the object's box centre", frame="z"),
+        Param("yaw", "rad", -np.pi, np.pi, "goal heading of the object", angle=True, frame="yaw"),
     )
 
     def sample(self, world: World, target: int, rng: np.random.Generator) -> np.ndarray:

@@ -34,7 +34,7 @@ class Push(Skill):
     params = (
         Param("height", "1", 0.15, 0.85, "contact height, fraction of object height"),
         Param("offset", "m", -0.03, 0.03, "lateral contact offset from the centre line"),
-        Param("direction", "rad", -np.pi, np.pi, "push direction, world yaw", angle=True),
+        Param("direction", "rad", -np.pi, np.pi, "push direction, world yaw", angle=True, frame="yaw"),
         Param("length", "m", 0.02, 0.30, "travel after first contact"),
     )
 

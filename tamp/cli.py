@@ -120,6 +120,29 @@ def build_parser() -> argparse.ArgumentParser:
     dc.add_argument("dir", type=Path)
     dc.set_defaults(func=cmd_data_check)
 
+    t = sub.add_parser("train", help="train a model on one or more datasets")
+    t.add_argument("--data", type=Path, nargs="+", required=True, help="dataset folder(s)")
+    t.add_argument("--model", default="erdt", help="model row: erdt, erdt-trans-dec, erdt-mlp-dyn, ergnn, rdgnn, mlp")
+    t.add_argument("--epochs", type=_positive("--epochs"), required=True)
+    t.add_argument("--out", type=Path, required=True, help="run folder (runs/NAME)")
+    t.add_argument("--resume", action="store_true", help="continue the run in --out")
+    t.add_argument("--batch-size", type=_positive("--batch-size"), default=16)
+    t.add_argument("--lr", type=float, default=3e-4)
+    t.add_argument("--seed", type=_nonneg("--seed"), default=0)
+    t.add_argument("--val-fraction", type=float, default=0.1, help="share of episodes held out for validation")
+    t.add_argument("--pose-loss", action="store_true", help="add the pose-regression head and loss")
+    t.add_argument("--no-latent-loss", action="store_true", help="drop the latent consistency loss (ablation)")
+    t.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    t.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="model hyperparameter override, e.g. --set ffn=256 (JSON values)")
+    t.set_defaults(func=cmd_train)
+
+    e = sub.add_parser("eval", help="prediction, detection and environment F1 of checkpoints on a dataset")
+    e.add_argument("--checkpoint", nargs="+", required=True, help="checkpoint folder(s) or shipped name(s)")
+    e.add_argument("--data", type=Path, nargs="+", required=True)
+    e.add_argument("--json", type=Path, default=None, help="also write the results here")
+    e.set_defaults(func=cmd_eval)
+
     s = sub.add_parser("scene", help="render one scene: RGB with labels beside the segmented cloud")
     _add_scene_family(s)
     s.add_argument("--seed", type=_nonneg("--seed"), default=0)
@@ -229,6 +252,78 @@ def cmd_data_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _overrides(items: list[str]) -> dict:
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise UsageError(f"--set expects KEY=VALUE, got {item!r}")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from tamp.models import MODELS
+    from tamp.training.train import TrainConfig, train
+
+    if args.model not in MODELS:
+        raise UsageError(f"unknown model {args.model!r}; known models: {', '.join(MODELS)}")
+    cfg = TrainConfig(
+        data=[str(d) for d in args.data], model=args.model, epochs=args.epochs, batch_size=args.batch_size,
+        lr=args.lr, seed=args.seed, val_fraction=args.val_fraction, latent_weight=0.0 if args.no_latent_loss else 1.0,
+        pose_loss=args.pose_loss, device=args.device, model_overrides=_overrides(args.overrides),
+    )
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("batches"),
+                  TimeElapsedColumn(), TimeRemainingColumn(), console=err_console) as bar:
+        task = bar.add_task("loading data", total=None)
+
+        def progress(desc: str, done: int, total: int) -> None:
+            bar.update(task, description=desc, completed=done, total=total)
+
+        metrics = train(cfg, args.out, resume=args.resume, progress=progress)
+    if metrics:
+        env = metrics["env_f1"]
+        print(f"validation: prediction F1 {metrics['prediction_f1']:.3f}, detection F1 {metrics['detection_f1']:.3f}, "
+              f"env F1 {'n/a' if env is None else f'{env:.3f}'}; checkpoints in {args.out}/last and {args.out}/best")
+    else:
+        print(f"trained without a validation split; checkpoint in {args.out}/last")
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from tamp.io import atomic_write_json
+    from tamp.training.checkpoint import load_checkpoint
+    from tamp.training.data import load_sequences
+    from tamp.training.train import evaluate
+
+    results = []
+    for c in args.checkpoint:
+        model, meta = load_checkpoint(c)
+        data = load_sequences([str(d) for d in args.data], skills=model.config.skills, max_segments=model.config.max_segments)
+        m = evaluate(model, data)
+        results.append({"checkpoint": str(c), "model": meta["model"]["model"], **m})
+    t = Table(title=f"F1 on {', '.join(map(str, args.data))} ({results[0]['transitions']} transitions)")
+    t.add_column("metric")
+    for r in results:
+        t.add_column(f"{r['checkpoint']}\n({r['model']})", justify="right")
+    fmt = lambda v: "n/a" if v is None else f"{v:.3f}"  # noqa: E731
+    for key, label in (("prediction_f1", "prediction F1"), ("detection_f1", "detection F1"), ("env_f1", "env detection F1"),
+                       ("prediction_f1_macro", "prediction F1 (macro)"), ("detection_f1_macro", "detection F1 (macro)")):
+        t.add_row(label, *[fmt(r[key]) for r in results])
+    for rel in results[0]["per_relation"]:
+        t.add_row(f"  {rel}: prediction / detection", *[f"{r['per_relation'][rel]['prediction']:.3f} / {r['per_relation'][rel]['detection']:.3f}" for r in results])
+    console.print(t)
+    if args.json is not None:
+        atomic_write_json(args.json, {"data": [str(d) for d in args.data], "models": results})
+        print(f"wrote {args.json}")
+    return 0
+
+
 def cmd_scene(args: argparse.Namespace) -> int:
     from tamp.data.episode import run_episode
     from tamp.predicates import atoms_from_relations
@@ -292,7 +387,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         return int(args.func(args))
-    except (UsageError, DatasetError, FileNotFoundError, ValueError, KeyError, RuntimeError) as exc:
+    except (UsageError, DatasetError, FileNotFoundError, ValueError, KeyError, RuntimeError, OSError) as exc:
         msg = str(exc.args[0]) if isinstance(exc, KeyError) and exc.args else str(exc)
         _error_line(msg)
         return 1

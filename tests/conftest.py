@@ -32,3 +32,17 @@ def rng():
 def tamp_exe() -> list[str]:
     exe = Path(sys.executable).with_name("tamp")
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "tamp"]
+
+
+@pytest.fixture(scope="session")
+def tiny_table(tmp_path_factory):
+    """A small table dataset (6 episodes, 2 steps) shared by the training tests."""
+    from tamp.data.episode import GenerationConfig
+    from tamp.data.generate import generate
+
+    out = tmp_path_factory.mktemp("tiny") / "table"
+    generate(GenerationConfig(domain="table", steps=2), out, episodes=6, seed=21, workers=1, shard_size=3)
+    return out
+
+
+SMALL_ERDT = {"point_feature": 32, "id_dim": 32, "ffn": 64, "decoder_hidden": 64}

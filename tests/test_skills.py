@@ -68,6 +68,21 @@ def test_encoding_is_bounded_and_periodic():
     assert np.allclose(push.encode(a), push.encode(b), atol=1e-6)
 
 
+def test_parameters_change_frame_like_geometry():
+    pp = get_skill("pick_place")
+    yaw = np.pi / 2
+    rot = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+    origin = np.array([1.0, 0.0, 0.5])
+    th = np.array([1.5, 0.0, 0.7, 0.1])
+    v = pp.to_frame(th, rot, origin)
+    assert np.allclose(v[:3], rot @ (th[:3] - origin)) and v[3] == pytest.approx(0.1 + yaw)
+    enc = pp.encode(v)
+    assert enc.shape == (5,) and np.allclose(enc[:3], v[:3], atol=1e-6)  # positions stay in metres
+    push = get_skill("push")
+    pv = push.to_frame(np.array([0.5, 0.0, 3.0, 0.1]), rot, origin)
+    assert pv[2] == pytest.approx(3.0 + yaw - 2 * np.pi) and pv[3] == 0.1
+
+
 def test_push_moves_object_along_direction():
     w = table_world([cuboid("block_0", (0.6, 0.0, 0.63), (0.06, 0.06, 0.06))])
     try:

@@ -1,0 +1,193 @@
+"""Building blocks every model family shares: the point encoder, MLPs, latent helpers.
+
+Shapes: B scenes, N segments (padded), K points per segment, D latent width,
+R relations. A latent state is a dict of tensors whose first dim is B, so the
+planner and the trainer can index, stack and scatter it without knowing the
+family.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+
+from tamp.relations import RELATIONS
+
+Latent = dict[str, Tensor]
+
+
+def mlp(sizes: list[int], final_act: bool = False) -> nn.Sequential:
+    """Linear layers with ReLU between them (and after the last when ``final_act``)."""
+    layers: list[nn.Module] = []
+    for k in range(len(sizes) - 1):
+        layers.append(nn.Linear(sizes[k], sizes[k + 1]))
+        if k < len(sizes) - 2 or final_act:
+            layers.append(nn.ReLU())
+    return nn.Sequential(*layers)
+
+
+class PointConvSA(nn.Module):
+    """A PointConv-style set-abstraction level with density re-weighting.
+
+    Centroids are the first ``npoint`` input points (inputs are farthest-point
+    ordered, so any prefix is itself a farthest-point subset); ``npoint=None``
+    groups all points around their mean. Each neighbourhood's features are
+    weighted by an inverse-density scale (Gaussian kernel, ``bandwidth`` m) and
+    by a weight net of relative coordinates, then mixed by a linear layer.
+    """
+
+    def __init__(self, npoint: int | None, nsample: int, in_ch: int, out_ch: int, bandwidth: float, weight_ch: int = 16) -> None:
+        super().__init__()
+        self.npoint, self.nsample, self.bandwidth = npoint, nsample, bandwidth
+        self.weight_net = mlp([3, 8, weight_ch], final_act=True)
+        self.density_net = nn.Sequential(mlp([1, 8, 1]), nn.Sigmoid())
+        self.linear = nn.Linear((in_ch + 3) * weight_ch, out_ch)
+        self.norm = nn.LayerNorm(out_ch)
+
+    def forward(self, xyz: Tensor, feats: Tensor) -> tuple[Tensor, Tensor]:
+        # xyz (M, P, 3), feats (M, P, C) -> new_xyz (M, S, 3), new_feats (M, S, out)
+        m, p, _ = xyz.shape
+        d2 = torch.cdist(xyz, xyz).pow(2)  # (M, P, P)
+        density = torch.exp(-d2 / (2 * self.bandwidth**2)).mean(-1)  # (M, P)
+        inv_density = 1.0 / density.clamp_min(1e-6)  # (M, P)
+        if self.npoint is None:
+            new_xyz = xyz.mean(1, keepdim=True)  # (M, 1, 3)
+            idx = torch.arange(p, device=xyz.device).expand(m, 1, p)  # (M, 1, P)
+        else:
+            new_xyz = xyz[:, : self.npoint]  # (M, S, 3)
+            idx = d2[:, : self.npoint].topk(self.nsample, dim=-1, largest=False).indices  # (M, S, ns)
+        s, ns = idx.shape[1], idx.shape[2]
+        flat = idx.reshape(m, s * ns)  # (M, S*ns)
+        g_xyz = torch.gather(xyz, 1, flat[..., None].expand(-1, -1, 3)).reshape(m, s, ns, 3) - new_xyz[:, :, None]
+        g_feat = torch.gather(feats, 1, flat[..., None].expand(-1, -1, feats.shape[-1])).reshape(m, s, ns, -1)
+        g_dens = torch.gather(inv_density, 1, flat).reshape(m, s, ns, 1)  # (M, S, ns, 1)
+        g_dens = g_dens / g_dens.amax(dim=2, keepdim=True)
+        grouped = torch.cat([g_xyz, g_feat], dim=-1) * self.density_net(g_dens)  # (M, S, ns, C+3)
+        w = self.weight_net(g_xyz)  # (M, S, ns, Cw)
+        out = grouped.transpose(-1, -2) @ w  # (M, S, C+3, Cw)
+        out = torch.relu(self.norm(self.linear(out.reshape(m, s, -1))))  # (M, S, out)
+        return new_xyz, out
+
+
+class PointEncoder(nn.Module):
+    """E_p: three set-abstraction levels, K points -> one feature per segment.
+
+    Levels (points / neighbours / channels / bandwidth m): K/8/32/0.1 ->
+    K/2/16/64/0.2 -> all/128/0.4, the layout of the authors' release.
+    """
+
+    def __init__(self, out_ch: int = 128, k: int = 128) -> None:
+        super().__init__()
+        self.sa1 = PointConvSA(k, 8, 3, 32, 0.1)
+        self.sa2 = PointConvSA(max(k // 2, 8), 16, 32, 64, 0.2)
+        self.sa3 = PointConvSA(None, 0, 64, out_ch, 0.4)
+        self.out_ch = out_ch
+
+    def forward(self, points: Tensor, mask: Tensor) -> Tensor:
+        # points (B, N, K, 3), mask (B, N) -> (B, N, out_ch), zeros at padding
+        b, n, k, _ = points.shape
+        valid = points[mask]  # (M, K, 3) only real segments
+        xyz, f = self.sa1(valid, valid)
+        xyz, f = self.sa2(xyz, f)
+        _, f = self.sa3(xyz, f)  # (M, 1, out)
+        out = points.new_zeros(b, n, self.out_ch)
+        out[mask] = f[:, 0]
+        return out
+
+
+@dataclass
+class ModelConfig:
+    """Fields every model family has; families extend it. Saved with the weights."""
+
+    model: str = "erdt"
+    relations: tuple[str, ...] = RELATIONS
+    skills: dict[str, int] = field(default_factory=dict)  # skill name -> action encoding width
+    points: int = 128
+    max_segments: int = 16
+    movable_head: bool = True
+    pose_head: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["relations"] = list(self.relations)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "ModelConfig":
+        names = {f.name for f in fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(f"{cls.__name__}: unknown config keys {sorted(unknown)}")
+        d = dict(d)
+        if "relations" in d:
+            d["relations"] = tuple(d["relations"])
+        return cls(**d)
+
+
+class LatentModel(nn.Module):
+    """Interface of every family: encode, step (per-skill dynamics), decode.
+
+    Subclasses implement ``encode``, ``_dynamics``, ``relation_logits``,
+    ``movable_logits``, ``pose`` and ``latent_sq_error``.
+    """
+
+    config: ModelConfig
+
+    def encode(self, points: Tensor, mask: Tensor, ids: Tensor) -> Latent:
+        """points (B, N, K, 3) view frame, mask (B, N) bool, ids (B, N) long -> latent."""
+        raise NotImplementedError
+
+    def _dynamics(self, skill: str, latent: Latent, target: Tensor, action: Tensor) -> Latent:
+        raise NotImplementedError
+
+    def relation_logits(self, latent: Latent) -> Tensor:
+        """(B, N, N, R) logits; [b, i, j, k] is relation k of (segment i, segment j)."""
+        raise NotImplementedError
+
+    def movable_logits(self, latent: Latent) -> Tensor | None:
+        """(B, N) logits, or None for families without the environment head."""
+        raise NotImplementedError
+
+    def pose(self, latent: Latent) -> Tensor | None:
+        """(B, N, 9) position + 6D rotation, or None without a pose head."""
+        return None
+
+    def latent_sq_error(self, a: Latent, b: Latent, mask: Tensor) -> Tensor:
+        """(B,) mean squared difference over real segments (and their pairs)."""
+        raise NotImplementedError
+
+    def step(self, latent: Latent, skill_index: Tensor, target: Tensor, action: Tensor) -> Latent:
+        """One skill per scene: skill_index (B,) into config.skills order, target (B,), action (B, E_max)."""
+        names = list(self.config.skills)
+        out: Latent | None = None
+        for s, name in enumerate(names):
+            sel = (skill_index == s).nonzero(as_tuple=True)[0]
+            if sel.numel() == 0:
+                continue
+            part = self._dynamics(name, latent_index(latent, sel), target[sel], action[sel, : self.config.skills[name]])
+            if out is None:
+                out = {k: v.clone() for k, v in latent.items()}
+            for k, v in part.items():
+                out[k][sel] = v
+        if out is None:
+            raise ValueError("step() got an empty batch")
+        return out
+
+
+def latent_index(latent: Latent, idx: Tensor) -> Latent:
+    return {k: v[idx] for k, v in latent.items()}
+
+
+def latent_cat(latents: list[Latent]) -> Latent:
+    return {k: torch.cat([lt[k] for lt in latents]) for k in latents[0]}
+
+
+def pair_mask(mask: Tensor) -> Tensor:
+    """(B, N) -> (B, N, N): both segments real and i != j."""
+    n = mask.shape[1]
+    eye = torch.eye(n, dtype=torch.bool, device=mask.device)
+    return mask[:, :, None] & mask[:, None, :] & ~eye
+

@@ -1,0 +1,123 @@
+"""eRDTransformer (Huang et al.) and its transformer-family ablations.
+
+    tokens   = E_p(points) ++ Emb(id)                      (B, N, D), D = F + I
+    X_t      = TransformerEncoder(tokens, padding mask)    (B, N, D)
+    X_{t+1}  = X_t + Dyn_l([X_t ; Emb(id_target) ++ MLP(theta)])[:N]
+    relation = MLP(x_i ++ x_j) -> R logits;  movable = MLP(x_i) -> 1 logit
+
+``erdt-trans-dec`` adds a transformer before the readout; ``erdt-mlp-dyn``
+replaces the dynamics transformer by a per-token MLP (no interaction).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor, nn
+
+from tamp.models.common import Latent, LatentModel, ModelConfig, PointEncoder, mlp
+
+
+@dataclass
+class ERDTConfig(ModelConfig):
+    point_feature: int = 128
+    id_dim: int = 128
+    heads: int = 2
+    encoder_layers: int = 2
+    dynamics_layers: int = 2
+    ffn: int = 512
+    dropout: float = 0.0
+    decoder_hidden: int = 256
+    dynamics: str = "transformer"  # or "mlp"
+    decoder_layers: int = 0  # transformer layers before the readout (erdt-trans-dec)
+
+    @property
+    def width(self) -> int:
+        return self.point_feature + self.id_dim
+
+
+def _encoder(d: int, heads: int, ffn: int, layers: int, dropout: float) -> nn.TransformerEncoder:
+    layer = nn.TransformerEncoderLayer(d, heads, ffn, dropout=dropout, batch_first=True, norm_first=True)
+    return nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
+
+
+class ERDTransformer(LatentModel):
+    def __init__(self, config: ERDTConfig) -> None:
+        super().__init__()
+        self.config = config
+        c = config
+        d = c.width
+        if c.dynamics not in ("transformer", "mlp"):
+            raise ValueError(f"dynamics {c.dynamics!r} not 'transformer' or 'mlp'")
+        self.point_encoder = PointEncoder(c.point_feature, c.points)
+        self.id_embedding = nn.Embedding(c.max_segments, c.id_dim)
+        self.encoder = _encoder(d, c.heads, c.ffn, c.encoder_layers, c.dropout)
+        self.action_mlp = nn.ModuleDict({s: mlp([e, 128, c.point_feature]) for s, e in c.skills.items()})
+        if c.dynamics == "transformer":
+            self.dyn = nn.ModuleDict({s: _encoder(d, c.heads, c.ffn, c.dynamics_layers, c.dropout) for s in c.skills})
+            self.dyn_out = nn.ModuleDict({s: nn.Linear(d, d) for s in c.skills})
+        else:
+            self.dyn = nn.ModuleDict({s: mlp([2 * d + 1, c.ffn, c.ffn, d]) for s in c.skills})
+        self.readout = _encoder(d, c.heads, c.ffn, c.decoder_layers, c.dropout) if c.decoder_layers else None
+        self.relation_head = mlp([2 * d, c.decoder_hidden, c.decoder_hidden // 2, len(c.relations)])
+        self.movable_head = mlp([d, c.decoder_hidden // 2, 1]) if c.movable_head else None
+        self.pose_head = mlp([d, c.decoder_hidden // 2, 9]) if c.pose_head else None
+        for s in c.skills:  # dynamics start as the identity map: X_{t+1} = X_t
+            if c.dynamics == "transformer":
+                nn.init.zeros_(self.dyn_out[s].weight)
+                nn.init.zeros_(self.dyn_out[s].bias)
+            else:
+                nn.init.zeros_(self.dyn[s][-1].weight)
+                nn.init.zeros_(self.dyn[s][-1].bias)
+
+    def encode(self, points: Tensor, mask: Tensor, ids: Tensor) -> Latent:
+        feat = self.point_encoder(points, mask)  # (B, N, F)
+        tokens = torch.cat([feat, self.id_embedding(ids)], dim=-1)  # (B, N, D)
+        x = self.encoder(tokens, src_key_padding_mask=~mask)  # (B, N, D)
+        x = x * mask[..., None]
+        return {"x": x, "ids": ids, "mask": mask}
+
+    def _action_token(self, skill: str, latent: Latent, target: Tensor, action: Tensor) -> Tensor:
+        tid = latent["ids"].gather(1, target[:, None])[:, 0]  # (B,)
+        return torch.cat([self.id_embedding(tid), self.action_mlp[skill](action)], dim=-1)  # (B, D)
+
+    def _dynamics(self, skill: str, latent: Latent, target: Tensor, action: Tensor) -> Latent:
+        x, mask = latent["x"], latent["mask"]
+        a = self._action_token(skill, latent, target, action)  # (B, D)
+        if self.config.dynamics == "transformer":
+            seq = torch.cat([x, a[:, None]], dim=1)  # (B, N+1, D)
+            pad = torch.cat([~mask, mask.new_zeros(mask.shape[0], 1)], dim=1)  # (B, N+1)
+            delta = self.dyn_out[skill](self.dyn[skill](seq, src_key_padding_mask=pad)[:, :-1])  # (B, N, D)
+        else:
+            n = x.shape[1]
+            is_target = torch.zeros_like(mask, dtype=x.dtype)
+            is_target[torch.arange(x.shape[0]), target] = 1.0
+            inp = torch.cat([x, a[:, None].expand(-1, n, -1), is_target[..., None]], dim=-1)  # (B, N, 2D+1)
+            delta = self.dyn[skill](inp)  # (B, N, D)
+        return {"x": (x + delta) * mask[..., None], "ids": latent["ids"], "mask": mask}
+
+    def _readout(self, latent: Latent) -> Tensor:
+        x = latent["x"]
+        if self.readout is not None:
+            x = self.readout(x, src_key_padding_mask=~latent["mask"])
+        return x
+
+    def relation_logits(self, latent: Latent) -> Tensor:
+        x = self._readout(latent)
+        n = x.shape[1]
+        pairs = torch.cat([x[:, :, None].expand(-1, -1, n, -1), x[:, None].expand(-1, n, -1, -1)], dim=-1)  # (B, N, N, 2D)
+        return self.relation_head(pairs)  # (B, N, N, R)
+
+    def movable_logits(self, latent: Latent) -> Tensor | None:
+        if self.movable_head is None:
+            return None
+        return self.movable_head(self._readout(latent))[..., 0]  # (B, N)
+
+    def pose(self, latent: Latent) -> Tensor | None:
+        return None if self.pose_head is None else self.pose_head(self._readout(latent))  # (B, N, 9)
+
+    def latent_sq_error(self, a: Latent, b: Latent, mask: Tensor) -> Tensor:
+        err = ((a["x"] - b["x"]) ** 2).mean(-1)  # (B, N)
+        return (err * mask).sum(1) / mask.sum(1).clamp_min(1)
+

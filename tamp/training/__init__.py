@@ -1,0 +1,1 @@
+"""Training and evaluation: tensors from shards, losses, the loop, checkpoints, F1."""

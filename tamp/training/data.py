@@ -1,0 +1,169 @@
+"""Datasets as padded tensors for the models.
+
+The network's frame: the gravity-aligned camera ("view") frame of each
+episode (x right, y away from the camera, z up; see ``tamp.relations``),
+translated so that the centroid of the first observation's points is the
+origin. Points, pose labels and skill parameters are all expressed in it, so a
+model never sees world coordinates and transfers across viewpoints.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from tamp.data.dataset import iter_episodes
+from tamp.data.episode import EpisodeRecord
+from tamp.data.generate import load_manifest
+from tamp.geometry import quat_to_matrix
+from tamp.perception.pointcloud import PADDED
+from tamp.relations import RELATIONS
+from tamp.skills.registry import get_skill
+
+log = logging.getLogger(__name__)
+
+
+class DataError(ValueError):
+    """The data cannot feed this model (missing skill, other vocabulary, too many segments)."""
+
+
+@dataclass
+class SequenceData:
+    """S sequences of T steps with N (padded) segments and K points.
+
+    points (S, T+1, N, K, 3) float32; mask (S, N) bool; relations (S, T+1, N, N, R) uint8;
+    movable (S, N) bool; skill (S, T) long (index into ``skills``); target (S, T) long;
+    action (S, T, E) float32 encodings; pose (S, T+1, N, 9) float32 (view-frame position + 6D rotation);
+    episode (S,) long global episode number (for splits).
+    """
+
+    points: Tensor
+    mask: Tensor
+    relations: Tensor
+    movable: Tensor
+    skill: Tensor
+    target: Tensor
+    action: Tensor
+    pose: Tensor
+    episode: Tensor
+    skills: dict[str, int]
+    relation_names: tuple[str, ...]
+    sources: list[str]
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+    @property
+    def steps(self) -> int:
+        return int(self.skill.shape[1])
+
+    def subset(self, idx: Tensor) -> "SequenceData":
+        return SequenceData(
+            self.points[idx], self.mask[idx], self.relations[idx], self.movable[idx], self.skill[idx],
+            self.target[idx], self.action[idx], self.pose[idx], self.episode[idx], self.skills,
+            self.relation_names, self.sources,
+        )
+
+
+def episode_frame(ep: EpisodeRecord) -> tuple[np.ndarray, np.ndarray]:
+    """(rotation (3, 3), origin (3,)) of the network frame of one episode."""
+    rot = ep.view_rotation.astype(np.float64)
+    ok = ep.point_flags[0] != PADDED
+    pts = ep.points_world[0][ok].reshape(-1, 3) if ok.any() else ep.points_world[0].reshape(-1, 3)
+    return rot, pts.mean(0)
+
+
+def _six_d(quat: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """(..., 4) world quaternions -> (..., 6) first two columns of the view-frame rotation."""
+    r = rot @ quat_to_matrix(quat)  # (..., 3, 3)
+    return np.concatenate([r[..., :, 0], r[..., :, 1]], axis=-1)
+
+
+def load_sequences(dirs: list[str | Path], skills: dict[str, int] | None = None, max_segments: int = 16) -> SequenceData:
+    """Read dataset folders into one SequenceData.
+
+    ``skills`` fixes the skill order and encoding widths (a model's); by default
+    they come from the data in the order found. Raises DataError naming what
+    does not fit.
+    """
+    episodes: list[tuple[int, EpisodeRecord]] = []
+    found_skills: dict[str, int] = {}
+    for di, d in enumerate(dirs):
+        m = load_manifest(Path(d))
+        if m.get("relations") != list(RELATIONS):
+            raise DataError(f"{d}: relation vocabulary {m.get('relations')} differs from {list(RELATIONS)}")
+        for s in m["config"]["skills"]:
+            found_skills.setdefault(s, get_skill(s).encoding_dim)
+        episodes += [(di, ep) for ep in iter_episodes(d)]
+    if not episodes:
+        raise DataError(f"no episodes in {', '.join(map(str, dirs))}")
+    if skills is None:
+        skills = found_skills
+    missing = sorted(set(found_skills) - set(skills))
+    if missing:
+        raise DataError(f"data uses skill(s) {missing} that the model lacks (model skills: {sorted(skills)})")
+    steps = {ep.n_steps for _, ep in episodes}
+    if len(steps) != 1:
+        raise DataError(f"episodes have different step counts {sorted(steps)}; use datasets generated with one --steps")
+    t = steps.pop()
+    n = max(len(ep.names) for _, ep in episodes)
+    if n > max_segments:
+        raise DataError(f"scenes have up to {n} segments, more than the model's max_segments={max_segments}")
+    k = episodes[0][1].points_world.shape[2]
+    if any(ep.points_world.shape[2] != k for _, ep in episodes):
+        raise DataError("datasets use different points per segment")
+    s_count = len(episodes)
+    e_max = max(skills.values())
+    order = {name: i for i, name in enumerate(skills)}
+    pts = np.zeros((s_count, t + 1, n, k, 3), np.float32)
+    mask = np.zeros((s_count, n), bool)
+    rel = np.zeros((s_count, t + 1, n, n, len(RELATIONS)), np.uint8)
+    mov = np.zeros((s_count, n), bool)
+    sk = np.zeros((s_count, t), np.int64)
+    tg = np.zeros((s_count, t), np.int64)
+    act = np.zeros((s_count, t, e_max), np.float32)
+    pose = np.zeros((s_count, t + 1, n, 9), np.float32)
+    epi = np.zeros(s_count, np.int64)
+    skill_objs = {name: get_skill(name) for name in skills}
+    for s, (src, ep) in enumerate(episodes):
+        rot, origin = episode_frame(ep)
+        m = len(ep.names)
+        pts[s, :, :m] = (ep.points_world.astype(np.float64) - origin) @ rot.T
+        padded = ep.point_flags == PADDED
+        pts[s, :, :m][padded & (ep.n_visible == 0)] = 0.0
+        mask[s, :m] = True
+        rel[s, :, :m, :m] = ep.relations
+        mov[s, :m] = ep.movable
+        pose[s, :, :m, :3] = (ep.poses[..., :3].astype(np.float64) - origin) @ rot.T
+        pose[s, :, :m, 3:] = _six_d(ep.poses[..., 3:].astype(np.float64), rot)
+        for step in range(t):
+            name = ep.action_skill[step]
+            sk[s, step] = order[name]
+            tg[s, step] = ep.action_target[step]
+            obj = skill_objs[name]
+            theta = ep.action_params[step, : obj.dim].astype(np.float64)
+            act[s, step, : skills[name]] = obj.encode(obj.to_frame(theta, rot, origin))
+        epi[s] = ep.index + 1_000_000 * src  # unique across folders
+    return SequenceData(
+        torch.from_numpy(pts), torch.from_numpy(mask), torch.from_numpy(rel), torch.from_numpy(mov),
+        torch.from_numpy(sk), torch.from_numpy(tg), torch.from_numpy(act), torch.from_numpy(pose),
+        torch.from_numpy(epi), dict(skills), RELATIONS, [str(d) for d in dirs],
+    )
+
+
+def split_by_episode(data: SequenceData, val_fraction: float, seed: int) -> tuple[Tensor, Tensor]:
+    """Train and validation indices; whole episodes go to one side (seeded)."""
+    rng = np.random.default_rng(seed)
+    eps = np.unique(data.episode.numpy())
+    rng.shuffle(eps)
+    n_val = int(round(len(eps) * val_fraction))
+    if val_fraction > 0 and n_val == 0 and len(eps) > 1:
+        n_val = 1
+    val_eps = set(eps[:n_val].tolist())
+    is_val = np.array([e in val_eps for e in data.episode.numpy()])
+    return torch.from_numpy(np.nonzero(~is_val)[0]), torch.from_numpy(np.nonzero(is_val)[0])

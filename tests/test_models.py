@@ -1,0 +1,96 @@
+"""Model families: shapes, padding and permutation behaviour, dynamics, the registry."""
+
+import pytest
+import torch
+
+from tamp.models import MODELS, build_model, model_config
+from tamp.models.common import pair_mask
+
+SKILLS = {"push": 5, "pick_place": 5}
+SMALL = {"erdt": dict(point_feature=32, id_dim=32, ffn=64, decoder_hidden=64),
+         "gnn": dict(point_feature=32, node_dim=32, edge_dim=32, hidden=64, action_dim=16),
+         "mlp": dict(point_feature=32, pair_dim=32, hidden=64, action_dim=16)}
+
+
+def small(name, **kw):
+    fam = "erdt" if name.startswith("erdt") else ("mlp" if name == "mlp" else "gnn")
+    torch.manual_seed(0)
+    return build_model(model_config(name, skills=SKILLS, **SMALL[fam], **kw)).eval()
+
+
+def scene(b=2, n=4, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    pts = torch.randn(b, n, 128, 3, generator=g) * 0.03 + torch.randn(b, n, 1, 3, generator=g) * 0.3
+    return pts, torch.ones(b, n, dtype=torch.bool), torch.arange(n).expand(b, n)
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_shapes_and_heads(name):
+    m = small(name)
+    pts, mask, ids = scene()
+    lat = m.encode(pts, mask, ids)
+    assert m.relation_logits(lat).shape == (2, 4, 4, 8)
+    mv = m.movable_logits(lat)
+    assert (mv is None) == (name == "rdgnn") and (mv is None or mv.shape == (2, 4))
+    nxt = m.step(lat, torch.tensor([0, 1]), torch.tensor([1, 2]), torch.randn(2, 5))
+    assert set(nxt) == set(lat) and all(nxt[k].shape == lat[k].shape for k in lat)
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_padding_does_not_change_real_segments(name):
+    m = small(name)
+    pts, mask, ids = scene(b=1, n=3)
+    with torch.no_grad():
+        a = m.relation_logits(m.encode(pts, mask, ids))
+        pts4 = torch.cat([pts, torch.full((1, 1, 128, 3), 7.0)], dim=1)
+        mask4 = torch.tensor([[True, True, True, False]])
+        b = m.relation_logits(m.encode(pts4, mask4, torch.arange(4)[None]))
+    assert torch.allclose(a, b[:, :3, :3], atol=1e-5)
+
+
+def test_erdt_equivariant_to_segment_order():
+    m = small("erdt")
+    pts, mask, ids = scene(b=1, n=4)
+    perm = torch.tensor([2, 0, 3, 1])
+    with torch.no_grad():
+        a = m.relation_logits(m.encode(pts, mask, ids))
+        b = m.relation_logits(m.encode(pts[:, perm], mask, ids[:, perm]))  # same segments, same IDs, other order
+    assert torch.allclose(a[:, perm][:, :, perm], b, atol=1e-5)
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_dynamics_start_as_identity_and_mixed_batches_match(name):
+    m = small(name)
+    pts, mask, ids = scene(b=2)
+    with torch.no_grad():
+        lat = m.encode(pts, mask, ids)
+        same = m.step(lat, torch.tensor([0, 1]), torch.tensor([0, 1]), torch.randn(2, 5))
+        assert all(torch.allclose(same[k].float(), lat[k].float()) for k in lat)
+        for p in m.parameters():  # perturb so the dynamics do something
+            p.add_(torch.randn_like(p) * 0.05)
+        lat = m.encode(pts, mask, ids)
+        act = torch.randn(2, 5)
+        mixed = m.step(lat, torch.tensor([0, 1]), torch.tensor([1, 2]), act)
+        first = m.step({k: v[:1] for k, v in lat.items()}, torch.tensor([0]), torch.tensor([1]), act[:1])
+        second = m.step({k: v[1:] for k, v in lat.items()}, torch.tensor([1]), torch.tensor([2]), act[1:])
+    for k in lat:
+        if lat[k].is_floating_point():
+            assert torch.allclose(mixed[k][:1], first[k], atol=1e-5) and torch.allclose(mixed[k][1:], second[k], atol=1e-5)
+    assert not torch.allclose(mixed[next(k for k in lat if lat[k].is_floating_point())], lat[next(k for k in lat if lat[k].is_floating_point())])
+
+
+def test_pose_head_optional():
+    m = small("erdt", pose_head=True)
+    pts, mask, ids = scene()
+    assert m.pose(m.encode(pts, mask, ids)).shape == (2, 4, 9)
+    assert small("erdt").pose(small("erdt").encode(pts, mask, ids)) is None
+
+
+def test_unknown_model_named():
+    with pytest.raises(KeyError, match="unknown model 'transformer-xl'; known models: erdt"):
+        model_config("transformer-xl")
+
+
+def test_pair_mask():
+    pm = pair_mask(torch.tensor([[True, True, False]]))
+    assert pm.tolist() == [[[False, True, False], [True, False, False], [False, False, False]]]

@@ -1,0 +1,132 @@
+"""Training and evaluation end to end, checkpoints and their errors, resume, NaN stop, DDP."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from conftest import SMALL_ERDT
+from tamp.training.checkpoint import CheckpointError, load_checkpoint, resolve_checkpoint
+from tamp.training.data import DataError, load_sequences, split_by_episode
+from tamp.training.train import TrainConfig, TrainingError, evaluate, train
+
+
+def cfg(data, **kw):
+    base = dict(data=[str(data)], model="erdt", epochs=2, batch_size=4, lr=1e-3, val_fraction=0.34, model_overrides=dict(SMALL_ERDT))
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+def test_sequences_in_view_frame(tiny_table):
+    d = load_sequences([tiny_table])
+    assert len(d) == 6 and d.steps == 2 and list(d.skills) == ["push", "pick_place"]
+    assert d.points.shape[1:] == (3, d.mask.shape[1], 128, 3)
+    # the first observation's points are centred on the origin of the network frame
+    first = d.points[:, 0][d.mask]
+    assert first.reshape(-1, 3).mean(0).abs().max() < 0.3
+    tr, va = split_by_episode(d, 0.34, seed=0)
+    assert len(set(tr.tolist()) & set(va.tolist())) == 0 and len(tr) + len(va) == 6
+
+
+def test_train_then_eval_end_to_end(tiny_table, tmp_path):
+    out = tmp_path / "run"
+    metrics = train(cfg(tiny_table, epochs=3), out)
+    for f in ("train_config.json", "metrics.csv", "curves.png", "last/model.safetensors", "last/config.json", "best/config.json"):
+        assert (out / f).exists(), f
+    rows = (out / "metrics.csv").read_text().splitlines()
+    assert len(rows) == 4 and rows[0].startswith("epoch,loss")
+    losses = [float(r.split(",")[1]) for r in rows[1:]]
+    assert losses[-1] < losses[0]
+    assert 0.0 <= metrics["prediction_f1"] <= 1.0 and set(metrics["per_relation"]) >= {"left", "boundary"}
+    model, meta = load_checkpoint(out / "last")
+    assert meta["data"][0]["seed"] == 21 and meta["model"]["model"] == "erdt" and meta["epoch"] == 3
+    again = evaluate(model, load_sequences([tiny_table]))
+    assert set(again) >= {"prediction_f1", "detection_f1", "env_f1", "per_relation"}
+
+
+def test_training_is_deterministic_and_resumes(tiny_table, tmp_path):
+    train(cfg(tiny_table, epochs=2), tmp_path / "a")
+    train(cfg(tiny_table, epochs=1), tmp_path / "b")
+    train(cfg(tiny_table, epochs=2), tmp_path / "b", resume=True)
+    wa = load_checkpoint(tmp_path / "a" / "last")[0].state_dict()
+    wb = load_checkpoint(tmp_path / "b" / "last")[0].state_dict()
+    assert all(torch.allclose(wa[k], wb[k], atol=1e-6) for k in wa)
+    with pytest.raises(TrainingError, match="already holds a run"):
+        train(cfg(tiny_table, epochs=2), tmp_path / "a")
+    with pytest.raises(TrainingError, match="other settings"):
+        train(cfg(tiny_table, epochs=3, lr=5e-4), tmp_path / "a", resume=True)
+
+
+def test_nan_loss_stops_and_keeps_last_checkpoint(tiny_table, tmp_path, monkeypatch):
+    import tamp.training.train as tr
+
+    out = tmp_path / "nan"
+    train(cfg(tiny_table, epochs=1), out)
+    before = (out / "last" / "model.safetensors").read_bytes()
+    real = tr.compute_losses
+
+    def poisoned(*a, **k):
+        parts = real(*a, **k)
+        parts["total"] = parts["total"] * float("nan")
+        return parts
+
+    monkeypatch.setattr(tr, "compute_losses", poisoned)
+    with pytest.raises(TrainingError, match=r"non-finite loss .* epoch 2.*last good checkpoint is .*last"):
+        train(cfg(tiny_table, epochs=2), out, resume=True)
+    assert (out / "last" / "model.safetensors").read_bytes() == before
+
+
+def test_checkpoint_errors(tiny_table, tmp_path):
+    out = tmp_path / "c"
+    train(cfg(tiny_table, epochs=1, val_fraction=0.0), out)
+    ck = out / "last"
+    with pytest.raises(CheckpointError, match="holds model 'erdt', not 'ergnn'"):
+        load_checkpoint(ck, "ergnn")
+    bad = tmp_path / "vocab"
+    import shutil
+
+    shutil.copytree(ck, bad)
+    meta = json.loads((bad / "config.json").read_text())
+    meta["model"]["relations"] = ["left", "right"]
+    (bad / "config.json").write_text(json.dumps(meta))
+    with pytest.raises(CheckpointError, match="relation vocabulary"):
+        load_checkpoint(bad)
+    meta["model"]["relations"] = json.loads((ck / "config.json").read_text())["model"]["relations"]
+    meta["model"]["skills"]["teleport"] = 3
+    (bad / "config.json").write_text(json.dumps(meta))
+    with pytest.raises(CheckpointError, match="needs skill 'teleport'"):
+        load_checkpoint(bad)
+    trunc = tmp_path / "trunc"
+    shutil.copytree(ck, trunc)
+    w = trunc / "model.safetensors"
+    w.write_bytes(w.read_bytes()[:5000])
+    with pytest.raises(CheckpointError, match="truncated or corrupt"):
+        load_checkpoint(trunc)
+    with pytest.raises(CheckpointError, match="neither a folder nor a shipped name"):
+        resolve_checkpoint("no-such-checkpoint")
+
+
+def test_data_lacking_model_skill_is_an_error(tiny_table):
+    with pytest.raises(DataError, match=r"skill\(s\) \['pick_place', 'push'\] that the model lacks"):
+        load_sequences([tiny_table], skills={"nudge": 1})
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="torchrun with gloo tested on Linux")
+def test_ddp_two_processes_gloo(tiny_table, tmp_path):
+    out = tmp_path / "ddp"
+    code = (
+        "import sys; from tamp.training.train import TrainConfig, train; "
+        f"train(TrainConfig(data=[{str(tiny_table)!r}], epochs=1, batch_size=2, val_fraction=0.34, device='cpu', "
+        f"model_overrides={SMALL_ERDT!r}), {str(out)!r})"
+    )
+    script = tmp_path / "ddp_main.py"
+    script.write_text(code + "\n")
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    r = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2", str(script)],
+                       capture_output=True, text=True, timeout=600, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    meta = json.loads((out / "last" / "config.json").read_text())
+    assert meta["world_size"] == 2 and meta["epoch"] == 1
