@@ -94,3 +94,15 @@ def test_unknown_model_named():
 def test_pair_mask():
     pm = pair_mask(torch.tensor([[True, True, False]]))
     assert pm.tolist() == [[[False, True, False], [True, False, False], [False, False, False]]]
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_decoding_selected_pairs_matches_full(name):
+    m = small(name)
+    pts, mask, ids = scene()
+    with torch.no_grad():
+        lat = m.encode(pts, mask, ids)
+        full = m.relation_logits(lat)
+        pairs = torch.tensor([[1, 0], [3, 2], [0, 3]])
+        some = m.relation_logits(lat, pairs)
+    assert torch.allclose(some, full[:, pairs[:, 0], pairs[:, 1]], atol=1e-5)

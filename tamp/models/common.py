@@ -50,24 +50,26 @@ class PointConvSA(nn.Module):
     def forward(self, xyz: Tensor, feats: Tensor) -> tuple[Tensor, Tensor]:
         # xyz (M, P, 3), feats (M, P, C) -> new_xyz (M, S, 3), new_feats (M, S, out)
         m, p, _ = xyz.shape
-        d2 = torch.cdist(xyz, xyz).pow(2)  # (M, P, P)
-        density = torch.exp(-d2 / (2 * self.bandwidth**2)).mean(-1)  # (M, P)
-        inv_density = 1.0 / density.clamp_min(1e-6)  # (M, P)
+        sq = (xyz * xyz).sum(-1)  # (M, P)
+        d2 = (sq[:, :, None] + sq[:, None, :] - 2.0 * xyz @ xyz.transpose(1, 2)).clamp_min(0.0)  # (M, P, P)
         if self.npoint is None:
             new_xyz = xyz.mean(1, keepdim=True)  # (M, 1, 3)
             idx = torch.arange(p, device=xyz.device).expand(m, 1, p)  # (M, 1, P)
+            density = torch.exp(-d2 / (2 * self.bandwidth**2)).mean(-1)  # (M, P)
         else:
+            near = d2.topk(self.nsample, dim=-1, largest=False)  # every point's neighbourhood
+            # Gaussian kernel density from each point's own neighbourhood (m^-3 up to a constant)
+            density = torch.exp(-near.values / (2 * self.bandwidth**2)).mean(-1)  # (M, P)
             new_xyz = xyz[:, : self.npoint]  # (M, S, 3)
-            idx = d2[:, : self.npoint].topk(self.nsample, dim=-1, largest=False).indices  # (M, S, ns)
+            idx = near.indices[:, : self.npoint]  # (M, S, ns)
         s, ns = idx.shape[1], idx.shape[2]
         flat = idx.reshape(m, s * ns)  # (M, S*ns)
         g_xyz = torch.gather(xyz, 1, flat[..., None].expand(-1, -1, 3)).reshape(m, s, ns, 3) - new_xyz[:, :, None]
         g_feat = torch.gather(feats, 1, flat[..., None].expand(-1, -1, feats.shape[-1])).reshape(m, s, ns, -1)
-        g_dens = torch.gather(inv_density, 1, flat).reshape(m, s, ns, 1)  # (M, S, ns, 1)
-        g_dens = g_dens / g_dens.amax(dim=2, keepdim=True)
-        grouped = torch.cat([g_xyz, g_feat], dim=-1) * self.density_net(g_dens)  # (M, S, ns, C+3)
-        w = self.weight_net(g_xyz)  # (M, S, ns, Cw)
-        out = grouped.transpose(-1, -2) @ w  # (M, S, C+3, Cw)
+        inv = torch.gather(1.0 / density.clamp_min(1e-6), 1, flat).reshape(m, s, ns, 1)  # (M, S, ns, 1)
+        scale = self.density_net(inv / inv.amax(dim=2, keepdim=True))  # (M, S, ns, 1)
+        w = self.weight_net(g_xyz) * scale  # (M, S, ns, Cw): density folded into the weights
+        out = torch.cat([g_xyz.transpose(-1, -2) @ w, g_feat.transpose(-1, -2) @ w], dim=2)  # (M, S, C+3, Cw)
         out = torch.relu(self.norm(self.linear(out.reshape(m, s, -1))))  # (M, S, out)
         return new_xyz, out
 
@@ -143,8 +145,11 @@ class LatentModel(nn.Module):
     def _dynamics(self, skill: str, latent: Latent, target: Tensor, action: Tensor) -> Latent:
         raise NotImplementedError
 
-    def relation_logits(self, latent: Latent) -> Tensor:
-        """(B, N, N, R) logits; [b, i, j, k] is relation k of (segment i, segment j)."""
+    def relation_logits(self, latent: Latent, pairs: Tensor | None = None) -> Tensor:
+        """(B, N, N, R) logits; [b, i, j, k] is relation k of (segment i, segment j).
+
+        With ``pairs`` (P, 2) of (i, j) indices: only those, (B, P, R).
+        """
         raise NotImplementedError
 
     def movable_logits(self, latent: Latent) -> Tensor | None:

@@ -21,14 +21,18 @@ from tamp.models.common import Latent, LatentModel, ModelConfig, PointEncoder, m
 
 @dataclass
 class ERDTConfig(ModelConfig):
-    point_feature: int = 128
-    id_dim: int = 128
+    """Token width is ``point_feature + id_dim``. The authors' release uses 128 + 128
+    and a 512-wide feed-forward; our defaults halve the width so that the
+    planner's batched rollouts stay within their time budget on a CPU."""
+
+    point_feature: int = 64
+    id_dim: int = 64
     heads: int = 2
     encoder_layers: int = 2
     dynamics_layers: int = 2
-    ffn: int = 512
+    ffn: int = 256
     dropout: float = 0.0
-    decoder_hidden: int = 256
+    decoder_hidden: int = 128
     dynamics: str = "transformer"  # or "mlp"
     decoder_layers: int = 0  # transformer layers before the readout (erdt-trans-dec)
 
@@ -53,7 +57,7 @@ class ERDTransformer(LatentModel):
         self.point_encoder = PointEncoder(c.point_feature, c.points)
         self.id_embedding = nn.Embedding(c.max_segments, c.id_dim)
         self.encoder = _encoder(d, c.heads, c.ffn, c.encoder_layers, c.dropout)
-        self.action_mlp = nn.ModuleDict({s: mlp([e, 128, c.point_feature]) for s, e in c.skills.items()})
+        self.action_mlp = nn.ModuleDict({s: mlp([e, c.point_feature, c.point_feature]) for s, e in c.skills.items()})
         if c.dynamics == "transformer":
             self.dyn = nn.ModuleDict({s: _encoder(d, c.heads, c.ffn, c.dynamics_layers, c.dropout) for s in c.skills})
             self.dyn_out = nn.ModuleDict({s: nn.Linear(d, d) for s in c.skills})
@@ -103,11 +107,13 @@ class ERDTransformer(LatentModel):
             x = self.readout(x, src_key_padding_mask=~latent["mask"])
         return x
 
-    def relation_logits(self, latent: Latent) -> Tensor:
+    def relation_logits(self, latent: Latent, pairs: Tensor | None = None) -> Tensor:
         x = self._readout(latent)
+        if pairs is not None:  # only the asked (i, j): (B, P, R)
+            return self.relation_head(torch.cat([x[:, pairs[:, 0]], x[:, pairs[:, 1]]], dim=-1))
         n = x.shape[1]
-        pairs = torch.cat([x[:, :, None].expand(-1, -1, n, -1), x[:, None].expand(-1, n, -1, -1)], dim=-1)  # (B, N, N, 2D)
-        return self.relation_head(pairs)  # (B, N, N, R)
+        both = torch.cat([x[:, :, None].expand(-1, -1, n, -1), x[:, None].expand(-1, n, -1, -1)], dim=-1)  # (B, N, N, 2D)
+        return self.relation_head(both)  # (B, N, N, R)
 
     def movable_logits(self, latent: Latent) -> Tensor | None:
         if self.movable_head is None:

@@ -88,9 +88,11 @@ class RelationalGNN(LatentModel):
     def _decoded(self, latent: Latent) -> tuple[Tensor, Tensor]:
         return self.decoder(latent["v"], latent["e"], latent["mask"])
 
-    def relation_logits(self, latent: Latent) -> Tensor:
+    def relation_logits(self, latent: Latent, pairs: Tensor | None = None) -> Tensor:
         _, e = self._decoded(latent)
-        return self.relation_head(e)  # (B, N, N, R)
+        if pairs is not None:
+            e = e[:, pairs[:, 0], pairs[:, 1]]  # (B, P, De)
+        return self.relation_head(e)  # (B, N, N, R) or (B, P, R)
 
     def movable_logits(self, latent: Latent) -> Tensor | None:
         if self.movable_head is None:

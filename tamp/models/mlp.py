@@ -58,8 +58,9 @@ class PairwiseMLP(LatentModel):
         pm = pair_mask(mask).to(f.dtype)[..., None]
         return {"f": (f + df) * mask[..., None], "z": (z + dz) * pm, "mask": mask}
 
-    def relation_logits(self, latent: Latent) -> Tensor:
-        return self.relation_head(latent["z"])
+    def relation_logits(self, latent: Latent, pairs: Tensor | None = None) -> Tensor:
+        z = latent["z"] if pairs is None else latent["z"][:, pairs[:, 0], pairs[:, 1]]
+        return self.relation_head(z)
 
     def movable_logits(self, latent: Latent) -> Tensor | None:
         return None if self.movable_head is None else self.movable_head(latent["f"])[..., 0]
