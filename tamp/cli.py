@@ -20,6 +20,54 @@ console = Console()
 err_console = Console(stderr=True)
 
 
+class _LineProgress:
+    """Progress for logs and pipes: a plain line now and then instead of a live bar."""
+
+    def __init__(self, every_s: float = 20.0) -> None:
+        self.every_s = every_s
+        self.tasks: dict[int, dict] = {}
+        self.last = 0.0
+
+    def __enter__(self) -> "_LineProgress":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for t in self.tasks.values():
+            self._emit(t)
+
+    def add_task(self, description: str, total: float | None = None, **fields: object) -> int:
+        self.tasks[len(self.tasks)] = {"description": description, "total": total, "completed": 0, "t0": time.perf_counter(), **fields}
+        return len(self.tasks) - 1
+
+    def update(self, task: int, advance: float = 0, completed: float | None = None, description: str | None = None, **fields: object) -> None:
+        t = self.tasks[task]
+        changed = description is not None and description.split(" loss")[0] != t["description"].split(" loss")[0]
+        if changed:
+            self._emit(t)
+        t["completed"] = completed if completed is not None else t["completed"] + advance
+        if description is not None:
+            t["description"] = description
+        t.update(fields)
+        if time.perf_counter() - self.last >= self.every_s:
+            self._emit(t)
+
+    def _emit(self, t: dict) -> None:
+        self.last = time.perf_counter()
+        extra = ", ".join(f"{k} {v:.1f}" if isinstance(v, float) else f"{k} {v}" for k, v in t.items() if k not in ("description", "total", "completed", "t0"))
+        total = "" if t["total"] is None else f"/{t['total']:g}"
+        print(f"{t['description']}: {t['completed']:g}{total}{', ' + extra if extra else ''} ({time.perf_counter() - t['t0']:.0f} s)", file=sys.stderr, flush=True)
+
+
+def _progress(unit: str, *fields: str):
+    """A rich progress bar on a terminal, plain periodic lines otherwise."""
+    if not err_console.is_terminal:
+        return _LineProgress()
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    return Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn(unit), *(TextColumn(f) for f in fields),
+                    TimeElapsedColumn(), TimeRemainingColumn(), console=err_console)
+
+
 def _error_line(message: str) -> None:
     """One plain line on stderr (never wrapped, so scripts and people can grep it)."""
     print(f"tamp: error: {message}", file=sys.stderr, flush=True)
@@ -143,6 +191,14 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--json", type=Path, default=None, help="also write the results here")
     e.set_defaults(func=cmd_eval)
 
+    sp = sub.add_parser("ship", help="copy a run's checkpoint to checkpoints/NAME with a model card from a test evaluation")
+    sp.add_argument("run", type=Path, help="run folder (runs/NAME)")
+    sp.add_argument("--name", required=True, help="shipped name, e.g. erdt-shelf")
+    sp.add_argument("--test", type=Path, nargs="+", required=True, help="held-out test dataset(s)")
+    sp.add_argument("--which", choices=("best", "last"), default="best")
+    sp.add_argument("--dest", type=Path, default=Path("checkpoints"))
+    sp.set_defaults(func=cmd_ship)
+
     s = sub.add_parser("scene", help="render one scene: RGB with labels beside the segmented cloud")
     _add_scene_family(s)
     s.add_argument("--seed", type=_nonneg("--seed"), default=0)
@@ -170,18 +226,12 @@ def _config(args: argparse.Namespace):
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-
     from tamp.data.generate import generate
 
     cfg = _config(args)
     t0 = time.perf_counter()
     counts = {"transitions": 0}
-    with Progress(
-        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("episodes"),
-        TextColumn("{task.fields[transitions]} transitions, {task.fields[rate]:.1f}/s"),
-        TimeElapsedColumn(), TimeRemainingColumn(), console=err_console, transient=False,
-    ) as bar:
+    with _progress("episodes", "{task.fields[transitions]} transitions, {task.fields[rate]:.1f}/s") as bar:
         task = bar.add_task(f"generate {cfg.domain}", total=args.episodes, transitions=0, rate=0.0)
 
         def progress(episodes: int, transitions: int) -> None:
@@ -266,8 +316,6 @@ def _overrides(items: list[str]) -> dict:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-
     from tamp.models import MODELS
     from tamp.training.train import TrainConfig, train
 
@@ -278,8 +326,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         lr=args.lr, seed=args.seed, val_fraction=args.val_fraction, latent_weight=0.0 if args.no_latent_loss else 1.0,
         pose_loss=args.pose_loss, device=args.device, model_overrides=_overrides(args.overrides),
     )
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("batches"),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=err_console) as bar:
+    with _progress("batches") as bar:
         task = bar.add_task("loading data", total=None)
 
         def progress(desc: str, done: int, total: int) -> None:
@@ -321,6 +368,15 @@ def cmd_eval(args: argparse.Namespace) -> int:
     if args.json is not None:
         atomic_write_json(args.json, {"data": [str(d) for d in args.data], "models": results})
         print(f"wrote {args.json}")
+    return 0
+
+
+def cmd_ship(args: argparse.Namespace) -> int:
+    from tamp.training.ship import ship
+
+    m = ship(args.run, args.name, [str(t) for t in args.test], dest_root=args.dest, which=args.which)
+    env = "n/a" if m["env_f1"] is None else f"{m['env_f1']:.3f}"
+    print(f"shipped {args.dest / args.name}: test prediction F1 {m['prediction_f1']:.3f}, detection F1 {m['detection_f1']:.3f}, env F1 {env}")
     return 0
 
 

@@ -130,3 +130,18 @@ def test_ddp_two_processes_gloo(tiny_table, tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     meta = json.loads((out / "last" / "config.json").read_text())
     assert meta["world_size"] == 2 and meta["epoch"] == 1
+
+
+def test_ship_writes_checkpoint_and_card(tiny_table, tmp_path):
+    from tamp.training.ship import ship
+
+    run = tmp_path / "run"
+    train(cfg(tiny_table, epochs=1), run)
+    m = ship(run, "erdt-tiny", [str(tiny_table)], dest_root=tmp_path / "checkpoints")
+    dest = tmp_path / "checkpoints" / "erdt-tiny"
+    assert {p.name for p in dest.iterdir()} == {"model.safetensors", "config.json", "MODEL_CARD.md"}
+    card = (dest / "MODEL_CARD.md").read_text()
+    assert f"{m['prediction_f1']:.3f}" in card and "tamp generate --domain table --episodes 6 --steps 2 --seed 21" in card
+    assert "tamp train --data" in card and "--set point_feature=32" in card
+    model, meta = load_checkpoint(dest)
+    assert meta["test_metrics"]["prediction_f1"] == m["prediction_f1"]

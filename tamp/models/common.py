@@ -34,7 +34,8 @@ class PointConvSA(nn.Module):
 
     Centroids are the first ``npoint`` input points (inputs are farthest-point
     ordered, so any prefix is itself a farthest-point subset); ``npoint=None``
-    groups all points around their mean. Each neighbourhood's features are
+    groups all points and, as in PointConv's group-all level, feeds their
+    absolute coordinates (the segment's place in the scene) to the weight net. Each neighbourhood's features are
     weighted by an inverse-density scale (Gaussian kernel, ``bandwidth`` m) and
     by a weight net of relative coordinates, then mixed by a linear layer.
     """
@@ -64,7 +65,9 @@ class PointConvSA(nn.Module):
             idx = near.indices[:, : self.npoint]  # (M, S, ns)
         s, ns = idx.shape[1], idx.shape[2]
         flat = idx.reshape(m, s * ns)  # (M, S*ns)
-        g_xyz = torch.gather(xyz, 1, flat[..., None].expand(-1, -1, 3)).reshape(m, s, ns, 3) - new_xyz[:, :, None]
+        g_xyz = torch.gather(xyz, 1, flat[..., None].expand(-1, -1, 3)).reshape(m, s, ns, 3)
+        if self.npoint is not None:  # local levels see offsets; the last level keeps absolute positions
+            g_xyz = g_xyz - new_xyz[:, :, None]
         g_feat = torch.gather(feats, 1, flat[..., None].expand(-1, -1, feats.shape[-1])).reshape(m, s, ns, -1)
         inv = torch.gather(1.0 / density.clamp_min(1e-6), 1, flat).reshape(m, s, ns, 1)  # (M, S, ns, 1)
         scale = self.density_net(inv / inv.amax(dim=2, keepdim=True))  # (M, S, ns, 1)

@@ -1,0 +1,142 @@
+"""Shipping a trained checkpoint: copy it to ``checkpoints/NAME`` and write its model card.
+
+The card is generated from what the run recorded (data manifests, training
+config, timing, hardware) and from a fresh evaluation on held-out test data,
+with the exact commands that reproduce each step.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+from tamp.data.generate import load_manifest
+from tamp.training.checkpoint import CONFIG, WEIGHTS, load_checkpoint, read_config
+from tamp.training.data import load_sequences
+from tamp.training.train import TrainConfig, evaluate
+
+PAPER = {"prediction_f1": 0.917, "detection_f1": 0.959, "env_f1": 1.000}
+
+
+def generate_command(manifest: dict[str, Any], out: str) -> str:
+    """The ``tamp generate`` command line that recreates a dataset from its manifest."""
+    c = manifest["config"]
+    parts = [
+        "tamp generate", f"--domain {c['domain']}", f"--episodes {manifest['episodes']}", f"--steps {c['steps']}",
+        f"--seed {manifest['seed']}", f"--shard-size {manifest['shard_size']}", "--workers 2",
+    ]
+    if c["skills"] != ["push", "pick_place"]:
+        parts.append(f"--skills {','.join(c['skills'])}")
+    if c["viewpoint"] != "train":
+        parts.append(f"--viewpoint {c['viewpoint']}")
+    if c["shapes"] != "cuboid":
+        parts.append(f"--shapes {c['shapes']}")
+    if c["table_shapes"] != ["rect"]:
+        parts.append(f"--table-shapes {','.join(c['table_shapes'])}")
+    if c["n_boards"] != 2:
+        parts.append(f"--boards {c['n_boards']}")
+    if c["varied_boards"]:
+        parts.append("--varied-boards")
+    if (c["image_width"], c["image_height"]) != (320, 240):
+        parts.append(f"--image {c['image_width']}x{c['image_height']}")
+    if c["points_per_segment"] != 128:
+        parts.append(f"--points {c['points_per_segment']}")
+    if c["min_points"] != 20:
+        parts.append(f"--min-points {c['min_points']}")
+    if not c["carry_out_of_view"]:
+        parts.append("--no-carry")
+    parts.append(f"--out {out}")
+    return " ".join(parts)
+
+
+def train_command(cfg: TrainConfig, out: str) -> str:
+    parts = ["tamp train", "--data " + " ".join(cfg.data), f"--model {cfg.model}", f"--epochs {cfg.epochs}",
+             f"--batch-size {cfg.batch_size}", f"--lr {cfg.lr:g}", f"--seed {cfg.seed}"]
+    if cfg.val_fraction != 0.1:
+        parts.append(f"--val-fraction {cfg.val_fraction:g}")
+    if cfg.latent_weight == 0:
+        parts.append("--no-latent-loss")
+    if cfg.pose_loss:
+        parts.append("--pose-loss")
+    parts += [f"--set {k}={json.dumps(v)}" for k, v in cfg.model_overrides.items()]
+    parts.append(f"--out {out}")
+    return " ".join(parts)
+
+
+def ship(run: str | Path, name: str, test: list[str], dest_root: str | Path = "checkpoints", which: str = "best") -> dict[str, Any]:
+    """Copy ``run/which`` to ``dest_root/name``, evaluate it on ``test`` and write MODEL_CARD.md."""
+    run = Path(run)
+    src = run / which
+    meta = read_config(src)
+    cfg = TrainConfig(**json.loads((run / "train_config.json").read_text()))
+    model, _ = load_checkpoint(src)
+    data = load_sequences(test, skills=model.config.skills, max_segments=model.config.max_segments)
+    metrics = evaluate(model, data)
+    dest = Path(dest_root) / name
+    tmp = dest.with_name(dest.name + ".tmp")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    shutil.copy2(src / WEIGHTS, tmp / WEIGHTS)
+    meta["test_metrics"] = metrics
+    meta["test_data"] = [str(t) for t in test]
+    (tmp / CONFIG).write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+    size_mb = (tmp / WEIGHTS).stat().st_size / 1e6
+    (tmp / "MODEL_CARD.md").write_text(model_card(name, run, meta, cfg, metrics, test, size_mb))
+    if dest.exists():
+        shutil.rmtree(dest)
+    tmp.rename(dest)
+    return metrics
+
+
+def model_card(name: str, run: Path, meta: dict[str, Any], cfg: TrainConfig, metrics: dict[str, Any], test: list[str], size_mb: float) -> str:
+    m = meta["model"]
+    lines = [
+        f"# {name}",
+        "",
+        f"Model `{m['model']}` for the relation vocabulary `{' '.join(m['relations'])}` and skills "
+        f"{', '.join(f'`{s}`' for s in m['skills'])}; weights `{WEIGHTS}` ({size_mb:.1f} MB), config `{CONFIG}`.",
+        f"Load with `tamp eval --checkpoint {name} ...` or `tamp.training.checkpoint.load_checkpoint('{name}')`.",
+        "",
+        "## Results on held-out test data",
+        "",
+        f"Test data ({metrics['transitions']} transitions, generated with a seed never used for training): "
+        + ", ".join(f"`{t}`" for t in test),
+        "",
+        "| metric | this model | paper (eRDTransformer) |",
+        "| --- | ---: | ---: |",
+    ]
+    for key, label in (("prediction_f1", "prediction F1"), ("detection_f1", "detection F1"), ("env_f1", "env detection F1")):
+        v = metrics[key]
+        lines.append(f"| {label} | {'n/a' if v is None else f'{v:.3f}'} | {PAPER[key]:.3f} |")
+    lines += ["", "Per relation (prediction / detection):", "", "| relation | prediction F1 | detection F1 |", "| --- | ---: | ---: |"]
+    for rel, v in metrics["per_relation"].items():
+        lines.append(f"| {rel} | {v['prediction']:.3f} | {v['detection']:.3f} |")
+    lines += [
+        "",
+        "F1 pools every (ordered pair, relation) decision at threshold 0.5; env detection F1 takes the fixed",
+        "(environment) segments as the positive class. Definitions: `tamp/training/metrics.py`.",
+        "",
+        "## Training",
+        "",
+        f"- data: " + "; ".join(f"`{d['path']}` ({d['domain']}, {d['episodes']} episodes, {d['transitions']} transitions, seed {d['seed']})" for d in meta["data"]),
+        f"- epochs: {meta['epoch']} of {cfg.epochs} (the checkpoint with the best validation score), batch size {cfg.batch_size}, Adam lr {cfg.lr:g}, seed {cfg.seed}, validation split {cfg.val_fraction:g} of episodes",
+        f"- training time: {meta['training_time_s'] / 60:.1f} min on {meta['hardware']} (world size {meta.get('world_size', 1)})",
+        f"- hyperparameters: " + ", ".join(f"{k}={v}" for k, v in sorted(m.items()) if k not in ("relations", "skills", "model")),
+        f"- code version: {meta['code_version']}",
+        "",
+        "## Reproduce",
+        "",
+        "```",
+    ]
+    for d in meta["data"]:
+        lines.append(generate_command(load_manifest(Path(d["path"])), d["path"]))
+    for t in test:
+        lines.append(generate_command(load_manifest(Path(t)), t))
+    lines.append(train_command(cfg, str(run)))
+    lines.append(f"tamp ship {run} --name {name} --test {' '.join(test)}")
+    lines.append(f"tamp eval --checkpoint {name} --data {' '.join(test)}")
+    lines += ["```", ""]
+    return "\n".join(lines)
