@@ -84,11 +84,13 @@ class PointEncoder(nn.Module):
     K/2/16/64/0.2 -> all/128/0.4, the layout of the authors' release.
     """
 
-    def __init__(self, out_ch: int = 128, k: int = 128) -> None:
+    def __init__(self, out_ch: int = 128, k: int = 128, box_features: bool = True) -> None:
         super().__init__()
         self.sa1 = PointConvSA(k, 8, 3, 32, 0.1)
         self.sa2 = PointConvSA(max(k // 2, 8), 16, 32, 64, 0.2)
         self.sa3 = PointConvSA(None, 0, 64, out_ch, 0.4)
+        # Our addition: the observed points' centroid and extent, which the relation rules are made of.
+        self.box_mlp = mlp([9, out_ch, out_ch]) if box_features else None
         self.out_ch = out_ch
 
     def forward(self, points: Tensor, mask: Tensor) -> Tensor:
@@ -98,8 +100,12 @@ class PointEncoder(nn.Module):
         xyz, f = self.sa1(valid, valid)
         xyz, f = self.sa2(xyz, f)
         _, f = self.sa3(xyz, f)  # (M, 1, out)
+        f = f[:, 0]  # (M, out)
+        if self.box_mlp is not None:
+            stats = torch.cat([valid.mean(1), valid.amin(1), valid.amax(1)], dim=-1)  # (M, 9)
+            f = f + self.box_mlp(stats)
         out = points.new_zeros(b, n, self.out_ch)
-        out[mask] = f[:, 0]
+        out[mask] = f
         return out
 
 
@@ -114,6 +120,7 @@ class ModelConfig:
     max_segments: int = 16
     movable_head: bool = True
     pose_head: bool = False
+    box_features: bool = True  # add centroid/min/max of the observed points to E_p (off: the paper's E_p)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
