@@ -31,9 +31,10 @@ class _LineProgress:
     def __enter__(self) -> "_LineProgress":
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        for t in self.tasks.values():
-            self._emit(t)
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        if exc_type is None:  # on an error, the error line is all the user sees
+            for t in self.tasks.values():
+                self._emit(t)
 
     def add_task(self, description: str, total: float | None = None, **fields: object) -> int:
         self.tasks[len(self.tasks)] = {"description": description, "total": total, "completed": 0, "t0": time.perf_counter(), **fields}
