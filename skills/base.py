@@ -123,6 +123,24 @@ class Skill(ABC):
         lo, hi = self.bounds()
         return np.clip(theta, lo, hi)
 
+    def propose(self, geometry: Any, target: int, rng: np.random.Generator, n: int) -> np.ndarray:
+        """(n, P) world-frame parameters for the planner's first CEM iteration.
+
+        ``geometry`` (:class:`tamp.observation.Geometry`) holds the boxes of the
+        perceived (or imagined) segments, so proposals need no simulator. The
+        default draws uniformly within the bounds; skills override it to aim
+        at the scene.
+        """
+        lo, hi = self.bounds()
+        return rng.uniform(lo, hi, size=(n, self.dim))
+
+    def imagine(self, geometry: Any, target: int, theta: np.ndarray) -> Any:
+        """Geometry after the skill, roughly, for the next step's proposals (default: unchanged).
+
+        Only proposals use it; the learned dynamics decide what happens.
+        """
+        return geometry
+
     def describe(self) -> dict[str, Any]:
         """JSON-able layout of the skill (saved in manifests and checkpoints)."""
         return {

@@ -88,6 +88,35 @@ class PickPlace(Skill):
                 return theta
         return self.clip(theta)
 
+    def propose(self, geometry, target: int, rng: np.random.Generator, n: int) -> np.ndarray:
+        """Place the target on some other segment's top: x, y inside its box, z resting on it."""
+        lo, hi = self.bounds()
+        carried = {target, *geometry.resting_on(target)}
+        supports = [j for j in range(len(geometry.names)) if j not in carried]
+        if not supports:
+            return super().propose(geometry, target, rng, n)
+        half_h = 0.5 * float(geometry.hi[target, 2] - geometry.lo[target, 2])
+        pick = rng.integers(len(supports), size=n)
+        theta = np.empty((n, self.dim))
+        for m in range(n):
+            j = supports[int(pick[m])]
+            a, b = geometry.lo[j], geometry.hi[j]
+            inset = np.minimum(0.03, 0.25 * (b[:2] - a[:2]))
+            theta[m, :2] = rng.uniform(a[:2] + inset, b[:2] - inset)
+            theta[m, 2] = b[2] + half_h + 0.005
+        theta[:, 3] = rng.uniform(-np.pi, np.pi, size=n)
+        return np.clip(theta, lo, hi)
+
+    def imagine(self, geometry, target: int, theta: np.ndarray):
+        """The target's box (and what rests on it) moves to the placement."""
+        g = geometry.copy()
+        c = 0.5 * (geometry.lo[target] + geometry.hi[target])
+        d = np.asarray(theta[:3], dtype=np.float64) - c
+        for k in [target, *geometry.resting_on(target)]:
+            g.lo[k] += d
+            g.hi[k] += d
+        return g
+
     def execute(self, world: World, target: int, theta: np.ndarray) -> SkillOutcome:
         self.check_target(world, target)
         x, y, z, yaw = self.validate(theta)

@@ -85,6 +85,22 @@ class Push(Skill):
                 return theta
         return theta
 
+    def propose(self, geometry, target: int, rng: np.random.Generator, n: int) -> np.ndarray:
+        """Contact near the middle, any direction, any length."""
+        theta = super().propose(geometry, target, rng, n)
+        theta[:, 0] = rng.uniform(0.2, 0.8, size=n)
+        theta[:, 1] = np.clip(rng.normal(0.0, 0.01, size=n), -0.03, 0.03)
+        return theta
+
+    def imagine(self, geometry, target: int, theta: np.ndarray):
+        """The target and what rests on it slide by ``length`` along ``direction``."""
+        g = geometry.copy()
+        d = float(theta[3]) * np.array([np.cos(theta[2]), np.sin(theta[2]), 0.0])
+        for k in [target, *geometry.resting_on(target)]:
+            g.lo[k] += d
+            g.hi[k] += d
+        return g
+
     def execute(self, world: World, target: int, theta: np.ndarray) -> SkillOutcome:
         self.check_target(world, target)
         start, end, q = self.start_and_end(world, target, theta)

@@ -17,6 +17,8 @@ from rich.table import Table
 from tamp import __version__
 
 console = Console()
+if not console.is_terminal:  # logs and pipes: wide tables rather than wrapped cells
+    console = Console(width=160)
 err_console = Console(stderr=True)
 
 
@@ -207,7 +209,35 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--png", type=Path, default=None, help="write the picture here")
     s.add_argument("--gui", action="store_true", help="open the pybullet GUI (needs a display)")
     s.set_defaults(func=cmd_scene)
+
+    pl = sub.add_parser("plan", help="plan a goal conjunction from a PDDL problem (exit 0 solved, 2 no plan, 1 bad input)")
+    _add_problem_args(pl)
+    pl.add_argument("--timeout", type=float, default=60.0, help="seconds; returns the best partial plan when reached")
+    pl.add_argument("--max-depth", type=_positive("--max-depth"), default=3, help="longest plan tried (iterative deepening)")
+    pl.add_argument("--samples", type=_positive("--samples"), default=200, help="CEM samples per (skill, segment) and iteration")
+    pl.add_argument("--iterations", type=_positive("--iterations"), default=2, help="CEM iterations")
+    pl.add_argument("--elites", type=_positive("--elites"), default=3, help="CEM elites per (skill, segment)")
+    pl.add_argument("--threshold", type=float, default=0.5, help="a literal holds when its probability exceeds this")
+    pl.add_argument("--no-prune", action="store_true", help="keep segments the movable head calls immobile (ablation)")
+    pl.add_argument("--execute", action="store_true", help="run the plan in simulation and judge it by ground truth")
+    pl.add_argument("--json", type=Path, default=None, help="write the plan and its probabilities here")
+    pl.set_defaults(func=cmd_plan)
+
+    gr = sub.add_parser("ground", help="print the perceived state as PDDL :init facts with their probabilities")
+    _add_problem_args(gr)
+    gr.add_argument("--min-p", type=float, default=0.5, help="print facts at least this probable")
+    gr.set_defaults(func=cmd_ground)
     return parser
+
+
+def _add_problem_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("problem", type=Path, help="problem file (domains/<name>/problems/*.pddl)")
+    p.add_argument("--domain-file", type=Path, default=None, help="domain.pddl (default: next to the problem or one folder up)")
+    p.add_argument("--checkpoint", default=None, help="checkpoint folder or shipped name (default: the domain's @checkpoint)")
+    p.add_argument("--scene", type=Path, default=None, help="scene file overriding the problem's @scene")
+    p.add_argument("--observation", type=Path, default=None, help="recorded segmented cloud (.npz, or .ply/.pcd with open3d)")
+    p.add_argument("--save-observation", type=Path, default=None, help="write what the camera saw as .npz")
+    p.add_argument("--seed", type=_nonneg("--seed"), default=0)
 
 
 def _config(args: argparse.Namespace):
@@ -432,6 +462,121 @@ def cmd_scene(args: argparse.Namespace) -> int:
                 pass
     finally:
         world.close()
+    return 0
+
+
+def _load_for_planning(args: argparse.Namespace):
+    """(problem, model, checkpoint folder, perceived scene, world or None)."""
+    from tamp.observation import load_observation, perceive
+    from tamp.planner import check_problem_against_scene, scene_for
+    from tamp.problem import read_domain, read_problem
+    from tamp.training.checkpoint import load_checkpoint, resolve_checkpoint
+
+    domain = read_domain(args.domain_file) if args.domain_file is not None else None
+    problem = read_problem(args.problem, domain)
+    ck = args.checkpoint or problem.domain.checkpoint
+    if ck is None:
+        raise UsageError(f"{problem.domain.path}: names no default checkpoint ('; @checkpoint NAME'); pass --checkpoint")
+    folder = resolve_checkpoint(ck)
+    model, _ = load_checkpoint(folder)
+    world = None
+    if args.observation is not None:
+        if getattr(args, "execute", False):
+            raise UsageError("--execute needs a simulated scene; it cannot run a recorded --observation")
+        perceived = load_observation(args.observation, k=model.config.points)
+    else:
+        from tamp.world.sim import World
+
+        spec = scene_for(problem, args.scene)
+        world = World(spec)
+        world.settle()
+        check_problem_against_scene(problem, world.names, list(world.movable))
+        perceived = perceive(world, k=model.config.points)
+    if args.save_observation is not None:
+        perceived.save(args.save_observation)
+    return problem, model, folder, perceived, world
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from tamp.planner import PlanConfig, Planner, execute_plan
+    from tamp.search.cem import CEMConfig
+
+    if not (0.0 < args.threshold < 1.0):
+        raise UsageError(f"--threshold must lie in (0, 1), got {args.threshold}")
+    if args.timeout <= 0:
+        raise UsageError(f"--timeout must be positive, got {args.timeout}")
+    problem, model, folder, perceived, world = _load_for_planning(args)
+    try:
+        planner = Planner(model)
+        cfg = PlanConfig(seed=args.seed, timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
+                         prune=not args.no_prune, cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites))
+        out = planner.plan(problem, perceived, cfg)
+        if args.execute and world is not None:
+            out.execution = execute_plan(world, out, planner.skills)
+    finally:
+        if world is not None:
+            world.close()
+    res = out.to_json()
+    res["checkpoint"] = str(folder)
+    res["seed"] = args.seed
+    _print_plan(res)
+    if args.json is not None:
+        from tamp.io import atomic_write_json
+
+        atomic_write_json(args.json, res)
+        print(f"wrote {args.json}")
+    ok = res["status"] == "solved" and (not args.execute or res.get("success", False))
+    return 0 if ok else 2
+
+
+def _print_plan(res: dict) -> None:
+    goal = res["goal"]
+    head = {"solved": "solved", "no_plan": "no plan"}[res["status"]]
+    extra = "" if res["search_status"] in ("solved", "no_plan") else f" ({res['search_status']}: best partial plan shown)"
+    console.print(f"[bold]{head}[/bold]{extra}: {len(res['plan'])} step(s) in {res['planning_time_s']:.2f} s "
+                  f"({res['cem_calls']} CEM calls; candidates {', '.join(res['candidates']) or 'none'}"
+                  f"{'; pruned as immobile ' + ', '.join(res['pruned']) if res['pruned'] else ''})", highlight=False)
+    if res["plan"]:
+        t = Table(title="plan")
+        for col in ("step", "skill", "object", "parameters"):
+            t.add_column(col)
+        for k, st in enumerate(res["plan"], 1):
+            t.add_row(str(k), st["skill"], st["object"], ", ".join(f"{n}={v:.3f}" for n, v in st["params"].items()))
+        console.print(t)
+    t = Table(title="goal literals: predicted probability (learned predicates)")
+    t.add_column("literal")
+    t.add_column("initial", justify="right")
+    for k in range(len(res["plan"])):
+        t.add_column(f"after {k + 1}", justify="right")
+    if "true_relations" in res:
+        t.add_column("true after execution", justify="right")
+    for g in goal:
+        row = [g, f"{res['p_goal_initial'][g]:.2f}"] + [f"{st['p_goal'][g]:.2f}" for st in res["plan"]]
+        if "true_relations" in res:
+            row.append("yes" if res["true_relations"][g] else "no")
+        t.add_row(*row)
+    console.print(t)
+    if "success" in res:
+        console.print(f"execution: {res['executed_steps']} step(s); goal {'achieved' if res['success'] else 'NOT achieved'} (ground truth)", highlight=False)
+
+
+def cmd_ground(args: argparse.Namespace) -> int:
+    from tamp.planner import Planner
+    from tamp.predicates.grounding import Grounding
+
+    if not (0.0 <= args.min_p <= 1.0):
+        raise UsageError(f"--min-p must lie in [0, 1], got {args.min_p}")
+    problem, model, folder, perceived, world = _load_for_planning(args)
+    if world is not None:
+        world.close()
+    latent = Planner(model).encode(perceived)
+    facts = Grounding(model, perceived.names).all_facts(latent)
+    kept = sorted((f for f in facts if f[1] >= args.min_p), key=lambda f: (f[0].predicate, f[0].args))
+    print(f"; perceived state of {problem.path} with {folder.name}: {len(kept)} of {len(facts)} facts with p >= {args.min_p}")
+    print("(:init")
+    for atom, p in kept:
+        print(f"  {atom.pddl_str():<48} ; p = {p:.3f}")
+    print(")")
     return 0
 
 

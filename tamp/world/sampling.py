@@ -198,6 +198,36 @@ def sample_table_scene(
     )
 
 
+def shelf_fixtures(
+    cx: float, cy: float, yaw: float, width: float, depth: float, tops: list[float]
+) -> tuple[BodySpec, list[BodySpec], np.ndarray, np.ndarray]:
+    """The shelf frame and its boards (top surfaces at ``tops``, m); local +x is the open front.
+
+    Returns (frame, boards, board centre xy (2,), local-to-world rotation (2, 2)).
+    """
+    height = tops[-1]
+    c, s = np.cos(yaw), np.sin(yaw)
+    rot = np.array([[c, -s], [s, c]])
+    q = tuple(yaw_quat(yaw))
+    frame = BodySpec(
+        name="shelf_frame", kind="shelf_frame", movable=False, position=(cx, cy, height / 2.0),
+        orientation=q, size=(depth, width, height), color=(0.45, 0.32, 0.2, 1.0), mass=0.0,
+    )
+    inner_w = width - 2 * PANEL_THICKNESS
+    inner_d = depth - PANEL_THICKNESS
+    board_xy = np.array([cx, cy]) + rot @ np.array([PANEL_THICKNESS / 2.0, 0.0])
+    boards = [
+        BodySpec(
+            name=f"shelf_board_{k}", kind="shelf_board", movable=False,
+            position=(float(board_xy[0]), float(board_xy[1]), top - BOARD_THICKNESS / 2.0),
+            orientation=q, size=(inner_d, inner_w, BOARD_THICKNESS),
+            color=(0.7, 0.55, 0.35, 1.0), mass=0.0,
+        )
+        for k, top in enumerate(tops)
+    ]
+    return frame, boards, board_xy, rot
+
+
 def sample_shelf_scene(
     rng: np.random.Generator, fam: ShelfFamily | None = None, viewpoint: str = "train"
 ) -> SceneSpec:
@@ -218,30 +248,9 @@ def sample_shelf_scene(
             gap = float(rng.uniform(*gap_range))
         tops.append(tops[-1] + gap)
     height = tops[-1]
-    c, s = np.cos(yaw), np.sin(yaw)
-    rot = np.array([[c, -s], [s, c]])
-
-    def world(p_local: np.ndarray) -> np.ndarray:
-        return np.array([cx, cy]) + rot @ p_local
-
-    q = tuple(yaw_quat(yaw))
-    frame = BodySpec(
-        name="shelf_frame", kind="shelf_frame", movable=False, position=(cx, cy, height / 2.0),
-        orientation=q, size=(depth, width, height), color=(0.45, 0.32, 0.2, 1.0), mass=0.0,
-    )
+    frame, boards, board_xy, rot = shelf_fixtures(cx, cy, yaw, width, depth, tops)
     inner_w = width - 2 * PANEL_THICKNESS
     inner_d = depth - PANEL_THICKNESS
-    board_xy = world(np.array([PANEL_THICKNESS / 2.0, 0.0]))
-    boards = []
-    for k, top in enumerate(tops):
-        boards.append(
-            BodySpec(
-                name=f"shelf_board_{k}", kind="shelf_board", movable=False,
-                position=(float(board_xy[0]), float(board_xy[1]), top - BOARD_THICKNESS / 2.0),
-                orientation=q, size=(inner_d, inner_w, BOARD_THICKNESS),
-                color=(0.7, 0.55, 0.35, 1.0), mass=0.0,
-            )
-        )
     n = int(rng.integers(fam.n_objects[0], fam.n_objects[1] + 1))
     assign = rng.integers(0, fam.n_boards, size=n)
     objs: list[BodySpec] = []

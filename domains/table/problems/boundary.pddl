@@ -1,0 +1,5 @@
+; 1 step, object-environment: block_1 at the table's boundary (within 10 cm of an edge).
+; @scene ../scenes/three_blocks.yaml
+(define (problem boundary) (:domain table)
+  (:objects block_0 block_1 block_2 - movable table - fixture)
+  (:goal (boundary block_1 table)))

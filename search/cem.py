@@ -1,0 +1,129 @@
+"""One-step cross-entropy method over every (skill, segment) pair at once.
+
+Each iteration draws ``samples`` parameter vectors for every pair (the skill's
+``propose`` first, then a Gaussian fitted to that pair's ``elites``), encodes
+them in the network frame, rolls all of them out in **one** batched dynamics
+call and scores the decoded literals of the subgoal in one decoder call. The
+best candidate over all iterations and pairs wins; each pair's best is kept
+too, so the search can report alternatives.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from tamp.models.common import Latent, LatentModel, latent_index
+from tamp.predicates.grounding import CompiledGoal, Grounding
+
+
+@dataclass
+class CEMConfig:
+    samples: int = 200  # per (skill, segment) pair and iteration
+    iterations: int = 2
+    elites: int = 3
+    min_std: float = 0.05  # floor on the Gaussian's std, as a fraction of each parameter's range
+
+
+@dataclass
+class Candidate:
+    skill: str
+    target: int
+    theta: np.ndarray  # (P,) world frame
+    score: float  # log-probability that every subgoal literal holds
+    probs: np.ndarray  # (L,) literal probabilities after the step
+    latent: Latent = field(repr=False, default_factory=dict)  # batch of one
+
+
+@dataclass
+class Operator:
+    """A skill bound to the model: its index in the model's dynamics heads and its width."""
+
+    skill: object  # tamp.skills.base.Skill
+    index: int
+    width: int
+
+
+def operators(model: LatentModel, skills: dict[str, object]) -> dict[str, Operator]:
+    """Bind skills to the model's dynamics heads; a skill the model lacks raises KeyError."""
+    order = list(model.config.skills)
+    out = {}
+    for name, sk in skills.items():
+        if name not in order:
+            raise KeyError(f"skill {name!r} has no dynamics head in model {model.config.model!r} (it has: {', '.join(order)})")
+        if model.config.skills[name] != sk.encoding_dim:
+            raise KeyError(f"skill {name!r}: model expects an action encoding of width {model.config.skills[name]}, the skill gives {sk.encoding_dim}")
+        out[name] = Operator(sk, order.index(name), model.config.skills[name])
+    return out
+
+
+def _wrap(v: np.ndarray) -> np.ndarray:
+    return (v + np.pi) % (2 * np.pi) - np.pi
+
+
+def _fit(skill, elites: np.ndarray, min_std: float) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std (P,) of elite parameters; periodic parameters use the circular mean."""
+    lo, hi = skill.bounds()
+    mean, std = elites.mean(0), elites.std(0)
+    for k, q in enumerate(skill.params):
+        if q.angle:
+            s, c = np.sin(elites[:, k]).mean(), np.cos(elites[:, k]).mean()
+            mean[k] = np.arctan2(s, c)
+            std[k] = np.sqrt(np.mean(_wrap(elites[:, k] - mean[k]) ** 2))
+    return mean, np.maximum(std, min_std * (hi - lo))
+
+
+def _gaussian(skill, mean: np.ndarray, std: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
+    theta = mean + std * rng.standard_normal((n, len(mean)))
+    for k, q in enumerate(skill.params):
+        if q.angle:
+            theta[:, k] = _wrap(theta[:, k])
+    return skill.clip(theta)
+
+
+@torch.no_grad()
+def cem(
+    model: LatentModel,
+    grounding: Grounding,
+    latent: Latent,
+    goal: CompiledGoal,
+    pairs: list[tuple[Operator, int]],
+    frame: tuple[np.ndarray, np.ndarray],
+    geometry,
+    rng: np.random.Generator,
+    config: CEMConfig = CEMConfig(),
+) -> list[Candidate]:
+    """Best candidate per (operator, target) pair, best first. ``latent`` is a batch of one."""
+    if not pairs:
+        return []
+    rot, origin = frame
+    n = config.samples
+    e_max = max(model.config.skills.values())
+    thetas = [op.skill.propose(geometry, t, rng, n) for op, t in pairs]  # each (n, P_s)
+    best: list[Candidate | None] = [None] * len(pairs)
+    skill_idx = torch.tensor(np.repeat([op.index for op, _ in pairs], n), dtype=torch.long)  # (M,)
+    target = torch.tensor(np.repeat([t for _, t in pairs], n), dtype=torch.long)  # (M,)
+    base = latent_index(latent, torch.zeros(len(pairs) * n, dtype=torch.long))  # (M, ...)
+    for it in range(config.iterations):
+        action = np.zeros((len(pairs) * n, e_max), np.float32)  # (M, E_max)
+        for p, (op, _) in enumerate(pairs):
+            action[p * n:(p + 1) * n, : op.width] = op.skill.encode(op.skill.to_frame(thetas[p], rot, origin))
+        nxt = model.step(base, skill_idx, target, torch.from_numpy(action))  # one batched rollout of all candidates
+        probs = grounding.probabilities(nxt, goal)  # (M, L)
+        score = Grounding.score(probs).reshape(len(pairs), n)  # (pairs, n)
+        probs = probs.reshape(len(pairs), n, -1)  # (pairs, n, L)
+        order = torch.argsort(score, dim=1, descending=True)  # (pairs, n)
+        for p, (op, t) in enumerate(pairs):
+            top = int(order[p, 0])
+            if best[p] is None or float(score[p, top]) > best[p].score:
+                m = p * n + top
+                best[p] = Candidate(op.skill.name, t, thetas[p][top].copy(), float(score[p, top]), probs[p, top].numpy().copy(),
+                                    latent_index(nxt, torch.tensor([m])))
+            if it + 1 < config.iterations:
+                elite = thetas[p][order[p, : config.elites].numpy()]
+                mean, std = _fit(op.skill, elite, config.min_std)
+                thetas[p] = _gaussian(op.skill, mean, std, rng, n)
+    out = [c for c in best if c is not None]
+    return sorted(out, key=lambda c: -c.score)

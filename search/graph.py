@@ -1,0 +1,172 @@
+"""Subgoal graph search with iterative deepening over plan length.
+
+The graph (a ``networkx.DiGraph``) grows from the root, the perceived latent
+state. A node holds the goal literals it satisfies, its latent state, its
+imagined geometry and the one-step action that reached it. Expanding a node
+with remaining literals ``R`` tries subgoals ``S ∪ T`` for subsets ``T`` of
+``R``, larger ``T`` first (at the last level of the current depth limit only
+``T = R``, since nothing else can finish in time), each with one batched CEM
+over every (skill, segment) pair. A subgoal whose best candidate does not make
+every literal of ``S ∪ T`` exceed the threshold fails and is marked visited;
+CEM results are cached per (node, subgoal), so deepening the limit reuses all
+earlier work. The search stops at the first node that satisfies the whole goal,
+at the depth limit, or at the time limit (returning the best partial plan).
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+
+from tamp.models.common import Latent, LatentModel
+from tamp.predicates.grounding import Grounding
+from tamp.search.cem import Candidate, CEMConfig, Operator, cem
+
+
+@dataclass
+class SearchConfig:
+    max_depth: int = 3
+    threshold: float = 0.5
+    max_subsets: int = 32  # subgoal subsets tried per node and depth
+    timeout: float = 60.0
+    cem: CEMConfig = field(default_factory=CEMConfig)
+
+
+@dataclass
+class Step:
+    skill: str
+    target: int
+    theta: np.ndarray
+    probs: np.ndarray  # (L,) goal literal probabilities after this step
+
+
+@dataclass
+class SearchResult:
+    status: str  # "solved" | "no_plan" | "timeout"
+    steps: list[Step]  # the plan, or the best partial plan
+    initial_probs: np.ndarray  # (L,)
+    graph: nx.DiGraph
+    cem_calls: int
+    time_s: float
+
+    @property
+    def solved(self) -> bool:
+        return self.status == "solved"
+
+
+class _Timeout(Exception):
+    pass
+
+
+class SubgoalSearch:
+    def __init__(
+        self,
+        model: LatentModel,
+        grounding: Grounding,
+        pairs: list[tuple[Operator, int]],
+        frame: tuple[np.ndarray, np.ndarray],
+        config: SearchConfig = SearchConfig(),
+        seed: int = 0,
+    ) -> None:
+        self.model, self.grounding, self.pairs, self.frame, self.config = model, grounding, pairs, frame, config
+        self.rng = np.random.default_rng(seed)
+
+    def plan(self, latent: Latent, goal_atoms: list, geometry) -> SearchResult:
+        t0 = time.perf_counter()
+        cfg = self.config
+        goal = self.grounding.compile(goal_atoms)
+        everything = frozenset(range(len(goal_atoms)))
+        p0 = self.grounding.probabilities(latent, goal)[0].numpy()
+        g = nx.DiGraph()
+        root = 0
+        g.add_node(root, satisfied=self._held(p0), latent=latent, geometry=geometry, action=None, probs=p0, depth=0)
+        self._next_id = 1
+        self.cache: dict[tuple[int, frozenset], int | None] = {}
+        self.cem_calls = 0
+        best = [root]
+
+        def finish(status: str, node: int) -> SearchResult:
+            path = nx.shortest_path(g, root, node)
+            steps = [g.nodes[v]["action"] for v in path[1:]]
+            return SearchResult(status, steps, p0, g, self.cem_calls, time.perf_counter() - t0)
+
+        if g.nodes[root]["satisfied"] == everything:
+            return finish("solved", root)
+        deadline = t0 + cfg.timeout
+
+        def better(v: int) -> None:
+            a, b = g.nodes[v], g.nodes[best[0]]
+            key = lambda n: (len(n["satisfied"]), float(np.log(np.clip(n["probs"], 1e-6, 1)).sum()), -n["depth"])  # noqa: E731
+            if key(a) > key(b):
+                best[0] = v
+
+        def expand(node: int, subgoal: frozenset) -> int | None:
+            key = (node, subgoal)
+            if key in self.cache:
+                return self.cache[key]
+            if time.perf_counter() > deadline:
+                raise _Timeout
+            data = g.nodes[node]
+            sub_idx = sorted(subgoal)
+            sub = self.grounding.compile([goal_atoms[i] for i in sub_idx])
+            self.cem_calls += 1
+            cands = cem(self.model, self.grounding, data["latent"], sub, self.pairs, self.frame, data["geometry"], self.rng, cfg.cem)
+            child = None
+            if cands and np.all(cands[0].probs > cfg.threshold):
+                c: Candidate = cands[0]
+                probs = self.grounding.probabilities(c.latent, goal)[0].numpy()
+                op = next(op for op, t in self.pairs if op.skill.name == c.skill and t == c.target)
+                child = self._next_id
+                self._next_id += 1
+                g.add_node(child, satisfied=self._held(probs) | subgoal, latent=c.latent,
+                           geometry=op.skill.imagine(data["geometry"], c.target, c.theta),
+                           action=Step(c.skill, c.target, c.theta, probs), probs=probs, depth=data["depth"] + 1)
+                g.add_edge(node, child, subgoal=tuple(sub_idx), score=c.score)
+                better(child)
+            else:
+                g.add_node(("failed", node, subgoal), visited=True)
+                g.add_edge(node, ("failed", node, subgoal), subgoal=tuple(sub_idx), failed=True)
+            self.cache[key] = child
+            return child
+
+        def subsets(node: int, budget: int) -> list[frozenset]:
+            s = g.nodes[node]["satisfied"]
+            rest = sorted(everything - s)
+            if budget == 1:
+                return [frozenset(everything)]
+            out = []
+            for size in range(len(rest), 0, -1):
+                for t in itertools.combinations(rest, size):
+                    out.append(s | frozenset(t))
+                    if len(out) >= cfg.max_subsets:
+                        return out
+            return out
+
+        def dfs(node: int, budget: int) -> int | None:
+            for sub in subsets(node, budget):
+                child = expand(node, sub)
+                if child is None:
+                    continue
+                if g.nodes[child]["satisfied"] >= everything:
+                    return child
+                if budget > 1:
+                    found = dfs(child, budget - 1)
+                    if found is not None:
+                        return found
+            return None
+
+        try:
+            for depth in range(1, cfg.max_depth + 1):
+                found = dfs(root, depth)
+                if found is not None:
+                    return finish("solved", found)
+        except _Timeout:
+            return finish("timeout", best[0])
+        return finish("no_plan", best[0])
+
+    def _held(self, probs: np.ndarray) -> frozenset:
+        return frozenset(int(i) for i in np.nonzero(probs > self.config.threshold)[0])

@@ -1,0 +1,176 @@
+"""What the planner perceives: named segments with K points each, and the view frame.
+
+A ``Perceived`` scene comes from the simulated camera (``perceive``) or from a
+recorded file (``load_observation``):
+
+* ``.npz``: ``points`` (N, K, 3) float world frame (m), ``names`` (N,) str, and
+  ``view_rotation`` (3, 3) (rows: the view frame's x, y, z in world
+  coordinates) or ``camera_T_world_cam`` (4, 4), from which it follows.
+  Optional ``flags`` (N,) uint8 (0 visible, 1 padded). ``tamp scene --save-observation`` writes one.
+* ``.ply`` / ``.pcd`` (open3d, the ``real`` extra): one cloud whose point
+  colours label the segments, plus a sidecar ``<file>.json`` with
+  ``{"segments": {"block_0": [r, g, b], ...}, "view_rotation": [[...], ...]}``
+  (colours 0-255); each segment is farthest-point sampled to K points.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from tamp.perception.pointcloud import PADDED, VISIBLE, farthest_point_sample
+
+
+class ObservationError(ValueError):
+    """A recorded observation that cannot be used; names the file and the field."""
+
+
+@dataclass
+class Perceived:
+    names: list[str]
+    points_world: np.ndarray  # (N, K, 3) float32
+    flags: np.ndarray  # (N,) uint8
+    view_rotation: np.ndarray  # (3, 3)
+
+    def frame(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rotation, origin) of the network frame: view axes, centred on the points' centroid."""
+        ok = self.flags != PADDED
+        pts = self.points_world[ok] if ok.any() else self.points_world
+        return self.view_rotation.astype(np.float64), pts.reshape(-1, 3).astype(np.float64).mean(0)
+
+    def network_points(self) -> np.ndarray:
+        """(N, K, 3) float32 points in the network frame (zeros for segments never seen)."""
+        rot, origin = self.frame()
+        pts = (self.points_world.astype(np.float64) - origin) @ rot.T
+        empty = (self.flags == PADDED) & (np.abs(self.points_world).reshape(len(self.names), -1).sum(1) == 0)
+        pts[empty] = 0.0
+        return pts.astype(np.float32)
+
+    def geometry(self) -> "Geometry":
+        lo = self.points_world.min(1).astype(np.float64)
+        hi = self.points_world.max(1).astype(np.float64)
+        return Geometry(list(self.names), lo, hi)
+
+    def save(self, path: str | Path) -> None:
+        from tamp.io import atomic_write_bytes
+        import io
+
+        buf = io.BytesIO()
+        np.savez(buf, points=self.points_world, names=np.array(self.names), flags=self.flags, view_rotation=self.view_rotation)
+        atomic_write_bytes(path, buf.getvalue())
+
+
+@dataclass
+class Geometry:
+    """World-frame axis-aligned boxes (N, 3) of each segment's observed points, for skill proposals."""
+
+    names: list[str]
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def copy(self) -> "Geometry":
+        return Geometry(list(self.names), self.lo.copy(), self.hi.copy())
+
+    def resting_on(self, k: int, tol: float = 0.02) -> list[int]:
+        """Segments whose boxes sit on top of segment k (their bottom near k's top, footprints overlapping)."""
+        out = []
+        for j in range(len(self.names)):
+            if j == k:
+                continue
+            near = abs(self.lo[j, 2] - self.hi[k, 2]) < tol
+            overlap = np.all(np.minimum(self.hi[j, :2], self.hi[k, :2]) > np.maximum(self.lo[j, :2], self.lo[k, :2]))
+            if near and overlap:
+                out.append(j)
+        return out
+
+
+def perceive(world, k: int = 128, min_points: int = 20) -> Perceived:
+    """Render the world's camera and segment it (no carried points: the planner sees what is visible)."""
+    from tamp.perception.pointcloud import segment_clouds
+
+    frame = world.render()
+    obs = segment_clouds(frame, world.camera, world.body_ids, k=k, min_points=min_points)
+    return Perceived(world.names, obs.points_world, obs.flags, world.camera.view_rotation.copy())
+
+
+def load_observation(path: str | Path, k: int = 128) -> Perceived:
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
+        return _load_npz(path)
+    if suffix in (".ply", ".pcd"):
+        return _load_cloud(path, k)
+    raise ObservationError(f"{path}: observation must be .npz, .ply or .pcd")
+
+
+def _view_from_camera(t: np.ndarray) -> np.ndarray:
+    fwd = t[:3, 2]
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    if np.linalg.norm(right) < 1e-6:
+        raise ObservationError("camera looks straight down its up vector; give view_rotation")
+    right /= np.linalg.norm(right)
+    y = np.cross([0.0, 0.0, 1.0], right)
+    return np.stack([right, y, [0.0, 0.0, 1.0]])
+
+
+def _load_npz(path: Path) -> Perceived:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {key: z[key] for key in z.files}
+    except (OSError, ValueError) as exc:
+        raise ObservationError(f"{path}: not a readable .npz ({exc})") from None
+    for key in ("points", "names"):
+        if key not in data:
+            raise ObservationError(f"{path}: missing array {key!r} (has {sorted(data)})")
+    pts = np.asarray(data["points"], dtype=np.float32)
+    names = [str(n) for n in data["names"]]
+    if pts.ndim != 3 or pts.shape[2] != 3 or pts.shape[0] != len(names):
+        raise ObservationError(f"{path}: points must be (N, K, 3) with N = len(names) = {len(names)}, got {pts.shape}")
+    if not np.all(np.isfinite(pts)):
+        raise ObservationError(f"{path}: points contain NaN or infinite values")
+    if "view_rotation" in data:
+        view = np.asarray(data["view_rotation"], dtype=np.float64)
+    elif "camera_T_world_cam" in data:
+        view = _view_from_camera(np.asarray(data["camera_T_world_cam"], dtype=np.float64))
+    else:
+        raise ObservationError(f"{path}: needs 'view_rotation' (3, 3) or 'camera_T_world_cam' (4, 4)")
+    if view.shape != (3, 3):
+        raise ObservationError(f"{path}: view_rotation must be (3, 3), got {view.shape}")
+    flags = np.asarray(data.get("flags", np.zeros(len(names))), dtype=np.uint8)
+    return Perceived(names, pts, flags, view)
+
+
+def _load_cloud(path: Path, k: int) -> Perceived:
+    try:
+        import open3d as o3d
+    except ImportError as exc:
+        raise ObservationError(f"{path}: reading .ply/.pcd needs open3d (pip install 'latent-tamp[real]'): {exc}") from None
+    side = path.with_suffix(path.suffix + ".json")
+    if not side.exists():
+        raise ObservationError(f"{path}: missing sidecar {side.name} naming the segment colours and the view rotation")
+    try:
+        meta = json.loads(side.read_text())
+    except json.JSONDecodeError as exc:
+        raise ObservationError(f"{side}:{exc.lineno}: invalid JSON ({exc.msg})") from None
+    cloud = o3d.io.read_point_cloud(str(path))
+    xyz = np.asarray(cloud.points, dtype=np.float64)
+    rgb = np.rint(np.asarray(cloud.colors) * 255.0).astype(int)
+    if xyz.shape[0] == 0 or rgb.shape[0] != xyz.shape[0]:
+        raise ObservationError(f"{path}: needs points with colours labelling the segments")
+    segs = meta.get("segments")
+    if not isinstance(segs, dict) or not segs:
+        raise ObservationError(f"{side}: 'segments' must map names to [r, g, b] colours")
+    names, pts, flags = [], [], []
+    for name, colour in segs.items():
+        sel = np.all(rgb == np.asarray(colour, dtype=int), axis=1)
+        names.append(name)
+        if sel.sum() == 0:
+            pts.append(np.zeros((k, 3))), flags.append(PADDED)
+            continue
+        mine = xyz[sel]
+        pts.append(mine[farthest_point_sample(mine, k)]), flags.append(VISIBLE)
+    view = np.asarray(meta.get("view_rotation", np.eye(3)), dtype=np.float64)
+    return Perceived(names, np.stack(pts).astype(np.float32), np.array(flags, np.uint8), view)

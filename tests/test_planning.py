@@ -1,0 +1,308 @@
+"""Planner tests: PDDL reading and its errors, scene files, grounding, CEM and the subgoal search.
+
+The search runs on a stub model whose dynamics are known exactly (segments on
+a line, a ``slide`` skill sets one segment's position), so the optimal plan is
+known and checked.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from tamp.models.common import LatentModel, ModelConfig
+from tamp.observation import Perceived
+from tamp.predicates import GroundAtom
+from tamp.predicates.grounding import Grounding
+from tamp.problem import ProblemError, read_domain, read_problem
+from tamp.relations import RELATIONS
+from tamp.search.cem import CEMConfig, Operator, cem
+from tamp.search.graph import SearchConfig, SubgoalSearch
+from tamp.skills.base import Param, Skill, SkillOutcome
+
+from conftest import tamp_exe
+
+LEFT, RIGHT = RELATIONS.index("left"), RELATIONS.index("right")
+
+
+class Slide(Skill):
+    """Put the target at position x on a line (stub skill; never executed here)."""
+
+    name = "slide"
+    params = (Param("x", "m", -1.0, 1.0, "new position"),)
+
+    def sample(self, world, target, rng):
+        return self.uniform(rng)
+
+    def execute(self, world, target, theta):
+        return SkillOutcome(False, "stub")
+
+
+class LineModel(LatentModel):
+    """Latent = each segment's position on a line; left(a, b) iff x_a < x_b - 0.1 (sharp sigmoid)."""
+
+    def __init__(self, immobile=(0,)) -> None:
+        super().__init__()
+        self.config = ModelConfig(model="line", skills={"slide": 1})
+        self.immobile = set(immobile)
+        self.steps = 0
+
+    def encode(self, points, mask, ids):
+        return {"x": points[..., 0].mean(-1)}  # (B, N)
+
+    def _dynamics(self, skill, latent, target, action):
+        self.steps += 1
+        x = latent["x"].clone()
+        x[torch.arange(x.shape[0]), target] = action[:, 0]  # encoding of x in [-1, 1] is x itself
+        return {"x": x}
+
+    def relation_logits(self, latent, pairs=None):
+        x = latent["x"]
+        b, n = x.shape
+        full = pairs is None
+        if full:
+            pairs = torch.cartesian_prod(torch.arange(n), torch.arange(n))
+        xi, xj = x[:, pairs[:, 0]], x[:, pairs[:, 1]]  # (B, P)
+        out = torch.full((b, len(pairs), len(RELATIONS)), -20.0)
+        out[..., LEFT] = 60.0 * (xj - xi - 0.1)
+        out[..., RIGHT] = 60.0 * (xi - xj - 0.1)
+        return out.reshape(b, n, n, -1) if full else out
+
+    def movable_logits(self, latent):
+        n = latent["x"].shape[1]
+        return torch.tensor([-10.0 if i in self.immobile else 10.0 for i in range(n)]).expand(latent["x"].shape[0], n)
+
+
+def line_scene(xs):
+    """Perceived scene with segments at line positions xs (identity view, origin 0)."""
+    names = ["wall"] + [f"s{i}" for i in range(1, len(xs))]
+    pts = np.zeros((len(xs), 4, 3), np.float32)
+    pts[:, :, 0] = np.asarray(xs, np.float32)[:, None]
+    pts[:, :, 1] = [-0.01, 0.01, -0.01, 0.01]
+    pts -= pts.reshape(-1, 3).mean(0)  # make the centroid the origin
+    return Perceived(names, pts, np.zeros(len(xs), np.uint8), np.eye(3)), pts[:, 0, 0]
+
+
+def searcher(model, names, config=SearchConfig(), prune=True):
+    g = Grounding(model, names)
+    op = Operator(Slide(), 0, 1)
+    pairs = [(op, i) for i in range(len(names)) if not (prune and i in model.immobile)]
+    return SubgoalSearch(model, g, pairs, (np.eye(3), np.zeros(3)), config, seed=0), g
+
+
+def atom(rel, a, b, neg=False):
+    return GroundAtom(rel, (a, b), neg)
+
+
+def test_search_finds_the_optimal_two_step_plan():
+    per, x = line_scene([0.0, 0.5, 0.0, -0.5])  # s3 < s2 < s1; goal s1 < s2 < s3 needs two moves
+    model = LineModel()
+    search, g = searcher(model, per.names)
+    goal = [atom("left", "s1", "s2"), atom("left", "s2", "s3")]
+    lat = model.encode(torch.from_numpy(per.network_points())[None], None, None)
+    res = search.plan(lat, goal, per.geometry())
+    assert res.solved and len(res.steps) == 2
+    assert sorted(s.target for s in res.steps) == [1, 3]  # s2 stays; s1 and s3 move
+    xs = x.copy()
+    for s in res.steps:
+        xs[s.target] = s.theta[0]
+    assert xs[1] < xs[2] - 0.1 and xs[2] < xs[3] - 0.1  # the plan really achieves the goal under the known dynamics
+    assert np.all(res.steps[-1].probs > 0.5)
+    # the graph holds the satisfied subgoal, latent and action per node, and the failed depth-1 attempt
+    assert any(d.get("failed") for _, _, d in res.graph.edges(data=True))
+    assert all("latent" in res.graph.nodes[v] for v in res.graph.nodes if isinstance(v, int))
+
+
+def test_one_batched_rollout_per_cem_iteration():
+    per, _ = line_scene([0.0, 0.5, 0.0, -0.5])
+    model = LineModel()
+    search, g = searcher(model, per.names, SearchConfig(cem=CEMConfig(samples=50, iterations=3)))
+    lat = model.encode(torch.from_numpy(per.network_points())[None], None, None)
+    res = search.plan(lat, [atom("left", "s1", "s2"), atom("left", "s2", "s3")], per.geometry())
+    assert res.solved and model.steps == 3 * res.cem_calls  # one dynamics call per iteration, all pairs together
+
+
+def test_goal_that_holds_gives_an_empty_plan():
+    per, _ = line_scene([0.0, -0.5, 0.5])
+    model = LineModel()
+    search, _ = searcher(model, per.names)
+    lat = model.encode(torch.from_numpy(per.network_points())[None], None, None)
+    res = search.plan(lat, [atom("left", "s1", "s2"), atom("right", "s1", "s2", neg=True)], per.geometry())
+    assert res.solved and res.steps == [] and res.cem_calls == 0
+
+
+def test_unreachable_goal_reports_no_plan_with_best_partial():
+    per, _ = line_scene([0.0, 0.5, -0.5])
+    model = LineModel(immobile=(0,))
+    search, _ = searcher(model, per.names, SearchConfig(max_depth=2, cem=CEMConfig(samples=40)))
+    lat = model.encode(torch.from_numpy(per.network_points())[None], None, None)
+    # the wall (immobile, at 0) must be left of s1 and right of s2 while s1 is left of s2: impossible
+    goal = [atom("left", "wall", "s1"), atom("left", "s2", "wall"), atom("left", "s1", "s2")]
+    res = search.plan(lat, goal, per.geometry())
+    assert res.status == "no_plan"
+    final = res.steps[-1].probs if res.steps else res.initial_probs
+    assert np.sum(final > 0.5) == 2  # best partial: two of the three literals
+
+
+def test_timeout_returns_best_partial_plan():
+    per, _ = line_scene([0.0, 0.5, -0.5])
+    model = LineModel()
+    search, _ = searcher(model, per.names, SearchConfig(timeout=0.0))
+    lat = model.encode(torch.from_numpy(per.network_points())[None], None, None)
+    res = search.plan(lat, [atom("left", "s1", "s2")], per.geometry())
+    assert res.status == "timeout" and res.steps == []
+
+
+def test_cem_refines_towards_the_goal():
+    per, _ = line_scene([0.0, 0.5, 0.0])
+    model = LineModel()
+    g = Grounding(model, per.names)
+    lat = model.encode(torch.from_numpy(per.network_points())[None], None, None)
+    goal = g.compile([atom("left", "s1", "s2")])
+    op = Operator(Slide(), 0, 1)
+    rng = np.random.default_rng(0)
+    best = cem(model, g, lat, goal, [(op, 1), (op, 2)], (np.eye(3), np.zeros(3)), per.geometry(), rng, CEMConfig(samples=30, iterations=3))
+    assert len(best) == 2 and best[0].score >= best[1].score
+    top = best[0]
+    if top.target == 1:
+        assert top.theta[0] < per.network_points()[2, 0, 0] - 0.1
+    else:
+        assert top.theta[0] > per.network_points()[1, 0, 0] + 0.1
+    assert top.probs[0] > 0.99
+
+
+def test_grounding_probabilities_and_negation():
+    per, _ = line_scene([0.0, -0.5, 0.5])
+    model = LineModel()
+    g = Grounding(model, per.names)
+    lat = model.encode(torch.from_numpy(per.network_points())[None], None, None)
+    goal = g.compile([atom("left", "s1", "s2"), atom("left", "s1", "s2", neg=True), GroundAtom("movable", ("wall",)), GroundAtom("movable", ("s1",))])
+    p = g.probabilities(lat, goal)[0].numpy()
+    assert p[0] > 0.99 and p[1] < 0.01 and p[2] < 0.01 and p[3] > 0.99
+    with pytest.raises(KeyError, match="no segment named 'nope'"):
+        g.compile([atom("left", "s1", "nope")])
+    facts = dict((a.pddl_str(), v) for a, v in g.all_facts(lat))
+    assert facts["(left s1 s2)"] > 0.99 and facts["(right s2 s1)"] > 0.99 and facts["(left s2 s1)"] < 0.01
+
+
+# ----------------------------------------------------------------- PDDL files
+
+DOMAIN = """; test domain
+; @checkpoint some-model
+(define (domain toy)
+  (:requirements :strips :typing :negative-preconditions)
+  (:types movable fixture - segment)
+  (:predicates (left ?a - segment ?b - segment) (above ?a - segment ?b - segment) (movable ?a - segment))
+  (:action push :parameters (?o - movable)))
+"""
+
+
+def write_problem(tmp_path, goal, objects="a b - movable t - fixture", domain=DOMAIN, name="p"):
+    (tmp_path / "domain.pddl").write_text(domain)
+    (tmp_path / "problems").mkdir(exist_ok=True)
+    p = tmp_path / "problems" / f"{name}.pddl"
+    p.write_text(f"; @scene ../scene.yaml\n(define (problem {name}) (:domain toy)\n  (:objects {objects})\n  (:goal {goal}))\n")
+    return p
+
+
+def test_read_problem_bare_and_conjunctive_goals(tmp_path):
+    p = write_problem(tmp_path, "(left a b)")
+    prob = read_problem(p)
+    assert [str(lit) for lit in prob.goal] == ["(left a b)"] and prob.goal[0].line == 4
+    assert prob.domain.checkpoint == "some-model" and prob.scene == (tmp_path / "scene.yaml").resolve()
+    assert prob.objects == {"a": "movable", "b": "movable", "t": "fixture"}
+    p = write_problem(tmp_path, "(and (left a b)\n   (not (above b t)))")
+    prob = read_problem(p)
+    assert [(str(lit), lit.line) for lit in prob.goal] == [("(left a b)", 4), ("(not (above b t))", 5)]
+
+
+@pytest.mark.parametrize(
+    "goal, objects, needle",
+    [
+        ("(lefty a b)", None, ":4: unknown predicate 'lefty'"),
+        ("(and (left a b)\n (left a zz))", None, ":5: unknown object 'zz'"),
+        ("(left a)", None, ":4: predicate 'left' takes 2 argument(s), got 1"),
+        ("(and (left a b)\n (not (left a b)))", None, ":5: contradictory goal"),
+        ("(or (left a b) (left b a))", None, "'or' is not supported"),
+        ("(left a b", None, "never closed"),
+        ("(left a b)", "a b - movable t - gadget", "unknown type 'gadget'"),
+    ],
+)
+def test_problem_errors_name_file_and_line(tmp_path, goal, objects, needle):
+    p = write_problem(tmp_path, goal, **({"objects": objects} if objects else {}))
+    with pytest.raises(ProblemError) as e:
+        read_problem(p)
+    assert str(e.value).startswith(str(p)) and needle in str(e.value)
+
+
+@pytest.mark.parametrize(
+    "change, needle",
+    [
+        (("(:action push", "(:action shove"), ":7: action 'shove' is not a registered skill"),
+        (("(?o - movable)", "(?o - movable ?p - movable)"), "exactly one object parameter"),
+        (("(:predicates (left", "(:predicates (left (x)"), ":6: syntax error at '('"),
+        (("movable fixture - segment", "thing - segment"), "types ['movable'] of term Variable(o) are not in available types"),
+    ],
+)
+def test_domain_errors_name_file_and_line(tmp_path, change, needle):
+    (tmp_path / "domain.pddl").write_text(DOMAIN.replace(*change))
+    with pytest.raises(ProblemError) as e:
+        read_domain(tmp_path / "domain.pddl")
+    assert str(e.value).startswith(str(tmp_path / "domain.pddl")) and needle in str(e.value), str(e.value)
+
+
+def test_shipped_domains_and_problems_parse():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent / "domains"
+    for d in ("table", "shelf"):
+        probs = sorted((root / d / "problems").glob("*.pddl"))
+        assert len(probs) >= 6
+        sizes = set()
+        for p in probs:
+            prob = read_problem(p)
+            assert prob.scene is not None and prob.scene.exists(), p
+            sizes.add(len(prob.goal))
+        assert {1, 2, 3} <= sizes
+        assert any(lit.atom.negated for p in probs for lit in read_problem(p).goal)
+
+
+# ----------------------------------------------------------------- scene files
+
+
+def test_scene_file_builds_resting_objects(tmp_path):
+    from tamp.scenefile import load_scene
+    from tamp.world.sim import World
+
+    f = tmp_path / "s.yaml"
+    f.write_text("domain: table\nfixtures:\n  - {name: table, kind: table, position: [0.6, 0.0], size: [0.6, 0.5, 0.5]}\n"
+                 "objects:\n  - {name: a, size: [0.05, 0.05, 0.06], on: table, at: [0.55, 0.1]}\n  - {name: b, size: [0.04, 0.04, 0.04], on: a}\n")
+    spec = load_scene(f)
+    with World(spec) as w:
+        assert w.settle()
+        rel = w.relations()
+        i = {n: k for k, n in enumerate(w.names)}
+        assert rel[i["b"], i["a"], RELATIONS.index("above")] and rel[i["a"], i["table"], RELATIONS.index("contact")]
+        assert abs(w.poses()[i["a"], 2] - 0.53) < 0.005
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ("domain: table\nfixtures: [{kind: table, position: [0, 0], size: [1, 1]}]\nobjects: []\n", "size (top x, top y, height) must be a list of 3"),
+        ("domain: table\nfixtures:\n  - {name: table, kind: table, position: [0.6, 0], size: [0.6, 0.5, 0.5]}\nobjects:\n  - {name: a, size: [0.05, 0.05, 0.05], on: shelf}\n", "object 'a': give 'position' or 'on'"),
+        ("domain: table\nfixtures: [\n", ":3: invalid YAML"),
+        ("domain: table\nfixtures:\n  - {name: table, kind: table, position: [0.6, 0], size: [0.6, 0.5, 0.5], colour: red}\nobjects: []\n", "unknown key(s) ['colour']"),
+    ],
+)
+def test_scene_file_errors(tmp_path, text, needle):
+    from tamp.scenefile import SceneFileError, load_scene
+
+    f = tmp_path / "s.yaml"
+    f.write_text(text)
+    with pytest.raises(SceneFileError) as e:
+        load_scene(f)
+    assert str(e.value).startswith(str(f)) and needle in str(e.value), str(e.value)
