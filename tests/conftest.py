@@ -46,3 +46,14 @@ def tiny_table(tmp_path_factory):
 
 
 SMALL_ERDT = {"point_feature": 32, "id_dim": 32, "ffn": 64, "decoder_hidden": 64}
+
+
+@pytest.fixture(scope="session")
+def tiny_checkpoint(tiny_table, tmp_path_factory):
+    """A small erdt trained for one epoch on tiny_table: exercises the planner's plumbing, not its skill."""
+    from tamp.training.train import TrainConfig, train
+
+    run = tmp_path_factory.mktemp("tinyrun") / "run"
+    train(TrainConfig(data=[str(tiny_table)], model="erdt", epochs=1, batch_size=4, val_fraction=0.0,
+                      model_overrides=dict(SMALL_ERDT)), run)
+    return run / "last"

@@ -1,0 +1,93 @@
+"""`tamp plan` and `tamp ground` end to end on the shipped domain files, with a small trained checkpoint."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from conftest import tamp_exe
+
+ROOT = Path(__file__).resolve().parent.parent
+TABLE = ROOT / "domains" / "table" / "problems"
+SHELF = ROOT / "domains" / "shelf" / "problems"
+FAST = ["--samples", "30", "--max-depth", "2", "--timeout", "30"]
+
+
+def tamp(*args, **kw):
+    return subprocess.run(tamp_exe() + [str(a) for a in args], capture_output=True, text=True, timeout=600, **kw)
+
+
+def test_plan_execute_writes_json(tiny_checkpoint, tmp_path):
+    out = tmp_path / "plan.json"
+    r = tamp("plan", TABLE / "left.pddl", "--checkpoint", tiny_checkpoint, "--execute", "--json", out, *FAST)
+    assert r.returncode in (0, 2), r.stderr
+    res = json.loads(out.read_text())
+    assert res["status"] in ("solved", "no_plan") and res["goal"] == ["(left block_0 block_1)"]
+    assert {"plan", "planning_time_s", "success", "true_relations"} <= set(res)
+    assert set(res["true_relations"]) == {"(left block_0 block_1)"}
+    for step in res["plan"]:
+        assert step["skill"] in ("push", "pick_place") and step["object"].startswith("block_")
+        assert set(step["p_goal"]) == {"(left block_0 block_1)"}
+    assert (r.returncode == 0) == (res["status"] == "solved" and res["success"])
+    assert "goal literals" in r.stdout and "leaked" not in r.stdout + r.stderr
+
+
+def test_plan_from_a_recorded_observation_matches_the_simulated_one(tiny_checkpoint, tmp_path):
+    obs = tmp_path / "obs.npz"
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    r = tamp("plan", SHELF / "stack.pddl", "--checkpoint", tiny_checkpoint, "--save-observation", obs, "--json", a, *FAST)
+    assert r.returncode in (0, 2), r.stderr
+    r = tamp("plan", SHELF / "stack.pddl", "--checkpoint", tiny_checkpoint, "--observation", obs, "--json", b, *FAST)
+    assert r.returncode in (0, 2), r.stderr
+    ra, rb = json.loads(a.read_text()), json.loads(b.read_text())
+    assert ra["p_goal_initial"] == pytest.approx(rb["p_goal_initial"], abs=1e-5)
+    assert ra["plan"] == rb["plan"]  # same perception and seed: the same plan
+
+
+def test_ground_prints_init_facts(tiny_checkpoint):
+    r = tamp("ground", SHELF / "left.pddl", "--checkpoint", tiny_checkpoint, "--min-p", "0")
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert "(:init" in lines and lines[-1] == ")"
+    facts = [ln for ln in lines if ln.startswith("  (")]
+    n = 6  # segments of two_boards.yaml
+    assert len(facts) == n * (n - 1) * 8 + n  # every relation of every ordered pair, plus movable
+    assert all("; p = " in f for f in facts)
+
+
+def write(tmp_path, domain, name, goal, objects):
+    d = tmp_path / domain
+    (d / "problems").mkdir(parents=True, exist_ok=True)
+    (d / "domain.pddl").write_text((ROOT / "domains" / domain / "domain.pddl").read_text())
+    scene = ROOT / "domains" / domain / "scenes" / ("two_boards.yaml" if domain == "shelf" else "three_blocks.yaml")
+    p = d / "problems" / f"{name}.pddl"
+    p.write_text(f"; @scene {scene}\n(define (problem {name}) (:domain {domain})\n  (:objects {objects})\n  (:goal {goal}))\n")
+    return p
+
+
+SHELF_OBJ = "block_0 block_1 block_2 - movable shelf_frame shelf_board_0 shelf_board_1 - fixture"
+
+
+@pytest.mark.parametrize(
+    "goal, objects, needle",
+    [
+        ("(left block_0 block_9)", SHELF_OBJ, "unknown object 'block_9'"),
+        ("(left block_0 block_1)", "block_0 block_1 block_7 - movable", "object 'block_7' is not a segment of the scene"),
+        ("(left block_0 block_1)", "block_0 block_1 - movable shelf_frame - movable", "'shelf_frame' is declared movable but is a fixture"),
+    ],
+)
+def test_plan_bad_input_exits_1_with_one_line(tiny_checkpoint, tmp_path, goal, objects, needle):
+    p = write(tmp_path, "shelf", "bad", goal, objects)
+    r = tamp("plan", p, "--checkpoint", tiny_checkpoint, *FAST)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 1 and len(lines) == 1 and needle in lines[0], r.stderr + r.stdout
+
+
+def test_plan_errors_without_model(tmp_path):
+    r = tamp("plan", tmp_path / "missing.pddl")
+    assert r.returncode == 1 and "cannot read problem file" in r.stderr
+    r = tamp("plan", TABLE / "left.pddl", "--checkpoint", "no-such-model")
+    assert r.returncode == 1 and "neither a folder nor a shipped name" in r.stderr
