@@ -179,6 +179,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--resume", action="store_true", help="continue the run in --out")
     t.add_argument("--batch-size", type=_positive("--batch-size"), default=16)
     t.add_argument("--lr", type=float, default=3e-4)
+    t.add_argument("--lr-schedule", choices=("cosine", "constant"), default="cosine",
+                   help="cosine: decay to 5%% of --lr over the epochs (resume with more epochs stretches it)")
     t.add_argument("--seed", type=_nonneg("--seed"), default=0)
     t.add_argument("--val-fraction", type=float, default=0.1, help="share of episodes held out for validation")
     t.add_argument("--pose-loss", action="store_true", help="add the pose-regression head and loss")
@@ -354,7 +356,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         raise UsageError(f"unknown model {args.model!r}; known models: {', '.join(MODELS)}")
     cfg = TrainConfig(
         data=[str(d) for d in args.data], model=args.model, epochs=args.epochs, batch_size=args.batch_size,
-        lr=args.lr, seed=args.seed, val_fraction=args.val_fraction, latent_weight=0.0 if args.no_latent_loss else 1.0,
+        lr=args.lr, lr_schedule=args.lr_schedule, seed=args.seed, val_fraction=args.val_fraction, latent_weight=0.0 if args.no_latent_loss else 1.0,
         pose_loss=args.pose_loss, device=args.device, model_overrides=_overrides(args.overrides),
     )
     with _progress("batches") as bar:

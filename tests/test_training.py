@@ -145,3 +145,16 @@ def test_ship_writes_checkpoint_and_card(tiny_table, tmp_path):
     assert "tamp train --data" in card and "--set point_feature=32" in card
     model, meta = load_checkpoint(dest)
     assert meta["test_metrics"]["prediction_f1"] == m["prediction_f1"]
+
+
+def test_cosine_learning_rate_schedule():
+    from tamp.training.train import TrainConfig, epoch_lr
+
+    cfg = TrainConfig(data=["x"], epochs=11, lr=1e-3, lr_schedule="cosine", lr_min_fraction=0.1)
+    lrs = [epoch_lr(cfg, e) for e in range(1, 12)]
+    assert lrs[0] == pytest.approx(1e-3) and lrs[-1] == pytest.approx(1e-4) and lrs[5] == pytest.approx(5.5e-4)
+    assert all(a > b for a, b in zip(lrs, lrs[1:]))
+    const = TrainConfig(data=["x"], epochs=5, lr=2e-3, lr_schedule="constant")
+    assert {epoch_lr(const, e) for e in range(1, 6)} == {2e-3}
+    with pytest.raises(ValueError, match="lr_schedule 'step'"):
+        TrainConfig(data=["x"], lr_schedule="step").validate()

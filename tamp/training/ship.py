@@ -53,7 +53,7 @@ def generate_command(manifest: dict[str, Any], out: str) -> str:
 
 def train_command(cfg: TrainConfig, out: str) -> str:
     parts = ["tamp train", "--data " + " ".join(cfg.data), f"--model {cfg.model}", f"--epochs {cfg.epochs}",
-             f"--batch-size {cfg.batch_size}", f"--lr {cfg.lr:g}", f"--seed {cfg.seed}"]
+             f"--batch-size {cfg.batch_size}", f"--lr {cfg.lr:g}", f"--lr-schedule {cfg.lr_schedule}", f"--seed {cfg.seed}"]
     if cfg.val_fraction != 0.1:
         parts.append(f"--val-fraction {cfg.val_fraction:g}")
     if cfg.latent_weight == 0:
@@ -70,7 +70,9 @@ def ship(run: str | Path, name: str, test: list[str], dest_root: str | Path = "c
     run = Path(run)
     src = run / which
     meta = read_config(src)
-    cfg = TrainConfig(**json.loads((run / "train_config.json").read_text()))
+    saved = json.loads((run / "train_config.json").read_text())
+    saved.setdefault("lr_schedule", "constant")  # runs from before learning-rate schedules used a constant rate
+    cfg = TrainConfig(**saved)
     model, _ = load_checkpoint(src)
     data = load_sequences(test, skills=model.config.skills, max_segments=model.config.max_segments)
     metrics = evaluate(model, data)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import logging
 import os
 import platform
@@ -56,6 +57,8 @@ class TrainConfig:
     epochs: int = 10
     batch_size: int = 16
     lr: float = 3e-4
+    lr_schedule: str = "cosine"  # "cosine": decays to lr_min_fraction * lr over the epochs; "constant"
+    lr_min_fraction: float = 0.05
     seed: int = 0
     val_fraction: float = 0.1
     latent_weight: float = 1.0
@@ -72,6 +75,8 @@ class TrainConfig:
             raise ValueError(f"batch_size={self.batch_size}: need at least 1")
         if not (self.lr > 0):
             raise ValueError(f"lr={self.lr}: must be positive")
+        if self.lr_schedule not in ("cosine", "constant"):
+            raise ValueError(f"lr_schedule {self.lr_schedule!r} not 'cosine' or 'constant'")
         if not (0.0 <= self.val_fraction < 1.0):
             raise ValueError(f"val_fraction={self.val_fraction}: expected [0, 1)")
         if self.device not in ("auto", "cpu", "cuda"):
@@ -292,6 +297,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: Cal
 
     if resume and (last / "train_state.json").exists():
         saved = json.loads((out / "train_config.json").read_text())
+        saved.setdefault("lr_schedule", "constant")  # runs from before learning-rate schedules
         saved_cfg = TrainConfig(**saved)
         if saved_cfg.comparable() != cfg.comparable():
             diff = {k: (v, cfg.comparable()[k]) for k, v in saved_cfg.comparable().items() if cfg.comparable()[k] != v}
@@ -319,6 +325,8 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: Cal
     try:
         for epoch in range(start_epoch, cfg.epochs + 1):
             t0 = time.perf_counter()
+            for group in optimizer.param_groups:
+                group["lr"] = epoch_lr(cfg, epoch)
             model.train()
             order = train_idx[torch.from_numpy(np.random.default_rng([cfg.seed, epoch]).permutation(len(train_idx)))]
             batches = [order[i : i + cfg.batch_size] for i in range(0, len(order), cfg.batch_size)]
@@ -382,6 +390,14 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: Cal
             if dist.is_initialized():
                 dist.destroy_process_group()
     return metrics
+
+
+def epoch_lr(cfg: TrainConfig, epoch: int) -> float:
+    """Learning rate of epoch 1..E: constant, or cosine from lr down to lr_min_fraction * lr."""
+    if cfg.lr_schedule == "constant":
+        return cfg.lr
+    f = cfg.lr_min_fraction
+    return cfg.lr * (f + (1.0 - f) * 0.5 * (1.0 + math.cos(math.pi * (epoch - 1) / max(cfg.epochs - 1, 1))))
 
 
 def _save(path: Path, model: LatentModel, optimizer: torch.optim.Optimizer, extra: dict[str, Any], state: dict[str, Any]) -> None:

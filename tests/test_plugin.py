@@ -1,0 +1,53 @@
+"""The README's worked example: a skill from another package, installed, trained on and planned with."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from conftest import SMALL_ERDT, tamp_exe
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLE = ROOT / "examples" / "nudge_skill"
+
+
+def test_plugin_skill_installs_trains_and_plans(tmp_path):
+    site = tmp_path / "site"
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation", "--target", str(site), str(EXAMPLE)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    env = dict(os.environ, PYTHONPATH=str(site))
+
+    def tamp(*args):
+        return subprocess.run(tamp_exe() + [str(a) for a in args], capture_output=True, text=True, timeout=600, env=env, cwd=tmp_path)
+
+    r = tamp("generate", "--domain", "table", "--skills", "push,nudge", "--episodes", "6", "--steps", "2", "--workers", "1",
+             "--seed", "4", "--out", "data", "--shard-size", "3")
+    assert r.returncode == 0, r.stderr
+    manifest = json.loads((tmp_path / "data" / "manifest.json").read_text())
+    assert manifest["config"]["skills"] == ["push", "nudge"]
+    small = [x for k, v in SMALL_ERDT.items() for x in ("--set", f"{k}={v}")]
+    r = tamp("train", "--data", "data", "--epochs", "1", "--batch-size", "4", "--val-fraction", "0", "--out", "run", *small)
+    assert r.returncode == 0, r.stderr
+    ck = json.loads((tmp_path / "run" / "last" / "config.json").read_text())
+    assert ck["model"]["skills"] == {"push": 5, "nudge": 3} and ck["skills"]["nudge"]["params"][1]["name"] == "distance"
+
+    dom = (ROOT / "domains" / "table" / "domain.pddl").read_text().replace(
+        "(:action pick_place :parameters (?o - movable))", "(:action nudge :parameters (?o - movable))")
+    (tmp_path / "nudge" / "problems").mkdir(parents=True)
+    (tmp_path / "nudge" / "domain.pddl").write_text(dom)
+    prob = tmp_path / "nudge" / "problems" / "left.pddl"
+    prob.write_text((ROOT / "domains" / "table" / "problems" / "left.pddl").read_text().replace(
+        "../scenes/", str(ROOT / "domains" / "table" / "scenes") + "/"))
+    r = tamp("plan", prob, "--checkpoint", "run/last", "--samples", "20", "--max-depth", "1", "--json", "plan.json", "--execute")
+    assert r.returncode in (0, 2), r.stderr
+    res = json.loads((tmp_path / "plan.json").read_text())
+    assert all(st["skill"] in ("push", "nudge") for st in res["plan"])
+    assert res["candidates"] and "success" in res
+    # without the plugin on the path the same domain is rejected, naming the action
+    r = subprocess.run(tamp_exe() + ["plan", str(prob), "--checkpoint", "run/last"], capture_output=True, text=True, cwd=tmp_path,
+                       env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"}, timeout=300)
+    assert r.returncode == 1 and "action 'nudge' is not a registered skill" in r.stderr
