@@ -223,6 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--no-prune", action="store_true", help="keep segments the movable head calls immobile (ablation)")
     pl.add_argument("--execute", action="store_true", help="run the plan in simulation and judge it by ground truth")
     pl.add_argument("--json", type=Path, default=None, help="write the plan and its probabilities here")
+    pl.add_argument("--png", type=Path, default=None, help="picture: camera before (and after --execute) with the plan")
     pl.set_defaults(func=cmd_plan)
 
     gr = sub.add_parser("ground", help="print the perceived state as PDDL :init facts with their probabilities")
@@ -508,6 +509,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.timeout <= 0:
         raise UsageError(f"--timeout must be positive, got {args.timeout}")
     problem, model, folder, perceived, world = _load_for_planning(args)
+    if args.png is not None and world is None:
+        raise UsageError("--png needs a simulated scene (not --observation)")
+    before = world.render().rgb if args.png is not None else None
+    after = None
     try:
         planner = Planner(model)
         cfg = PlanConfig(seed=args.seed, timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
@@ -515,6 +520,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
         out = planner.plan(problem, perceived, cfg)
         if args.execute and world is not None:
             out.execution = execute_plan(world, out, planner.skills)
+            if args.png is not None:
+                after = world.render().rgb
     finally:
         if world is not None:
             world.close()
@@ -522,6 +529,15 @@ def cmd_plan(args: argparse.Namespace) -> int:
     res["checkpoint"] = str(folder)
     res["seed"] = args.seed
     _print_plan(res)
+    if args.png is not None:
+        from tamp.viz import plan_figure
+
+        plan_lines = [f"{k}. {st['skill']}({st['object']})" for k, st in enumerate(res["plan"], 1)]
+        last = res["plan"][-1]["p_goal"] if res["plan"] else res["p_goal_initial"]
+        goal_lines = [f"{g}  p={last[g]:.2f}" + (f"  true={'yes' if res['true_relations'][g] else 'no'}" if "true_relations" in res else "") for g in res["goal"]]
+        status = res["status"] + (f", {'achieved' if res.get('success') else 'not achieved'}" if "success" in res else "")
+        plan_figure(before, after, f"{problem.path.name}: {status}", plan_lines, goal_lines, args.png)
+        print(f"wrote {args.png}")
     if args.json is not None:
         from tamp.io import atomic_write_json
 

@@ -72,3 +72,26 @@ def scene_figure(
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
+
+
+def plan_figure(before: np.ndarray, after: np.ndarray | None, title: str, plan_lines: list[str], goal_lines: list[str], path: str | Path) -> None:
+    """Write a PNG: the camera before the plan, after its execution (when run), and the plan as text."""
+    n = 2 if after is None else 3
+    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 4.4), gridspec_kw={"width_ratios": [1] * (n - 1) + [0.9]})
+    axes[0].imshow(before)
+    axes[0].set_title("before")
+    if after is not None:
+        axes[1].imshow(after)
+        axes[1].set_title("after execution")
+    for ax in axes[: n - 1]:
+        ax.axis("off")
+    txt = axes[-1]
+    txt.axis("off")
+    body = ["plan:"] + (plan_lines or ["(empty)"]) + ["", "goal literals:"] + goal_lines
+    txt.text(0.0, 1.0, "\n".join(body), va="top", ha="left", family="monospace", fontsize=8, transform=txt.transAxes)
+    fig.suptitle(title)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())

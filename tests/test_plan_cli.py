@@ -22,7 +22,8 @@ def tamp(*args, **kw):
 
 def test_plan_execute_writes_json(tiny_checkpoint, tmp_path):
     out = tmp_path / "plan.json"
-    r = tamp("plan", TABLE / "left.pddl", "--checkpoint", tiny_checkpoint, "--execute", "--json", out, *FAST)
+    png = tmp_path / "plan.png"
+    r = tamp("plan", TABLE / "left.pddl", "--checkpoint", tiny_checkpoint, "--execute", "--json", out, "--png", png, *FAST)
     assert r.returncode in (0, 2), r.stderr
     res = json.loads(out.read_text())
     assert res["status"] in ("solved", "no_plan") and res["goal"] == ["(left block_0 block_1)"]
@@ -33,6 +34,7 @@ def test_plan_execute_writes_json(tiny_checkpoint, tmp_path):
         assert set(step["p_goal"]) == {"(left block_0 block_1)"}
     assert (r.returncode == 0) == (res["status"] == "solved" and res["success"])
     assert "goal literals" in r.stdout and "leaked" not in r.stdout + r.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_plan_from_a_recorded_observation_matches_the_simulated_one(tiny_checkpoint, tmp_path):
