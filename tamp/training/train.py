@@ -309,6 +309,10 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: Cal
         rows = _read_rows(out / "metrics.csv")[: start_epoch - 1]
     elif (out / "train_config.json").exists() and not resume:
         raise TrainingError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
+    if world > 1:  # every rank has looked at --out before rank 0 writes into it
+        import torch.distributed as dist
+
+        dist.barrier()
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_json(out / "train_config.json", asdict(cfg))
