@@ -101,7 +101,7 @@ def cem(
     rot, origin = frame
     n = config.samples
     e_max = max(model.config.skills.values())
-    thetas = [op.skill.propose(geometry, t, rng, n) for op, t in pairs]  # each (n, P_s)
+    thetas = [op.skill.repair(geometry, t, op.skill.propose(geometry, t, rng, n)) for op, t in pairs]  # each (n, P_s)
     best: list[Candidate | None] = [None] * len(pairs)
     skill_idx = torch.tensor(np.repeat([op.index for op, _ in pairs], n), dtype=torch.long)  # (M,)
     target = torch.tensor(np.repeat([t for _, t in pairs], n), dtype=torch.long)  # (M,)
@@ -124,6 +124,6 @@ def cem(
             if it + 1 < config.iterations:
                 elite = thetas[p][order[p, : config.elites].numpy()]
                 mean, std = _fit(op.skill, elite, config.min_std)
-                thetas[p] = _gaussian(op.skill, mean, std, rng, n)
+                thetas[p] = op.skill.repair(geometry, t, _gaussian(op.skill, mean, std, rng, n))
     out = [c for c in best if c is not None]
     return sorted(out, key=lambda c: -c.score)

@@ -134,6 +134,15 @@ class Skill(ABC):
         lo, hi = self.bounds()
         return rng.uniform(lo, hi, size=(n, self.dim))
 
+    def repair(self, geometry: Any, target: int, theta: np.ndarray) -> np.ndarray:
+        """Map CEM samples (n, P) onto parameters the skill can carry out (default: unchanged).
+
+        The planner applies it to every sample, so that the optimiser cannot
+        exploit the model on actions the skill would never take (e.g. a
+        placement in mid-air).
+        """
+        return theta
+
     def imagine(self, geometry: Any, target: int, theta: np.ndarray) -> Any:
         """Geometry after the skill, roughly, for the next step's proposals (default: unchanged).
 

@@ -107,6 +107,45 @@ class PickPlace(Skill):
         theta[:, 3] = rng.uniform(-np.pi, np.pi, size=n)
         return np.clip(theta, lo, hi)
 
+    def repair(self, geometry, target: int, theta: np.ndarray) -> np.ndarray:
+        """Snap placements onto a surface the object would come to rest on.
+
+        Among the other segments whose box lies under (x, y), the landing
+        surface is the highest top at or below the sample's bottom (+3 cm), or
+        else the lowest top; a movable segment standing on that surface at
+        (x, y) is landed on instead (stacking). An (x, y) over no segment moves
+        into the nearest box. z becomes the landing top plus half the target's
+        height.
+        """
+        carried = {target, *geometry.resting_on(target)}
+        sup = np.array([j for j in range(len(geometry.names)) if j not in carried])
+        if sup.size == 0:
+            return theta
+        theta = np.array(theta, dtype=np.float64)
+        n = theta.shape[0]
+        lo, hi = geometry.lo[sup], geometry.hi[sup]  # (S, 3)
+        mov = geometry.movable_mask()[sup]  # (S,)
+        inset = np.minimum(0.02, 0.25 * (hi[:, :2] - lo[:, :2]))  # (S, 2)
+        a, b = lo[:, :2] + inset, hi[:, :2] - inset
+        xy = theta[:, None, :2]  # (n, 1, 2)
+        inside = np.all((xy >= a) & (xy <= b), axis=-1)  # (n, S)
+        gap = np.linalg.norm(np.maximum(0.0, np.maximum(a - xy, xy - b)), axis=-1)  # (n, S)
+        half_h = 0.5 * float(geometry.hi[target, 2] - geometry.lo[target, 2])
+        bottom = theta[:, 2:3] - half_h  # (n, 1)
+        top = np.broadcast_to(hi[None, :, 2], (n, len(sup)))  # (n, S)
+        below = inside & (top <= bottom + 0.03)
+        j = np.where(below.any(1), np.where(below, top, -np.inf).argmax(1), np.where(inside, top, np.inf).argmin(1))  # (n,)
+        j = np.where(inside.any(1), j, gap.argmin(1))
+        for _ in range(3):  # land on movable objects standing on the chosen surface
+            t = hi[j, 2][:, None]  # (n, 1)
+            cover = inside & mov[None] & (lo[None, :, 2] <= t + 0.01) & (top > t + 0.01)
+            if not cover.any():
+                break
+            j = np.where(cover.any(1), np.where(cover, top, -np.inf).argmax(1), j)
+        theta[:, :2] = np.clip(theta[:, :2], a[j], b[j])
+        theta[:, 2] = hi[j, 2] + half_h + 0.005
+        return self.clip(theta)
+
     def imagine(self, geometry, target: int, theta: np.ndarray):
         """The target's box (and what rests on it) moves to the placement."""
         g = geometry.copy()

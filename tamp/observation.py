@@ -70,9 +70,13 @@ class Geometry:
     names: list[str]
     lo: np.ndarray
     hi: np.ndarray
+    movable: np.ndarray | None = None  # (N,) bool, e.g. the movable head's verdict; None: unknown
 
     def copy(self) -> "Geometry":
-        return Geometry(list(self.names), self.lo.copy(), self.hi.copy())
+        return Geometry(list(self.names), self.lo.copy(), self.hi.copy(), None if self.movable is None else self.movable.copy())
+
+    def movable_mask(self) -> np.ndarray:
+        return np.ones(len(self.names), bool) if self.movable is None else np.asarray(self.movable, bool)
 
     def resting_on(self, k: int, tol: float = 0.02) -> list[int]:
         """Segments whose boxes sit on top of segment k (their bottom near k's top, footprints overlapping)."""

@@ -157,7 +157,10 @@ class Planner:
             SearchConfig(max_depth=config.max_depth, threshold=config.threshold, timeout=config.timeout, cem=config.cem),
             seed=config.seed,
         )
-        result = search.plan(latent, goal, perceived.geometry())
+        geometry = perceived.geometry()
+        if pm is not None:
+            geometry.movable = (pm > 0.5).numpy()
+        result = search.plan(latent, goal, geometry)
         return PlanOutcome(problem, perceived, result, goal, cands, pruned, time.perf_counter() - t0)
 
 

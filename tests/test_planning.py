@@ -371,3 +371,26 @@ def test_goal_needing_an_immobile_segment_is_an_error(slide_registered, tmp_path
     assert per.names == names
     with pytest.raises(ProblemError, match="needs an immobile segment to move"):
         Planner(model, {"slide": Slide()}).plan(prob, per)
+
+
+def test_pick_place_repair_snaps_placements_onto_surfaces():
+    from tamp.observation import Geometry
+    from tamp.skills.pick_place import PickPlace
+
+    # a shelf: frame (fixture) around two boards (tops 0.15 and 0.50), a block on the lower board, the target elsewhere
+    geo = Geometry(["frame", "board_0", "board_1", "box", "target"],
+                   np.array([[0.6, -0.4, 0.0], [0.6, -0.38, 0.13], [0.6, -0.38, 0.48], [0.7, 0.0, 0.15], [0.65, 0.3, 0.15]]),
+                   np.array([[0.95, 0.4, 0.5], [0.93, 0.38, 0.15], [0.93, 0.38, 0.50], [0.76, 0.06, 0.21], [0.69, 0.34, 0.23]]),
+                   movable=np.array([False, False, False, True, True]))
+    sk = PickPlace()
+    half = 0.04
+    theta = np.array([[0.8, -0.2, 0.22, 0.5],   # just above the lower board -> on the lower board
+                      [0.8, -0.2, 0.60, 0.0],   # above the top board -> on the top board
+                      [0.73, 0.03, 0.19, 0.0],  # over the block near the lower board -> on the block
+                      [0.8, -0.9, 1.20, 0.0]])  # outside everything, high -> into the nearest box, on its top
+    out = sk.repair(geo, 4, theta)
+    assert out[0, 2] == pytest.approx(0.15 + half + 0.005) and out[0, :2] == pytest.approx([0.8, -0.2])
+    assert out[1, 2] == pytest.approx(0.50 + half + 0.005)
+    assert out[2, 2] == pytest.approx(0.21 + half + 0.005)
+    assert out[3, 1] >= -0.4 and out[3, 2] == pytest.approx(0.50 + half + 0.005)
+    assert out[0, 3] == 0.5
