@@ -93,3 +93,36 @@ def test_plan_errors_without_model(tmp_path):
     assert r.returncode == 1 and "cannot read problem file" in r.stderr
     r = tamp("plan", TABLE / "left.pddl", "--checkpoint", "no-such-model")
     assert r.returncode == 1 and "neither a folder nor a shipped name" in r.stderr
+
+
+def test_ply_observation_with_colour_labels_matches_npz(tmp_path):
+    """A .ply whose colours label segments, with its JSON sidecar, loads like the .npz it came from."""
+    import numpy as np
+    import open3d as o3d
+
+    from tamp.observation import load_observation
+    from tamp.scenefile import load_scene
+    from tamp.observation import perceive
+    from tamp.world.sim import World
+
+    with World(load_scene(ROOT / "domains" / "table" / "scenes" / "three_blocks.yaml")) as w:
+        w.settle()
+        per = perceive(w)
+    per.save(tmp_path / "obs.npz")
+    colours = {n: [40 * k + 10, 255 - 30 * k, 7 * k] for k, n in enumerate(per.names)}
+    xyz = per.points_world.reshape(-1, 3).astype(np.float64)
+    rgb = np.repeat(np.array([colours[n] for n in per.names], float) / 255.0, per.points_world.shape[1], axis=0)
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz))
+    cloud.colors = o3d.utility.Vector3dVector(rgb)
+    o3d.io.write_point_cloud(str(tmp_path / "obs.ply"), cloud)
+    (tmp_path / "obs.ply.json").write_text(json.dumps({"segments": colours, "view_rotation": per.view_rotation.tolist()}))
+    a, b = load_observation(tmp_path / "obs.npz"), load_observation(tmp_path / "obs.ply")
+    assert a.names == b.names
+    for i in range(len(a.names)):  # the same point sets (FPS may reorder them)
+        pa = np.unique(np.round(a.points_world[i], 4), axis=0)
+        pb = np.unique(np.round(b.points_world[i], 4), axis=0)
+        assert pa.shape == pb.shape and np.allclose(pa, pb, atol=1e-3)
+    np.testing.assert_allclose(a.view_rotation, b.view_rotation)
+    (tmp_path / "obs.ply.json").unlink()
+    with pytest.raises(ValueError, match="missing sidecar obs.ply.json"):
+        load_observation(tmp_path / "obs.ply")
