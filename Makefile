@@ -1,4 +1,4 @@
-# make demo: generate a few episodes and render one scene.  make test: the test suite.
+# make demo: plan and execute one shelf problem with the shipped checkpoint.  make test: the test suite.
 # Both create or refresh .venv first (torch comes from the local CPU wheel: torch==2.13.0).
 PYTHON ?= python3
 VENV   := .venv
@@ -15,11 +15,9 @@ $(STAMP): pyproject.toml Makefile
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(TAMP) generate --domain table --episodes 6 --steps 2 --workers 2 --seed 0 --out data/demo --resume
-	$(TAMP) data check data/demo
-	$(TAMP) data info data/demo
-	mkdir -p out
-	$(TAMP) scene --domain shelf --seed 3 --png out/demo_scene.png
+	mkdir -p runs/demo
+	$(TAMP) scene --domain shelf --seed 3 --png runs/demo/scene.png
+	$(TAMP) plan domains/shelf/problems/to_top_board.pddl --execute --json runs/demo/plan.json --png runs/demo/plan.png
 
 test: $(STAMP)
 	$(PY) -m pytest -q tests
@@ -28,4 +26,4 @@ bench: $(STAMP)
 	$(PY) benchmarks/datagen.py
 
 clean:
-	rm -rf $(VENV) data/demo out *.egg-info
+	rm -rf $(VENV) runs/demo *.egg-info

@@ -202,6 +202,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--test", type=Path, nargs="+", required=True, help="held-out test dataset(s)")
     sp.add_argument("--which", choices=("best", "last"), default="best")
     sp.add_argument("--dest", type=Path, default=Path("checkpoints"))
+    sp.add_argument("--notes", type=Path, default=None, help="Markdown file appended to the model card under Notes")
     sp.set_defaults(func=cmd_ship)
 
     s = sub.add_parser("scene", help="render one scene: RGB with labels beside the segmented cloud")
@@ -408,7 +409,13 @@ def cmd_eval(args: argparse.Namespace) -> int:
 def cmd_ship(args: argparse.Namespace) -> int:
     from tamp.training.ship import ship
 
-    m = ship(args.run, args.name, [str(t) for t in args.test], dest_root=args.dest, which=args.which)
+    notes = ""
+    if args.notes is not None:
+        try:
+            notes = args.notes.read_text()
+        except OSError as exc:
+            raise UsageError(f"{args.notes}: cannot read notes ({exc.strerror})") from None
+    m = ship(args.run, args.name, [str(t) for t in args.test], dest_root=args.dest, which=args.which, notes=notes)
     env = "n/a" if m["env_f1"] is None else f"{m['env_f1']:.3f}"
     print(f"shipped {args.dest / args.name}: test prediction F1 {m['prediction_f1']:.3f}, detection F1 {m['detection_f1']:.3f}, env F1 {env}")
     return 0

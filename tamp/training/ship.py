@@ -65,7 +65,7 @@ def train_command(cfg: TrainConfig, out: str) -> str:
     return " ".join(parts)
 
 
-def ship(run: str | Path, name: str, test: list[str], dest_root: str | Path = "checkpoints", which: str = "best") -> dict[str, Any]:
+def ship(run: str | Path, name: str, test: list[str], dest_root: str | Path = "checkpoints", which: str = "best", notes: str = "") -> dict[str, Any]:
     """Copy ``run/which`` to ``dest_root/name``, evaluate it on ``test`` and write MODEL_CARD.md."""
     run = Path(run)
     src = run / which
@@ -86,14 +86,15 @@ def ship(run: str | Path, name: str, test: list[str], dest_root: str | Path = "c
     meta["test_data"] = [str(t) for t in test]
     (tmp / CONFIG).write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
     size_mb = (tmp / WEIGHTS).stat().st_size / 1e6
-    (tmp / "MODEL_CARD.md").write_text(model_card(name, run, meta, cfg, metrics, test, size_mb))
+    (tmp / "MODEL_CARD.md").write_text(model_card(name, run, meta, cfg, metrics, test, size_mb, notes))
     if dest.exists():
         shutil.rmtree(dest)
     tmp.rename(dest)
     return metrics
 
 
-def model_card(name: str, run: Path, meta: dict[str, Any], cfg: TrainConfig, metrics: dict[str, Any], test: list[str], size_mb: float) -> str:
+def model_card(name: str, run: Path, meta: dict[str, Any], cfg: TrainConfig, metrics: dict[str, Any], test: list[str], size_mb: float,
+               notes: str = "") -> str:
     m = meta["model"]
     lines = [
         f"# {name}",
@@ -113,6 +114,9 @@ def model_card(name: str, run: Path, meta: dict[str, Any], cfg: TrainConfig, met
     for key, label in (("prediction_f1", "prediction F1"), ("detection_f1", "detection F1"), ("env_f1", "env detection F1")):
         v = metrics[key]
         lines.append(f"| {label} | {'n/a' if v is None else f'{v:.3f}'} | {PAPER[key]:.3f} |")
+    targets = {"prediction_f1": 0.92, "detection_f1": 0.96, "env_f1": 0.99}
+    verdict = [f"{k.replace('_f1', '')} {'meets' if (metrics[k] or 0) >= t else 'falls short of'} >= {t:.2f}" for k, t in targets.items()]
+    lines += ["", "Against the project's targets: " + "; ".join(verdict) + "."]
     lines += ["", "Per relation (prediction / detection):", "", "| relation | prediction F1 | detection F1 |", "| --- | ---: | ---: |"]
     for rel, v in metrics["per_relation"].items():
         lines.append(f"| {rel} | {v['prediction']:.3f} | {v['detection']:.3f} |")
@@ -141,4 +145,6 @@ def model_card(name: str, run: Path, meta: dict[str, Any], cfg: TrainConfig, met
     lines.append(f"tamp ship {run} --name {name} --test {' '.join(test)}")
     lines.append(f"tamp eval --checkpoint {name} --data {' '.join(test)}")
     lines += ["```", ""]
+    if notes:
+        lines += ["## Notes", "", notes.strip(), ""]
     return "\n".join(lines)
