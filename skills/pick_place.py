@@ -28,6 +28,7 @@ from tamp.world.effector import FloatingEffector
 from tamp.world.sim import World
 
 LIFT = 0.02  # m
+EDGE_MARGIN = 0.02  # m: a placement's centre stays this far inside a surface's observed outline
 SPEED = 0.4  # m/s
 SURFACE_KINDS = ("table", "shelf_board")
 
@@ -110,39 +111,44 @@ class PickPlace(Skill):
     def repair(self, geometry, target: int, theta: np.ndarray) -> np.ndarray:
         """Snap placements onto a surface the object would come to rest on.
 
-        Among the other segments whose box lies under (x, y), the landing
-        surface is the highest top at or below the sample's bottom (+3 cm), or
-        else the lowest top; a movable segment standing on that surface at
-        (x, y) is landed on instead (stacking). An (x, y) over no segment moves
-        into the nearest box. z becomes the landing top plus half the target's
-        height.
+        A surface is the outline of a segment's observed top. Among the other
+        segments whose outline holds (x, y) at least ``EDGE_MARGIN`` deep, the
+        landing surface is the highest top at or below the sample's bottom
+        (+3 cm), or else the lowest top; a movable segment standing on that
+        surface at (x, y) is landed on instead (stacking). An (x, y) over no
+        surface is pulled into the nearest one. z becomes the landing top plus
+        half the target's height.
         """
+        from tamp.geometry import inside_depth, pull_inside
+
         carried = {target, *geometry.resting_on(target)}
-        sup = np.array([j for j in range(len(geometry.names)) if j not in carried])
-        if sup.size == 0:
+        sup = [j for j in range(len(geometry.names)) if j not in carried]
+        if not sup:
             return theta
         theta = np.array(theta, dtype=np.float64)
         n = theta.shape[0]
+        hulls = [geometry.top_outline(j) for j in sup]
+        depth = np.stack([inside_depth(theta[:, :2], h) if len(h) >= 3 else np.full(n, -1.0) for h in hulls], axis=1)  # (n, S)
+        inside = depth >= EDGE_MARGIN
         lo, hi = geometry.lo[sup], geometry.hi[sup]  # (S, 3)
         mov = geometry.movable_mask()[sup]  # (S,)
-        inset = np.minimum(0.02, 0.25 * (hi[:, :2] - lo[:, :2]))  # (S, 2)
-        a, b = lo[:, :2] + inset, hi[:, :2] - inset
-        xy = theta[:, None, :2]  # (n, 1, 2)
-        inside = np.all((xy >= a) & (xy <= b), axis=-1)  # (n, S)
-        gap = np.linalg.norm(np.maximum(0.0, np.maximum(a - xy, xy - b)), axis=-1)  # (n, S)
         half_h = 0.5 * float(geometry.hi[target, 2] - geometry.lo[target, 2])
         bottom = theta[:, 2:3] - half_h  # (n, 1)
         top = np.broadcast_to(hi[None, :, 2], (n, len(sup)))  # (n, S)
         below = inside & (top <= bottom + 0.03)
         j = np.where(below.any(1), np.where(below, top, -np.inf).argmax(1), np.where(inside, top, np.inf).argmin(1))  # (n,)
-        j = np.where(inside.any(1), j, gap.argmin(1))
+        j = np.where(inside.any(1), j, depth.argmax(1))  # outside everything: the surface it is least outside of
         for _ in range(3):  # land on movable objects standing on the chosen surface
             t = hi[j, 2][:, None]  # (n, 1)
             cover = inside & mov[None] & (lo[None, :, 2] <= t + 0.01) & (top > t + 0.01)
             if not cover.any():
                 break
             j = np.where(cover.any(1), np.where(cover, top, -np.inf).argmax(1), j)
-        theta[:, :2] = np.clip(theta[:, :2], a[j], b[j])
+        out = ~inside[np.arange(n), j]
+        for s in np.unique(j[out]):
+            sel = out & (j == s)
+            if len(hulls[s]) >= 3:
+                theta[sel, :2] = pull_inside(theta[sel, :2], hulls[s], EDGE_MARGIN)
         theta[:, 2] = hi[j, 2] + half_h + 0.005
         return self.clip(theta)
 
@@ -152,8 +158,7 @@ class PickPlace(Skill):
         c = 0.5 * (geometry.lo[target] + geometry.hi[target])
         d = np.asarray(theta[:3], dtype=np.float64) - c
         for k in [target, *geometry.resting_on(target)]:
-            g.lo[k] += d
-            g.hi[k] += d
+            g.shift(k, d)
         return g
 
     def execute(self, world: World, target: int, theta: np.ndarray) -> SkillOutcome:

@@ -97,8 +97,7 @@ class Push(Skill):
         g = geometry.copy()
         d = float(theta[3]) * np.array([np.cos(theta[2]), np.sin(theta[2]), 0.0])
         for k in [target, *geometry.resting_on(target)]:
-            g.lo[k] += d
-            g.hi[k] += d
+            g.shift(k, d)
         return g
 
     def execute(self, world: World, target: int, theta: np.ndarray) -> SkillOutcome:

@@ -86,3 +86,48 @@ def point_polygon_edge_distance(points: np.ndarray, polygon: np.ndarray) -> np.n
     closest = a[None] + t[..., None] * ab[None]  # (P, V, 2)
     d = np.linalg.norm(points[:, None, :] - closest, axis=-1)  # (P, V)
     return d.min(axis=1)
+
+
+def convex_hull_2d(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (V, 2) of 2D points (P, 2) (Andrew's monotone chain); V >= 1."""
+    pts = np.unique(np.asarray(points, dtype=np.float64), axis=0)
+    if len(pts) < 3:
+        return pts
+
+    def cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+        return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
+
+    lower: list[np.ndarray] = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list[np.ndarray] = []
+    for p in pts[::-1]:
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def inside_depth(points: np.ndarray, hull: np.ndarray) -> np.ndarray:
+    """Signed depth (P,) of 2D points inside a CCW convex polygon (V >= 3): min distance to the edge lines, negative outside."""
+    a = hull  # (V, 2)
+    e = np.roll(hull, -1, axis=0) - a  # (V, 2) edges
+    n = np.stack([-e[:, 1], e[:, 0]], axis=1) / np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-12)  # inward normals
+    return ((points[:, None, :] - a[None]) * n[None]).sum(-1).min(axis=1)  # (P,)
+
+
+def pull_inside(points: np.ndarray, hull: np.ndarray, margin: float) -> np.ndarray:
+    """Move 2D points (P, 2) towards the hull's centroid until they are ``margin`` deep inside (or at the centroid)."""
+    c = hull.mean(0)
+    a = hull
+    e = np.roll(hull, -1, axis=0) - a
+    n = np.stack([-e[:, 1], e[:, 0]], axis=1) / np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-12)  # (V, 2)
+    v = points - c  # (P, 2)
+    nv = v @ n.T  # (P, V)
+    slack = ((c - a) * n).sum(-1) - margin  # (V,) depth of the centroid beyond the margin
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(nv < 0, slack[None] / -nv, np.inf)  # (P, V)
+    t = np.clip(np.nan_to_num(t.min(axis=1), nan=0.0, posinf=1.0), 0.0, 1.0)  # (P,)
+    return c + t[:, None] * v

@@ -24,6 +24,9 @@ import numpy as np
 from tamp.perception.pointcloud import PADDED, VISIBLE, farthest_point_sample
 
 
+TOP_BAND = 0.015  # m: points this close to a segment's highest point form its top surface
+
+
 class ObservationError(ValueError):
     """A recorded observation that cannot be used; names the file and the field."""
 
@@ -50,9 +53,18 @@ class Perceived:
         return pts.astype(np.float32)
 
     def geometry(self) -> "Geometry":
-        lo = self.points_world.min(1).astype(np.float64)
-        hi = self.points_world.max(1).astype(np.float64)
-        return Geometry(list(self.names), lo, hi)
+        from tamp.geometry import convex_hull_2d
+
+        pts = self.points_world.astype(np.float64)
+        lo, hi = pts.min(1), pts.max(1)
+        tops = []
+        for i in range(len(self.names)):
+            top = pts[i][pts[i, :, 2] >= hi[i, 2] - TOP_BAND]  # the segment's top surface as seen
+            hull = convex_hull_2d(top[:, :2])
+            if len(hull) < 3:  # a sliver: fall back on the box outline
+                hull = np.array([[lo[i, 0], lo[i, 1]], [hi[i, 0], lo[i, 1]], [hi[i, 0], hi[i, 1]], [lo[i, 0], hi[i, 1]]])
+            tops.append(hull)
+        return Geometry(list(self.names), lo, hi, tops=tops)
 
     def save(self, path: str | Path) -> None:
         from tamp.io import atomic_write_bytes
@@ -71,9 +83,24 @@ class Geometry:
     lo: np.ndarray
     hi: np.ndarray
     movable: np.ndarray | None = None  # (N,) bool, e.g. the movable head's verdict; None: unknown
+    tops: list[np.ndarray] | None = None  # per segment: CCW convex outline (V, 2) of its top surface; None: the boxes
 
     def copy(self) -> "Geometry":
-        return Geometry(list(self.names), self.lo.copy(), self.hi.copy(), None if self.movable is None else self.movable.copy())
+        return Geometry(list(self.names), self.lo.copy(), self.hi.copy(), None if self.movable is None else self.movable.copy(),
+                        None if self.tops is None else [t.copy() for t in self.tops])
+
+    def top_outline(self, k: int) -> np.ndarray:
+        if self.tops is not None:
+            return self.tops[k]
+        lo, hi = self.lo[k], self.hi[k]
+        return np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+
+    def shift(self, k: int, d: np.ndarray) -> None:
+        """Move segment k rigidly by d (3,)."""
+        self.lo[k] += d
+        self.hi[k] += d
+        if self.tops is not None:
+            self.tops[k] = self.tops[k] + d[:2]
 
     def movable_mask(self) -> np.ndarray:
         return np.ones(len(self.names), bool) if self.movable is None else np.asarray(self.movable, bool)

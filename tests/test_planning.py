@@ -394,3 +394,25 @@ def test_pick_place_repair_snaps_placements_onto_surfaces():
     assert out[2, 2] == pytest.approx(0.21 + half + 0.005)
     assert out[3, 1] >= -0.4 and out[3, 2] == pytest.approx(0.50 + half + 0.005)
     assert out[0, 3] == 0.5
+
+
+def test_placements_stay_on_a_rotated_top_not_its_bounding_box():
+    from tamp.geometry import convex_hull_2d, inside_depth
+    from tamp.observation import Geometry
+    from tamp.skills.pick_place import EDGE_MARGIN, PickPlace
+
+    rng = np.random.default_rng(0)
+    # a square top of side 0.6 turned by 45 degrees around (0.7, 0): its box reaches corners it does not cover
+    u = rng.uniform(-0.3, 0.3, size=(400, 2))
+    c, s = np.cos(np.pi / 4), np.sin(np.pi / 4)
+    top = u @ np.array([[c, s], [-s, c]]) + [0.7, 0.0]
+    hull = convex_hull_2d(top)
+    assert len(hull) >= 4 and inside_depth(np.array([[0.7, 0.0]]), hull)[0] > 0.25
+    lo = np.array([[top[:, 0].min(), top[:, 1].min(), 0.0], [0.0, 0.0, 0.8]])
+    hi = np.array([[top[:, 0].max(), top[:, 1].max(), 0.5], [0.04, 0.04, 0.86]])
+    target_hull = np.array([[0.0, 0.0], [0.04, 0.0], [0.04, 0.04], [0.0, 0.04]])
+    geo = Geometry(["table", "target"], lo, hi, tops=[hull, target_hull])
+    corner = np.array([[lo[0, 0] + 0.02, lo[0, 1] + 0.02, 0.6, 0.0]])  # inside the box, off the turned top
+    out = PickPlace().repair(geo, 1, corner)
+    assert inside_depth(out[:, :2], hull)[0] >= EDGE_MARGIN - 1e-9
+    assert out[0, 2] == pytest.approx(0.5 + 0.03 + 0.005)
