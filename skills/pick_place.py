@@ -111,7 +111,7 @@ class PickPlace(Skill):
     def repair(self, geometry, target: int, theta: np.ndarray) -> np.ndarray:
         """Snap placements onto a surface the object would come to rest on.
 
-        A surface is the outline of a segment's observed top. Among the other
+        A surface is the outline of a segment's observed footprint at its top height. Among the other
         segments whose outline holds (x, y) at least ``EDGE_MARGIN`` deep, the
         landing surface is the highest top at or below the sample's bottom
         (+3 cm), or else the lowest top; a movable segment standing on that
@@ -128,8 +128,13 @@ class PickPlace(Skill):
         theta = np.array(theta, dtype=np.float64)
         n = theta.shape[0]
         hulls = [geometry.top_outline(j) for j in sup]
+        ok = np.array([len(h) >= 3 for h in hulls])
         depth = np.stack([inside_depth(theta[:, :2], h) if len(h) >= 3 else np.full(n, -1.0) for h in hulls], axis=1)  # (n, S)
-        inside = depth >= EDGE_MARGIN
+        centre = np.array([inside_depth(h.mean(0, keepdims=True), h)[0] if len(h) >= 3 else 0.0 for h in hulls])  # (S,) inradius-like
+        margin = np.minimum(EDGE_MARGIN, 0.5 * centre)  # small supports (a block) keep a smaller margin
+        inside = ok[None] & (depth >= margin[None])
+        r_t = 0.5 * float(np.min(geometry.hi[target, :2] - geometry.lo[target, :2]))
+        overlap = ok[None] & (depth > -r_t)  # the target's footprint would touch this support's
         lo, hi = geometry.lo[sup], geometry.hi[sup]  # (S, 3)
         mov = geometry.movable_mask()[sup]  # (S,)
         half_h = 0.5 * float(geometry.hi[target, 2] - geometry.lo[target, 2])
@@ -138,17 +143,17 @@ class PickPlace(Skill):
         below = inside & (top <= bottom + 0.03)
         j = np.where(below.any(1), np.where(below, top, -np.inf).argmax(1), np.where(inside, top, np.inf).argmin(1))  # (n,)
         j = np.where(inside.any(1), j, depth.argmax(1))  # outside everything: the surface it is least outside of
-        for _ in range(3):  # land on movable objects standing on the chosen surface
+        for _ in range(3):  # a movable object standing on the chosen surface under the target's footprint: land on it
             t = hi[j, 2][:, None]  # (n, 1)
-            cover = inside & mov[None] & (lo[None, :, 2] <= t + 0.01) & (top > t + 0.01)
+            cover = overlap & mov[None] & (lo[None, :, 2] <= t + 0.01) & (top > t + 0.01)
             if not cover.any():
                 break
             j = np.where(cover.any(1), np.where(cover, top, -np.inf).argmax(1), j)
         out = ~inside[np.arange(n), j]
         for s in np.unique(j[out]):
             sel = out & (j == s)
-            if len(hulls[s]) >= 3:
-                theta[sel, :2] = pull_inside(theta[sel, :2], hulls[s], EDGE_MARGIN)
+            if ok[s]:
+                theta[sel, :2] = pull_inside(theta[sel, :2], hulls[s], float(margin[s]))
         theta[:, 2] = hi[j, 2] + half_h + 0.005
         return self.clip(theta)
 

@@ -24,9 +24,6 @@ import numpy as np
 from tamp.perception.pointcloud import PADDED, VISIBLE, farthest_point_sample
 
 
-TOP_BAND = 0.015  # m: points this close to a segment's highest point form its top surface
-
-
 class ObservationError(ValueError):
     """A recorded observation that cannot be used; names the file and the field."""
 
@@ -59,8 +56,7 @@ class Perceived:
         lo, hi = pts.min(1), pts.max(1)
         tops = []
         for i in range(len(self.names)):
-            top = pts[i][pts[i, :, 2] >= hi[i, 2] - TOP_BAND]  # the segment's top surface as seen
-            hull = convex_hull_2d(top[:, :2])
+            hull = convex_hull_2d(pts[i, :, :2])  # the footprint as seen (a side view may show no top face)
             if len(hull) < 3:  # a sliver: fall back on the box outline
                 hull = np.array([[lo[i, 0], lo[i, 1]], [hi[i, 0], lo[i, 1]], [hi[i, 0], hi[i, 1]], [lo[i, 0], hi[i, 1]]])
             tops.append(hull)
@@ -83,7 +79,7 @@ class Geometry:
     lo: np.ndarray
     hi: np.ndarray
     movable: np.ndarray | None = None  # (N,) bool, e.g. the movable head's verdict; None: unknown
-    tops: list[np.ndarray] | None = None  # per segment: CCW convex outline (V, 2) of its top surface; None: the boxes
+    tops: list[np.ndarray] | None = None  # per segment: CCW convex outline (V, 2) of its observed footprint; None: the boxes
 
     def copy(self) -> "Geometry":
         return Geometry(list(self.names), self.lo.copy(), self.hi.copy(), None if self.movable is None else self.movable.copy(),
