@@ -95,6 +95,17 @@ def directives(text: str) -> dict[str, tuple[str, int]]:
     return out
 
 
+def _read(path: str | Path, kind: str) -> tuple[Path, str, Node, dict[str, Node]]:
+    """(path, text, top-level form, its sections by keyword) of a domain or problem file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ProblemError(f"{path}: cannot read {kind} file ({exc.strerror})") from None
+    root = parse_sexpr(text, str(path))
+    return path, text, root, _sections(root, str(path), kind)
+
+
 def _sections(root: Node, path: str, kind: str) -> dict[str, Node]:
     if root.head() != "define":
         raise ProblemError(f"{path}:{root.line}: expected (define ({kind} NAME) ...), got {root.head()!r}")
@@ -206,14 +217,8 @@ def read_domain(path: str | Path) -> Domain:
 
     from tamp.skills.registry import available_skills
 
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ProblemError(f"{path}: cannot read domain file ({exc.strerror})") from None
+    path, text, root, secs = _read(path, "domain")
     p = str(path)
-    root = parse_sexpr(text, p)
-    secs = _sections(root, p, "domain")
     # supply the empty :precondition / :effect that pddl 0.5 requires of every action
     opens = _open_offsets(text)
     close = _closing_offsets(text)
@@ -306,14 +311,8 @@ def read_problem(path: str | Path, domain: Domain | None = None) -> Problem:
     """Read and check a problem: objects, goal literals (bare, negated or an ``(and ...)``), scene."""
     from pddl.parser.problem import ProblemParser
 
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ProblemError(f"{path}: cannot read problem file ({exc.strerror})") from None
+    path, text, root, secs = _read(path, "problem")
     p = str(path)
-    root = parse_sexpr(text, p)
-    secs = _sections(root, p, "problem")
     dom_node = secs.get(":domain")
     if dom_node is None or len(dom_node.items) < 2:
         raise ProblemError(f"{p}:{root.line}: problem lacks (:domain NAME)")
