@@ -126,3 +126,10 @@ def test_ply_observation_with_colour_labels_matches_npz(tmp_path):
     (tmp_path / "obs.ply.json").unlink()
     with pytest.raises(ValueError, match="missing sidecar obs.ply.json"):
         load_observation(tmp_path / "obs.ply")
+
+
+def test_scene_flag_overrides_the_problems_scene(tiny_checkpoint):
+    scene = ROOT / "domains" / "table" / "scenes" / "stack_four.yaml"  # 5 segments instead of three_blocks' 4
+    r = tamp("ground", TABLE / "left.pddl", "--checkpoint", tiny_checkpoint, "--min-p", "0", "--scene", scene)
+    assert r.returncode == 0, r.stderr
+    assert len([ln for ln in r.stdout.splitlines() if ln.startswith("  (")]) == 5 * 4 * 8 + 5

@@ -416,3 +416,24 @@ def test_placements_stay_on_a_rotated_top_not_its_bounding_box():
     out = PickPlace().repair(geo, 1, corner)
     assert inside_depth(out[:, :2], hull)[0] >= EDGE_MARGIN - 1e-9
     assert out[0, 2] == pytest.approx(0.5 + 0.03 + 0.005)
+
+
+def test_scene_file_family_and_mesh_objects(tmp_path):
+    from tamp.scenefile import load_scene
+    from tamp.world.sim import World
+
+    fam = tmp_path / "fam.yaml"
+    fam.write_text("family: {domain: shelf, seed: 5, episode: 2, boards: 3}\n")
+    a, b = load_scene(fam), load_scene(fam)
+    assert a.to_dict() == b.to_dict()  # seeded: the same scene
+    assert sum(x.kind == "shelf_board" for x in a.bodies) == 3 and a.meta["family_seed"] == 5
+    mesh = tmp_path / "mesh.yaml"
+    mesh.write_text("domain: table\ncamera: {eye: [-0.3, 0.0, 1.2], target: [0.6, 0.0, 0.5]}\n"
+                    "fixtures:\n  - {name: table, kind: table, position: [0.6, 0.0], size: [0.6, 0.6, 0.5], shape: round}\n"
+                    "objects:\n  - {name: duck, mesh: duck_vhacd.urdf, size: 0.08, on: table}\n")
+    spec = load_scene(mesh)
+    with World(spec) as w:
+        assert w.settle()
+        i = w.names.index("duck")
+        assert w.segments[i].kind == "mesh" and abs(2 * float(max(w.segments[i].half_extents)) - 0.08) < 0.01
+        assert w.relations()[i, w.names.index("table"), RELATIONS.index("above")]
