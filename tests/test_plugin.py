@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -15,8 +16,9 @@ EXAMPLE = ROOT / "examples" / "nudge_skill"
 
 
 def test_plugin_skill_installs_trains_and_plans(tmp_path):
-    site = tmp_path / "site"
-    r = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation", "--target", str(site), str(EXAMPLE)],
+    site, src = tmp_path / "site", tmp_path / "nudge_src"
+    shutil.copytree(EXAMPLE, src)  # build from a copy: setuptools writes build/ and egg-info next to the sources
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation", "--target", str(site), str(src)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     env = dict(os.environ, PYTHONPATH=str(site))
