@@ -18,7 +18,7 @@ Every error names the file, the line and the offending token.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from tamp.predicates import GroundAtom
@@ -40,12 +40,14 @@ class Tok:
 class Node:
     items: list["Tok | Node"]
     line: int
+    start: int = 0  # character offset of "("
+    end: int = 0  # character offset of the matching ")"
 
     def head(self) -> str | None:
         return self.items[0].value.lower() if self.items and isinstance(self.items[0], Tok) else None
 
 
-def _tokens(text: str, path: str):
+def _tokens(text: str):
     line = 1
     for m in re.finditer(r";[^\n]*|\n|[()]|[^\s()]+|\s+", text):
         t = m.group(0)
@@ -61,13 +63,14 @@ def parse_sexpr(text: str, path: str) -> Node:
     """The file's one top-level list, with line numbers; unbalanced parentheses name their line."""
     stack: list[Node] = []
     root: Node | None = None
-    for tok, _ in _tokens(text, path):
+    for tok, pos in _tokens(text):
         if tok.value == "(":
-            stack.append(Node([], tok.line))
+            stack.append(Node([], tok.line, start=pos))
         elif tok.value == ")":
             if not stack:
                 raise ProblemError(f"{path}:{tok.line}: unexpected ')'")
             node = stack.pop()
+            node.end = pos
             if stack:
                 stack[-1].items.append(node)
             elif root is None:
@@ -154,7 +157,6 @@ class Domain:
     predicates: dict[str, list[str]]  # name -> parameter types
     actions: dict[str, Action]
     checkpoint: str | None = None
-    lines: dict[str, int] = field(default_factory=dict)  # predicate -> line
 
     def is_a(self, t: str, ancestor: str) -> bool:
         seen = set()
@@ -196,21 +198,6 @@ def _augment(text: str, spans: list[tuple[int, str]]) -> str:
     return text
 
 
-def _closing_offsets(text: str) -> dict[tuple[int, int], int]:
-    """(depth, index among siblings) is awkward; instead map each '(' offset to its matching ')' offset."""
-    out, stack = {}, []
-    for tok, pos in _tokens(text, ""):
-        if tok.value == "(":
-            stack.append(pos)
-        elif tok.value == ")" and stack:
-            out[stack.pop()] = pos
-    return out
-
-
-def _open_offsets(text: str) -> list[int]:
-    return [pos for tok, pos in _tokens(text, "") if tok.value == "("]
-
-
 def read_domain(path: str | Path) -> Domain:
     """Read and check a domain file: actions must be registered skills with one object parameter."""
     from pddl.parser.domain import DomainParser
@@ -220,16 +207,13 @@ def read_domain(path: str | Path) -> Domain:
     path, text, root, secs = _read(path, "domain")
     p = str(path)
     # supply the empty :precondition / :effect that pddl 0.5 requires of every action
-    opens = _open_offsets(text)
-    close = _closing_offsets(text)
-    order = _flatten_nodes(root)
     inserts = []
-    for node, off in zip(order, opens):
-        if node.head() == ":action":
+    for node in root.items[1:]:
+        if isinstance(node, Node) and node.head() == ":action":
             keys = {t.value.lower() for t in node.items if isinstance(t, Tok)}
             extra = ("" if ":precondition" in keys else " :precondition (and)") + ("" if ":effect" in keys else " :effect (and)")
             if extra:
-                inserts.append((close[off], extra))
+                inserts.append((node.end, extra))
     try:
         parsed = DomainParser()(_augment(text, inserts))
     except Exception as exc:  # lark and pddl errors alike
@@ -240,14 +224,7 @@ def read_domain(path: str | Path) -> Domain:
     for t in (MOVABLE_TYPE, FIXTURE_TYPE):
         if t not in types:
             raise ProblemError(f"{p}:{secs.get(':types', root).line}: domain must declare type {t!r} (movable objects and fixtures)")
-    preds, plines = {}, {}
-    pnode = secs.get(":predicates")
-    for pr in parsed.predicates:
-        preds[str(pr.name)] = [next(iter(t.type_tags), "object") if t.type_tags else "object" for t in pr.terms]
-    if pnode is not None:
-        for item in pnode.items[1:]:
-            if isinstance(item, Node) and item.head():
-                plines[item.head()] = item.line
+    preds = {str(pr.name): [next(iter(t.type_tags), "object") if t.type_tags else "object" for t in pr.terms] for pr in parsed.predicates}
     skills = available_skills()
     actions = {}
     for node in root.items[1:]:
@@ -266,21 +243,7 @@ def read_domain(path: str | Path) -> Domain:
     if not actions:
         raise ProblemError(f"{p}:{root.line}: domain declares no actions; add one (:action SKILL :parameters (?o - movable)) per skill")
     ck = directives(text).get("checkpoint")
-    return Domain(str(parsed.name), path, types, preds, actions, ck[0] if ck else None, plines)
-
-
-def _flatten_nodes(root: Node) -> list[Node]:
-    """Every Node in source order (the order of their opening parentheses)."""
-    out = []
-
-    def walk(n: Node) -> None:
-        out.append(n)
-        for it in n.items:
-            if isinstance(it, Node):
-                walk(it)
-
-    walk(root)
-    return out
+    return Domain(str(parsed.name), path, types, preds, actions, ck[0] if ck else None)
 
 
 def _typed(items: list) -> list[tuple[str, str]]:
@@ -330,8 +293,7 @@ def read_problem(path: str | Path, domain: Domain | None = None) -> Problem:
         raise ProblemError(f"{p}:{root.line}: problem has no (:goal ...)")
     aug = text
     if ":init" not in secs:  # the perceived state is the init; pddl 0.5 wants the section anyway
-        goal_off = [off for n, off in zip(_flatten_nodes(root), _open_offsets(text)) if n is secs[":goal"]][0]
-        aug = _augment(text, [(goal_off, "(:init) ")])
+        aug = _augment(text, [(secs[":goal"].start, "(:init) ")])
     objects: dict[str, str] = {}
     obj_node = secs.get(":objects")
     for name, t in (_typed(obj_node.items[1:]) if obj_node is not None else []):
@@ -356,11 +318,6 @@ def read_problem(path: str | Path, domain: Domain | None = None) -> Problem:
     scene = directives(text).get("scene")
     scene_path = (path.parent / scene[0]).resolve() if scene else None
     return Problem(str(parsed.name), path, domain, objects, goal, scene_path)
-
-
-def _line_of(text: str, token: str) -> int:
-    m = re.search(rf"(?<![\w-]){re.escape(token)}(?![\w-])", text)
-    return text.count("\n", 0, m.start()) + 1 if m else 0
 
 
 def _goal_literals(goal: Node, p: str, domain: Domain, objects: dict[str, str]) -> list[Literal]:
