@@ -16,10 +16,10 @@ success is read from the ground-truth relations.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -67,8 +67,6 @@ def main() -> None:
     ap.add_argument("--no-prune", action="store_true")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    from pathlib import Path
-
     root = Path(__file__).resolve().parent.parent / "domains"
     rows, results = [], []
     for domain in args.domains:

@@ -97,14 +97,12 @@ class PickPlace(Skill):
         if not supports:
             return super().propose(geometry, target, rng, n)
         half_h = 0.5 * float(geometry.hi[target, 2] - geometry.lo[target, 2])
-        pick = rng.integers(len(supports), size=n)
+        j = np.asarray(supports)[rng.integers(len(supports), size=n)]  # (n,) a support per sample
+        a, b = geometry.lo[j], geometry.hi[j]  # (n, 3)
+        inset = np.minimum(0.03, 0.25 * (b[:, :2] - a[:, :2]))  # (n, 2)
         theta = np.empty((n, self.dim))
-        for m in range(n):
-            j = supports[int(pick[m])]
-            a, b = geometry.lo[j], geometry.hi[j]
-            inset = np.minimum(0.03, 0.25 * (b[:2] - a[:2]))
-            theta[m, :2] = rng.uniform(a[:2] + inset, b[:2] - inset)
-            theta[m, 2] = b[2] + half_h + 0.005
+        theta[:, :2] = rng.uniform(a[:, :2] + inset, b[:, :2] - inset)
+        theta[:, 2] = b[:, 2] + half_h + 0.005
         theta[:, 3] = rng.uniform(-np.pi, np.pi, size=n)
         return np.clip(theta, lo, hi)
 

@@ -15,6 +15,7 @@ recorded file (``load_observation``):
 
 from __future__ import annotations
 
+import io
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -64,7 +65,6 @@ class Perceived:
 
     def save(self, path: str | Path) -> None:
         from tamp.io import atomic_write_bytes
-        import io
 
         buf = io.BytesIO()
         np.savez(buf, points=self.points_world, names=np.array(self.names), flags=self.flags, view_rotation=self.view_rotation)

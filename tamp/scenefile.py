@@ -29,6 +29,7 @@ Shelf boards are named ``shelf_board_0`` (lowest) upwards, the frame
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +47,15 @@ TOP_KEYS = {"domain", "camera", "fixtures", "objects", "family", "viewpoint"}
 FAMILY_KEYS = {"domain", "seed", "episode", "boards", "varied_boards", "viewpoint", "shapes", "table_shapes"}
 PALETTE = [(0.85, 0.25, 0.2, 1), (0.2, 0.55, 0.85, 1), (0.3, 0.75, 0.35, 1), (0.95, 0.75, 0.2, 1),
            (0.6, 0.35, 0.75, 1), (0.95, 0.5, 0.15, 1), (0.4, 0.8, 0.8, 1), (0.8, 0.4, 0.6, 1)]
+
+
+class _Loader(yaml.SafeLoader):
+    """Safe YAML whose booleans are only true/false: YAML 1.1 would read the key ``on`` as true."""
+
+
+_Loader.yaml_implicit_resolvers = {k: [(tag, rx) for tag, rx in v if tag != "tag:yaml.org,2002:bool"]
+                                   for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_Loader.add_implicit_resolver("tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF"))
 
 
 class SceneFileError(ValueError):
@@ -70,7 +80,7 @@ def load_scene(path: str | Path) -> SceneSpec:
     """Build the SceneSpec a scene file describes (errors name the file and the body)."""
     path = Path(path)
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = yaml.load(path.read_text(), Loader=_Loader)
     except OSError as exc:
         raise SceneFileError(f"{path}: cannot read scene file ({exc.strerror})") from None
     except yaml.YAMLError as exc:
@@ -170,8 +180,6 @@ def _explicit(doc: dict, path: Path) -> SceneSpec:
         raise SceneFileError(f"{path}: 'objects' must list at least one movable object")
     for k, ob in enumerate(objects):
         where = f"{path}: object {k + 1}"
-        if isinstance(ob, dict) and True in ob:  # YAML 1.1 reads the bare key `on` as the boolean true
-            ob["on"] = ob.pop(True)
         _check_keys(ob, OBJECT_KEYS, where)
         name = ob.get("name")
         if not isinstance(name, str) or not name:
