@@ -25,6 +25,27 @@ class CEMConfig:
     iterations: int = 2
     elites: int = 3
     min_std: float = 0.05  # floor on the Gaussian's std, as a fraction of each parameter's range
+    keep: int = 4  # candidates kept per pair and iteration for the reachability walk
+
+
+@dataclass
+class ReachConfig:
+    """Reachability inside CEM (``tamp.motion.reach.Reachability``).
+
+    mode "reject": samples outside the arm's reach sphere score -inf, and only a
+    candidate whose key poses have IK solutions and whose paths exist is
+    returned; "penalise": they lose ``penalty`` nats instead, and an unreachable
+    candidate is returned (with its verdict) when nothing reachable scores.
+    At most ``max_ik`` IK checks and ``max_paths`` path checks per CEM call,
+    best-scored first.
+    """
+
+    checker: object  # Reachability
+    mode: str = "reject"
+    penalty: float = 5.0
+    max_ik: int = 24
+    max_paths: int = 4
+    failures: list = field(default_factory=list)  # best-scored unreachable candidate of each CEM call that found none
 
 
 @dataclass
@@ -35,6 +56,7 @@ class Candidate:
     score: float  # log-probability that every subgoal literal holds
     probs: np.ndarray  # (L,) literal probabilities after the step
     latent: Latent = field(repr=False, default_factory=dict)  # batch of one
+    reach: object = None  # tamp.motion.reach.Verdict, when reachability was checked
 
 
 @dataclass
@@ -94,8 +116,13 @@ def cem(
     geometry,
     rng: np.random.Generator,
     config: CEMConfig = CEMConfig(),
+    reach: ReachConfig | None = None,
 ) -> list[Candidate]:
-    """Best candidate per (operator, target) pair, best first. ``latent`` is a batch of one."""
+    """Best candidate per (operator, target) pair, best first. ``latent`` is a batch of one.
+
+    With ``reach``, the first candidate is the best-scored one found reachable
+    (see ``ReachConfig``); the list is empty when none is, in "reject" mode.
+    """
     if not pairs:
         return []
     rot, origin = frame
@@ -103,6 +130,7 @@ def cem(
     e_max = max(model.config.skills.values())
     thetas = [op.skill.repair(geometry, t, op.skill.propose(geometry, t, rng, n)) for op, t in pairs]  # each (n, P_s)
     best: list[Candidate | None] = [None] * len(pairs)
+    pool: list[Candidate] = []  # top candidates of every pair and iteration, for the reachability walk
     skill_idx = torch.tensor(np.repeat([op.index for op, _ in pairs], n), dtype=torch.long)  # (M,)
     target = torch.tensor(np.repeat([t for _, t in pairs], n), dtype=torch.long)  # (M,)
     base = latent_index(latent, torch.zeros(len(pairs) * n, dtype=torch.long))  # (M, ...)
@@ -113,6 +141,10 @@ def cem(
         nxt = model.step(base, skill_idx, target, torch.from_numpy(action))  # one batched rollout of all candidates
         probs = grounding.probabilities(nxt, goal)  # (M, L)
         score = Grounding.score(probs).reshape(len(pairs), n)  # (pairs, n)
+        if reach is not None:
+            for p, (op, t) in enumerate(pairs):
+                ok = torch.from_numpy(reach.checker.prefilter(op.skill, geometry, t, thetas[p]))
+                score[p] = torch.where(ok, score[p], score[p] - reach.penalty if reach.mode == "penalise" else torch.full_like(score[p], -torch.inf))
         probs = probs.reshape(len(pairs), n, -1)  # (pairs, n, L)
         order = torch.argsort(score, dim=1, descending=True)  # (pairs, n)
         for p, (op, t) in enumerate(pairs):
@@ -121,9 +153,48 @@ def cem(
                 m = p * n + top
                 best[p] = Candidate(op.skill.name, t, thetas[p][top].copy(), float(score[p, top]), probs[p, top].numpy().copy(),
                                     latent_index(nxt, torch.tensor([m])))
+            if reach is not None:
+                for r in order[p, : config.keep].tolist():
+                    if np.isfinite(float(score[p, r])):
+                        pool.append(Candidate(op.skill.name, t, thetas[p][r].copy(), float(score[p, r]), probs[p, r].numpy().copy(),
+                                              latent_index(nxt, torch.tensor([p * n + r]))))
             if it + 1 < config.iterations:
                 elite = thetas[p][order[p, : config.elites].numpy()]
                 mean, std = _fit(op.skill, elite, config.min_std)
                 thetas[p] = op.skill.repair(geometry, t, _gaussian(op.skill, mean, std, rng, n))
-    out = [c for c in best if c is not None]
-    return sorted(out, key=lambda c: -c.score)
+    out = sorted([c for c in best if c is not None], key=lambda c: -c.score)
+    if reach is None:
+        return out
+    return _reachable_first(pool, pairs, geometry, reach)
+
+
+def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig) -> list[Candidate]:
+    """Walk the pool best-first: IK, then paths; the first fully reachable candidate leads."""
+    skills = {op.skill.name: op.skill for op, _ in pairs}
+    pool = sorted(pool, key=lambda c: -c.score)
+    n_ik = n_path = 0
+    first_fail = None
+    seen = set()
+    for c in pool:
+        key = (c.skill, c.target, tuple(np.round(c.theta, 3)))
+        if key in seen:
+            continue
+        seen.add(key)
+        if n_ik >= reach.max_ik or n_path >= reach.max_paths:
+            break
+        n_ik += 1
+        v = reach.checker.check(skills[c.skill], geometry, c.target, c.theta, paths=False)
+        if v.ok and v.stage != "unchecked":
+            n_path += 1
+            v = reach.checker.check(skills[c.skill], geometry, c.target, c.theta, paths=True)
+        c.reach = v
+        if v.ok:
+            return [c]
+        if first_fail is None:
+            first_fail = c
+    if first_fail is not None:
+        reach.failures.append(first_fail)
+    if reach.mode == "penalise" and first_fail is not None:
+        first_fail.score -= reach.penalty
+        return [first_fail]
+    return []

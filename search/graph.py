@@ -24,7 +24,7 @@ import numpy as np
 
 from tamp.models.common import Latent, LatentModel
 from tamp.predicates.grounding import Grounding
-from tamp.search.cem import Candidate, CEMConfig, Operator, cem
+from tamp.search.cem import Candidate, CEMConfig, Operator, ReachConfig, cem
 
 
 @dataclass
@@ -34,6 +34,7 @@ class SearchConfig:
     max_subsets: int = 32  # subgoal subsets tried per node and depth
     timeout: float = 60.0
     cem: CEMConfig = field(default_factory=CEMConfig)
+    reach: ReachConfig | None = None  # reachability inside CEM; None: not checked (--no-reach)
 
 
 @dataclass
@@ -42,6 +43,7 @@ class Step:
     target: int
     theta: np.ndarray
     probs: np.ndarray  # (L,) goal literal probabilities after this step
+    reach: object = None  # tamp.motion.reach.Verdict when checked
 
 
 @dataclass
@@ -114,7 +116,7 @@ class SubgoalSearch:
             sub_idx = sorted(subgoal)
             sub = self.grounding.compile([goal_atoms[i] for i in sub_idx])
             self.cem_calls += 1
-            cands = cem(self.model, self.grounding, data["latent"], sub, self.pairs, self.frame, data["geometry"], self.rng, cfg.cem)
+            cands = cem(self.model, self.grounding, data["latent"], sub, self.pairs, self.frame, data["geometry"], self.rng, cfg.cem, cfg.reach)
             child = None
             if cands and np.all(cands[0].probs > cfg.threshold):
                 c: Candidate = cands[0]
@@ -124,7 +126,7 @@ class SubgoalSearch:
                 self._next_id += 1
                 g.add_node(child, satisfied=self._held(probs) | subgoal, latent=c.latent,
                            geometry=op.skill.imagine(data["geometry"], c.target, c.theta),
-                           action=Step(c.skill, c.target, c.theta, probs), probs=probs, depth=data["depth"] + 1)
+                           action=Step(c.skill, c.target, c.theta, probs, c.reach), probs=probs, depth=data["depth"] + 1)
                 g.add_edge(node, child, subgoal=tuple(sub_idx), score=c.score)
                 better(child)
             else:

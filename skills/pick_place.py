@@ -209,3 +209,88 @@ class PickPlace(Skill):
         eff.hold(5)
         eff.remove()
         return SkillOutcome(True, info={"touched_down": bool(touched), "carried": sorted(int(k) for k in carried)})
+
+    # ------------------------------------------------------------------ arm motion (tamp.motion)
+    def reach_points(self, geometry, target: int, theta: np.ndarray, context) -> np.ndarray:
+        """(n, 2, 3): the object's centre and its goal, which the tool must both reach."""
+        c = 0.5 * (geometry.lo[target] + geometry.hi[target])
+        theta = np.atleast_2d(theta)
+        return np.stack([np.broadcast_to(c, (len(theta), 3)), theta[:, :3]], axis=1)
+
+    def key_poses(self, geometry, target: int, theta: np.ndarray, context):
+        """Tool poses for the Panda: alternatives (one per way to hold the object), or a reason it cannot be grasped.
+
+        Top approach: grasp from above at the object's centre (no deeper than
+        4 cm below its top, so the palm stays clear), closing across its narrower
+        horizontal side; lift 10 cm, carry, lower to the release pose (the grasp
+        turned by the yaw change), open, retreat up. Front approach (shelves): the
+        same with the tool horizontal, entering and leaving through the open side.
+        The yaw change is taken modulo pi (a box held either way round), from the
+        heading of the observed footprint.
+        """
+        from tamp.geometry import min_area_rect_angle
+        from tamp.motion.panda import MAX_GRASP_WIDTH, tool_pose
+        from tamp.motion.reach import Waypoint
+
+        lo, hi = geometry.lo[target], geometry.hi[target]
+        c, size = 0.5 * (lo + hi), hi - lo
+        x, y, z, yaw = np.asarray(theta, float)
+        h0 = min_area_rect_angle(geometry.top_outline(target))
+        dyaw = (yaw - h0 + np.pi / 2) % np.pi - np.pi / 2
+        cz, sz = np.cos(dyaw), np.sin(dyaw)
+        rz = np.array([[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]])
+        goal = np.array([x, y, z])
+        up = np.array([0.0, 0.0, 1.0])
+        if context.approach == "front":
+            f = np.array([*context.front, 0.0])
+            a = -f
+            v = np.array([-a[1], a[0], 0.0])
+            depth = abs(a[0]) * size[0] + abs(a[1]) * size[1]
+            axes = [(v, abs(v[0]) * size[0] + abs(v[1]) * size[1]), (up, size[2])]
+            grasp_p = c - a * (0.5 * depth) + a * min(0.5 * depth, 0.04)
+            grasp_p[2] = min(max(c[2], lo[2] + 0.05), hi[2] - 0.01)  # the hand's lower edge clears the board
+        else:
+            a = -up
+            axes = [(np.array([1.0, 0.0, 0.0]), size[0]), (np.array([0.0, 1.0, 0.0]), size[1])]
+            grasp_p = c.copy()
+            grasp_p[2] = hi[2] - min(0.5 * size[2], 0.04)
+        axes = sorted([ax for ax in axes if ax[1] < MAX_GRASP_WIDTH], key=lambda t: t[1])
+        if not axes:
+            return f"{geometry.names[target]} is {np.round(size, 3).tolist()} m: every side the fingers could close on exceeds {MAX_GRASP_WIDTH} m"
+        place_p = goal + rz @ (grasp_p - c)
+        out = []
+        for closing, _ in axes:
+            for sign in (1.0, -1.0):
+                g = tool_pose(grasp_p, a, sign * closing)
+                pl = np.eye(4)
+                pl[:3, :3], pl[:3, 3] = rz @ g[:3, :3], place_p
+                if context.approach == "front":
+                    fd = lambda p, m: f * max(0.05, context.outside(p, m))  # noqa: E731
+                    lift = _moved(g, 0.015 * up)
+                    wps = [
+                        Waypoint("pre_grasp", _moved(g, fd(grasp_p, 0.06))),
+                        Waypoint("grasp", g, "linear", "target", gripper="close"),
+                        Waypoint("lift", lift, "linear", carrying=True),
+                        Waypoint("withdraw", _moved(lift, fd(lift[:3, 3], 0.06 + 0.5 * depth)), "linear", carrying=True),
+                        Waypoint("pre_place", _moved(pl, 0.015 * up + fd(place_p, 0.06 + 0.5 * depth)), "free", carrying=True),
+                        Waypoint("place_above", _moved(pl, 0.015 * up), "linear", carrying=True),
+                        Waypoint("place", pl, "linear", carrying=True, gripper="open"),
+                        Waypoint("retreat", _moved(pl, fd(place_p, 0.06)), "linear", "target"),
+                    ]
+                else:
+                    wps = [
+                        Waypoint("pre_grasp", _moved(g, 0.10 * up)),
+                        Waypoint("grasp", g, "linear", "target", gripper="close"),
+                        Waypoint("lift", _moved(g, 0.10 * up), "linear", carrying=True),
+                        Waypoint("pre_place", _moved(pl, 0.10 * up), "free", carrying=True),
+                        Waypoint("place", pl, "linear", carrying=True, gripper="open"),
+                        Waypoint("retreat", _moved(pl, 0.10 * up), "linear", "target"),
+                    ]
+                out.append(wps)
+        return out
+
+
+def _moved(pose: np.ndarray, d: np.ndarray) -> np.ndarray:
+    out = pose.copy()
+    out[:3, 3] = pose[:3, 3] + d
+    return out

@@ -111,3 +111,60 @@ class Push(Skill):
         eff.move_to(end, speed=SPEED)
         eff.remove()
         return SkillOutcome(True, info={"start": start.tolist(), "end": end.tolist()})
+
+    # ------------------------------------------------------------------ arm motion (tamp.motion)
+    def contact_line(self, geometry, target: int, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Push start and end (3,) from the perceived box, as ``start_and_end`` computes them from the world."""
+        height, offset, direction, length = np.asarray(theta, float)
+        lo, hi = geometry.lo[target], geometry.hi[target]
+        c, size = 0.5 * (lo + hi), hi - lo
+        u = np.array([np.cos(direction), np.sin(direction), 0.0])
+        v = np.array([-u[1], u[0], 0.0])
+        bottom, top = lo[2], hi[2]
+        z = float(np.clip(bottom + height * (top - bottom), bottom + PADDLE[2] + 0.003, max(top - 0.005, bottom + PADDLE[2] + 0.003)))
+        r = 0.5 * (abs(u[0]) * size[0] + abs(u[1]) * size[1])
+        start = np.array([c[0], c[1], z]) - (r + CLEARANCE + PADDLE[0]) * u + offset * v
+        return start, start + (CLEARANCE + length) * u
+
+    def reach_points(self, geometry, target: int, theta: np.ndarray, context) -> np.ndarray:
+        """(n, 2, 3): the push's start and end."""
+        theta = np.atleast_2d(theta)
+        c = 0.5 * (geometry.lo[target] + geometry.hi[target])
+        u = np.stack([np.cos(theta[:, 2]), np.sin(theta[:, 2]), np.zeros(len(theta))], axis=1)
+        r = 0.5 * float(np.max(geometry.hi[target, :2] - geometry.lo[target, :2]))
+        start = c - (r + CLEARANCE + PADDLE[0]) * u
+        return np.stack([start, start + (CLEARANCE + theta[:, 3:4]) * u], axis=1)
+
+    def key_poses(self, geometry, target: int, theta: np.ndarray, context):
+        """Tool poses for the Panda: the closed fingertips travel the push line.
+
+        Top approach: tool pointing down, down onto the start, along the line,
+        up. Front approach (shelves): tool horizontal through the open side.
+        The stroke may touch any movable object (that is what a push does).
+        """
+        from tamp.motion.panda import tool_pose
+        from tamp.motion.reach import Waypoint
+        from tamp.skills.pick_place import _moved
+
+        start, end = self.contact_line(geometry, target, theta)
+        u = (end - start) / max(1e-9, float(np.linalg.norm(end - start)))
+        v = np.array([-u[1], u[0], 0.0])
+        up = np.array([0.0, 0.0, 1.0])
+        out = []
+        for sign in (1.0, -1.0):
+            if context.approach == "front":
+                f = np.array([*context.front, 0.0])
+                s0 = tool_pose(start, -f, sign * up)
+                fd = lambda p: f * max(0.05, context.outside(p, 0.06))  # noqa: E731
+                pre, back = fd(start), fd(end)
+            else:
+                s0 = tool_pose(start, -up, sign * v)
+                pre, back = 0.10 * up, 0.10 * up
+            e0 = _moved(s0, end - start)
+            out.append([
+                Waypoint("pre_push", _moved(s0, pre), gripper="shut"),
+                Waypoint("push_start", s0, "linear"),
+                Waypoint("push_end", e0, "linear", "movables"),
+                Waypoint("retreat", _moved(e0, back), "linear", "movables"),
+            ])
+        return out

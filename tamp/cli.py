@@ -225,6 +225,13 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--execute", action="store_true", help="run the plan in simulation and judge it by ground truth")
     pl.add_argument("--json", type=Path, default=None, help="write the plan and its probabilities here")
     pl.add_argument("--png", type=Path, default=None, help="picture: camera before (and after --execute) with the plan")
+    pl.add_argument("--no-reach", action="store_true", help="skip the arm's reachability checks (IK + OMPL) inside CEM (ablation)")
+    pl.add_argument("--reach-mode", choices=("reject", "penalise"), default="reject",
+                    help="unreachable candidates are rejected, or penalised and kept as a last resort")
+    pl.add_argument("--path-budget", type=float, default=1.0, help="seconds of motion planning per candidate (all its paths)")
+    pl.add_argument("--robot", action="store_true", help="execute with the Franka Panda, closed loop (implies --execute)")
+    pl.add_argument("--max-replans", type=int, default=2, help="with --robot: replans after a failed step")
+    pl.add_argument("--record", default=None, metavar="DIR", help="with --robot: write before.png, after.png and execution.gif here")
     pl.set_defaults(func=cmd_plan)
 
     gr = sub.add_parser("ground", help="print the perceived state as PDDL :init facts with their probabilities")
@@ -499,6 +506,11 @@ def _load_for_planning(args: argparse.Namespace):
 
         spec = scene_for(problem, args.scene)
         world = World(spec)
+        if getattr(args, "robot", False):  # the arm stands in the scene (stowed) before the camera looks
+            from tamp.motion.execute import PandaArm
+            from tamp.motion.placement import robot_base
+
+            world.arm = PandaArm(world, robot_base(spec))
         world.settle()
         check_problem_against_scene(problem, world.names, list(world.movable))
         perceived = perceive(world, k=model.config.points)
@@ -508,34 +520,77 @@ def _load_for_planning(args: argparse.Namespace):
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    from tamp.planner import PlanConfig, Planner, execute_plan
+    from tamp.planner import FrameRecorder, PlanConfig, Planner, execute_plan, execute_with_robot
     from tamp.search.cem import CEMConfig
 
     if not (0.0 < args.threshold < 1.0):
         raise UsageError(f"--threshold must lie in (0, 1), got {args.threshold}")
     if args.timeout <= 0:
         raise UsageError(f"--timeout must be positive, got {args.timeout}")
+    if args.max_replans < 0:
+        raise UsageError(f"--max-replans must be >= 0, got {args.max_replans}")
+    if args.robot and not args.execute:
+        args.execute = True  # --robot means: execute with the arm
+    if args.record is not None and not args.robot:
+        raise UsageError("--record needs --robot (it films the arm's execution)")
     problem, model, folder, perceived, world = _load_for_planning(args)
     if args.png is not None and world is None:
         raise UsageError("--png needs a simulated scene (not --observation)")
-    before = world.render().rgb if args.png is not None else None
+    before = world.render().rgb if (args.png is not None or args.record is not None) else None
     after = None
+    reach = None
     try:
         planner = Planner(model)
         cfg = PlanConfig(seed=args.seed, timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
-                         prune=not args.no_prune, cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites))
-        out = planner.plan(problem, perceived, cfg)
-        if args.execute and world is not None:
+                         prune=not args.no_prune, cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites),
+                         reach_mode=args.reach_mode)
+        if world is not None and not args.no_reach:
+            from tamp.motion.placement import robot_base
+            from tamp.motion.reach import MotionContext, Reachability
+
+            spec = world.spec
+            reach = Reachability(robot_base(spec), MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable],
+                                 path_budget_s=args.path_budget, seed=args.seed)
+        elif args.robot:
+            from tamp.motion.placement import robot_base
+            from tamp.motion.reach import MotionContext, Reachability
+
+            spec = world.spec
+            exec_reach = Reachability(robot_base(spec), MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable],
+                                      path_budget_s=args.path_budget, seed=args.seed)
+        out = planner.plan(problem, perceived, cfg, reach)
+        if args.robot:
+            _print_plan(out.to_json())
+            rec = FrameRecorder(world) if args.record is not None else None
+            world.arm.on_step = rec
+            if out.result.solved:
+                out.execution = execute_with_robot(world, planner, problem, out, cfg, reach if reach is not None else exec_reach,
+                                                   world.arm, args.max_replans, log_fn=lambda m: console.print(m, highlight=False))
+            after = world.render().rgb
+            if rec is not None:
+                _write_record(args.record, before, after, rec)
+        elif args.execute and world is not None and out.result.solved:
             out.execution = execute_plan(world, out, planner.skills)
-            if args.png is not None:
-                after = world.render().rgb
+            after = world.render().rgb
     finally:
+        for r in (reach, locals().get("exec_reach")):
+            if r is not None:
+                r.close()
         if world is not None:
             world.close()
     res = out.to_json()
     res["checkpoint"] = str(folder)
     res["seed"] = args.seed
-    _print_plan(res)
+    if args.robot:
+        if "success" in res:
+            console.print(f"execution: {res['executed_steps']} step(s), {res['replans']} replan(s); goal "
+                          f"{'achieved' if res['success'] else 'NOT achieved'} (ground truth)", highlight=False)
+    else:
+        _print_plan(res)
+    if res["status"] == "unreachable":
+        u = res["unreachable"]
+        console.print(f"unreachable: {u['skill']}({u['object']}) fails at pose {u['failed_pose']} "
+                      f"{[round(v, 3) for v in u['position'] or []]}: {u['reason']}", highlight=False)
     if args.png is not None:
         from tamp.viz import plan_figure
 
@@ -554,19 +609,35 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0 if ok else 2
 
 
+def _write_record(folder: str, before, after, rec) -> None:
+    from PIL import Image
+
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, img in (("before.png", before), ("after.png", after)):
+        tmp = out / f".{name}.tmp"
+        Image.fromarray(img[..., :3]).save(tmp, format="PNG")
+        tmp.replace(out / name)
+    if rec.frames:
+        rec.save_gif(out / "execution.gif")
+    print(f"wrote {out}/before.png, after.png" + (", execution.gif" if rec.frames else ""))
+
+
 def _print_plan(res: dict) -> None:
     goal = res["goal"]
-    head = {"solved": "solved", "no_plan": "no plan"}[res["status"]]
+    head = {"solved": "solved", "no_plan": "no plan", "unreachable": "unreachable"}[res["status"]]
     extra = "" if res["search_status"] in ("solved", "no_plan") else f" ({res['search_status']}: best partial plan shown)"
     console.print(f"[bold]{head}[/bold]{extra}: {len(res['plan'])} step(s) in {res['planning_time_s']:.2f} s "
                   f"({res['cem_calls']} CEM calls; candidates {', '.join(res['candidates']) or 'none'}"
                   f"{'; pruned as immobile ' + ', '.join(res['pruned']) if res['pruned'] else ''})", highlight=False)
     if res["plan"]:
         t = Table(title="plan")
-        for col in ("step", "skill", "object", "parameters"):
+        for col in ("step", "skill", "object", "parameters", "arm"):
             t.add_column(col)
         for k, st in enumerate(res["plan"], 1):
-            t.add_row(str(k), st["skill"], st["object"], ", ".join(f"{n}={v:.3f}" for n, v in st["params"].items()))
+            r = st.get("reachability")
+            verdict = r if isinstance(r, str) else ("reachable (IK + paths)" if r and r["ok"] else f"UNREACHABLE {r['failed_pose']}: {r['reason']}" if r else "-")
+            t.add_row(str(k), st["skill"], st["object"], ", ".join(f"{n}={v:.3f}" for n, v in st["params"].items()), verdict)
         console.print(t)
     t = Table(title="goal literals: predicted probability (learned predicates)")
     t.add_column("literal")

@@ -131,3 +131,20 @@ def pull_inside(points: np.ndarray, hull: np.ndarray, margin: float) -> np.ndarr
         t = np.where(nv < 0, slack[None] / -nv, np.inf)  # (P, V)
     t = np.clip(np.nan_to_num(t.min(axis=1), nan=0.0, posinf=1.0), 0.0, 1.0)  # (P,)
     return c + t[:, None] * v
+
+
+def min_area_rect_angle(hull: np.ndarray) -> float:
+    """Direction (rad, in [-pi/4, pi/4)) of the minimum-area rectangle around a convex polygon (V, 2).
+
+    A box's footprint gives its heading modulo pi/2; fewer than 3 vertices give 0.
+    """
+    if len(hull) < 3:
+        return 0.0
+    e = np.roll(hull, -1, axis=0) - hull
+    ang = np.arctan2(e[:, 1], e[:, 0])  # (V,) candidate directions: the rectangle shares a side with the hull
+    c, s = np.cos(ang), np.sin(ang)
+    u = hull @ np.stack([c, s])  # (V_pts, V_dirs)
+    w = hull @ np.stack([-s, c])
+    area = (u.max(0) - u.min(0)) * (w.max(0) - w.min(0))
+    a = float(ang[int(np.argmin(area))])
+    return (a + np.pi / 4) % (np.pi / 2) - np.pi / 4

@@ -37,6 +37,7 @@ class PlanConfig:
     threshold: float = 0.5
     prune: bool = True  # drop segments the movable head calls immobile
     cem: CEMConfig = field(default_factory=CEMConfig)
+    reach_mode: str = "reject"  # with a Reachability checker: "reject" or "penalise" unreachable candidates
 
 
 @dataclass
@@ -49,10 +50,14 @@ class PlanOutcome:
     pruned: list[str]  # segments dropped as predicted immobile
     planning_time_s: float
     execution: dict[str, Any] | None = None
+    reach_checked: bool = False
+    unreachable: Any = None  # best-scored candidate rejected as unreachable, when the search failed
 
     @property
     def status(self) -> str:
-        return "solved" if self.result.solved else "no_plan"
+        if self.result.solved:
+            return "solved"
+        return "unreachable" if self.unreachable is not None else "no_plan"
 
     def to_json(self) -> dict[str, Any]:
         goal = [a.pddl_str() for a in self.goal]
@@ -64,14 +69,20 @@ class PlanOutcome:
             "p_goal_initial": dict(zip(goal, map(float, self.result.initial_probs))),
             "plan": [
                 {"skill": s.skill, "object": self.perceived.names[s.target], "params": _params(s.skill, s.theta),
-                 "p_goal": dict(zip(goal, map(float, s.probs)))}
+                 "p_goal": dict(zip(goal, map(float, s.probs))),
+                 "reachability": s.reach.to_json() if s.reach is not None else ("not checked" if not self.reach_checked else None)}
                 for s in self.result.steps
             ],
             "planning_time_s": self.planning_time_s,
             "cem_calls": self.result.cem_calls,
             "candidates": self.candidates,
             "pruned": self.pruned,
+            "reachability_checked": self.reach_checked,
         }
+        if self.unreachable is not None:
+            c = self.unreachable
+            out["unreachable"] = {"skill": c.skill, "object": self.perceived.names[c.target], "params": _params(c.skill, c.theta),
+                                  **c.reach.to_json()}
         if self.execution is not None:
             out.update(self.execution)
         return out
@@ -116,7 +127,8 @@ class Planner:
         ids = torch.arange(n)[None]  # test-time IDs 0..N-1
         return self.model.encode(pts, mask, ids)
 
-    def plan(self, problem: Problem, perceived: Perceived, config: PlanConfig = PlanConfig()) -> PlanOutcome:
+    def plan(self, problem: Problem, perceived: Perceived, config: PlanConfig = PlanConfig(), reach=None) -> PlanOutcome:
+        """Search a plan; with ``reach`` (a ``tamp.motion.reach.Reachability``) every step is one the arm can carry out."""
         t0 = time.perf_counter()
         torch.manual_seed(config.seed)
         names = perceived.names
@@ -152,16 +164,27 @@ class Planner:
             if admissible:
                 cands.append(n)
             pairs += [(op, i) for op in admissible]
+        from tamp.search.cem import ReachConfig
+
+        if config.reach_mode not in ("reject", "penalise"):
+            raise ValueError(f"reach mode {config.reach_mode!r} is not 'reject' or 'penalise'")
+        rc = ReachConfig(reach, config.reach_mode) if reach is not None else None
         search = SubgoalSearch(
             self.model, grounding, pairs, perceived.frame(),
-            SearchConfig(max_depth=config.max_depth, threshold=config.threshold, timeout=config.timeout, cem=config.cem),
+            SearchConfig(max_depth=config.max_depth, threshold=config.threshold, timeout=config.timeout, cem=config.cem, reach=rc),
             seed=config.seed,
         )
         geometry = perceived.geometry()
         if pm is not None:
             geometry.movable = (pm > 0.5).numpy()
         result = search.plan(latent, goal, geometry)
-        return PlanOutcome(problem, perceived, result, goal, cands, pruned, time.perf_counter() - t0)
+        out = PlanOutcome(problem, perceived, result, goal, cands, pruned, time.perf_counter() - t0, reach_checked=rc is not None)
+        if rc is not None and not result.solved and rc.failures:
+            # the model finds steps for the goal, but the arm reaches none of them
+            best = max(rc.failures, key=lambda c: c.score)
+            if np.all(best.probs > config.threshold):
+                out.unreachable = best
+        return out
 
 
 def true_literals(world, goal: list[GroundAtom]) -> dict[str, bool]:
@@ -205,3 +228,121 @@ def scene_for(problem: Problem, override: str | Path | None):
     if path is None:
         raise ProblemError(f"{problem.path}: names no scene (add '; @scene FILE' or pass --scene FILE)")
     return load_scene(path)
+
+
+class FrameRecorder:
+    """Camera frames every ``every`` simulation steps (for a GIF of the execution)."""
+
+    def __init__(self, world, every: int = 24, limit: int = 400) -> None:
+        self.world, self.every, self.limit = world, every, limit
+        self.frames: list[np.ndarray] = []
+        self._n = 0
+
+    def __call__(self) -> None:
+        self._n += 1
+        if self._n % self.every == 0 and len(self.frames) < self.limit:
+            self.frames.append(self.world.render().rgb[..., :3].copy())
+
+    def save_gif(self, path: str | Path, fps: int = 10) -> None:
+        from PIL import Image
+
+        from tamp.io import atomic_write_bytes
+        import io
+
+        if not self.frames:
+            raise ValueError("no frames recorded")
+        imgs = [Image.fromarray(f) for f in self.frames]
+        buf = io.BytesIO()
+        imgs[0].save(buf, format="GIF", save_all=True, append_images=imgs[1:], duration=int(1000 / fps), loop=0)
+        atomic_write_bytes(path, buf.getvalue())
+
+
+def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: PlanOutcome, config: PlanConfig,
+                       reach, arm, max_replans: int = 2, log_fn=None) -> dict[str, Any]:
+    """Run the plan with the Panda, closed loop.
+
+    Before each step the scene is observed again and the step's motion is
+    planned against it (IK + OMPL); the arm carries it out; the scene is
+    observed once more and the step verified with the learned predicates
+    (the literals the plan expected to hold after it) and, for the record, with
+    ground truth. A step the arm cannot reach or whose subgoal does not hold
+    triggers a replan from the new observation, at most ``max_replans`` times.
+    """
+    from tamp.observation import perceive
+
+    say = log_fn or (lambda msg: None)
+    grounding = Grounding(planner.model, world.names)
+    compiled = grounding.compile(outcome.goal)
+    goal_str = [a.pddl_str() for a in outcome.goal]
+    steps = list(outcome.result.steps)
+    perceived = outcome.perceived
+    report: list[dict[str, Any]] = []
+    replans, executed = 0, 0
+    replan_log: list[dict[str, Any]] = []
+    current = outcome
+
+    def learned(per: Perceived) -> np.ndarray:
+        return grounding.probabilities(planner.encode(per), compiled)[0].numpy()
+
+    def replan(reason: str) -> bool:
+        nonlocal steps, replans, current
+        if replans >= max_replans:
+            say(f"replan needed ({reason}) but --max-replans {max_replans} is spent")
+            return False
+        replans += 1
+        say(f"replanning ({reason}), attempt {replans} of {max_replans}")
+        current = planner.plan(problem, perceived, config, reach)
+        replan_log.append({"after_step": executed, "reason": reason, "status": current.status,
+                           "plan": [{"skill": s.skill, "object": perceived.names[s.target]} for s in current.result.steps]})
+        steps = list(current.result.steps) if current.result.solved else []
+        return current.result.solved
+
+    while steps:
+        s = steps.pop(0)
+        name = world.names[s.target]
+        geometry = perceived.geometry()
+        pm = grounding.movable_probability(planner.encode(perceived))
+        if pm is not None:
+            geometry.movable = (pm > 0.5).numpy()
+        verdict = reach.check(planner.skills[s.skill], geometry, s.target, s.theta, paths=True)
+        entry: dict[str, Any] = {"step": executed + 1, "skill": s.skill, "object": name, "reachability": verdict.to_json()}
+        if not verdict.ok:
+            entry["executed"] = False
+            report.append(entry)
+            say(f"step {s.skill}({name}): unreachable at {verdict.failed_pose} ({verdict.reason})")
+            if replan(f"{s.skill}({name}) unreachable at {verdict.failed_pose}"):
+                continue
+            break
+        if verdict.stage == "unchecked":
+            raise ValueError(f"skill {s.skill} names no key poses; the robot cannot carry it out (run without --robot)")
+        run = arm.run(verdict, world.segments[s.target].body_id)
+        world.settle()
+        executed += 1
+        perceived = perceive(world)
+        probs = learned(perceived)
+        expect = [k for k, p in enumerate(s.probs) if p > config.threshold]
+        ok_learned = all(probs[k] > config.threshold for k in expect)
+        truth = true_literals(world, outcome.goal)
+        entry.update(executed=True, motion=run, expected=[goal_str[k] for k in expect],
+                     learned={g: float(p) for g, p in zip(goal_str, probs)}, truth=truth, verified=bool(ok_learned and run["ok"]))
+        report.append(entry)
+        say(f"step {executed} {s.skill}({name}): {'ok' if run['ok'] else run['reason']}; subgoal "
+            f"{'holds' if ok_learned else 'does NOT hold'} (learned), goal literals true: {sum(truth.values())}/{len(truth)}")
+        if all(probs > config.threshold):
+            break
+        if not (ok_learned and run["ok"]):
+            if not replan(f"step {executed} {'subgoal not verified' if run['ok'] else run['reason']}"):
+                break
+    truth = true_literals(world, outcome.goal)
+    final = learned(perceived) if executed else outcome.result.initial_probs
+    return {
+        "success": bool(all(truth.values())),
+        "true_relations": truth,
+        "learned_relations": {g: float(p) for g, p in zip(goal_str, final)},
+        "executed_steps": executed,
+        "replans": replans,
+        "replan_log": replan_log,
+        "execution": report,
+        "execution_failures": [{"step": e["step"], "skill": e["skill"], "reason": "unreachable" if not e["executed"] else e["motion"]["reason"] or "not verified"}
+                               for e in report if not e.get("verified", False)],
+    }

@@ -43,7 +43,7 @@ OBJECT_KEYS = {"name", "size", "on", "at", "offset", "yaw", "position", "mesh", 
 TABLE_KEYS = {"name", "kind", "position", "size", "yaw", "shape"}
 SHELF_KEYS = {"kind", "position", "yaw", "width", "depth", "boards"}
 CAMERA_KEYS = {"seed", "viewpoint", "eye", "target", "fov_deg", "width", "height"}
-TOP_KEYS = {"domain", "camera", "fixtures", "objects", "family", "viewpoint"}
+TOP_KEYS = {"domain", "camera", "fixtures", "objects", "family", "viewpoint", "robot"}
 FAMILY_KEYS = {"domain", "seed", "episode", "boards", "varied_boards", "viewpoint", "shapes", "table_shapes"}
 PALETTE = [(0.85, 0.25, 0.2, 1), (0.2, 0.55, 0.85, 1), (0.3, 0.75, 0.35, 1), (0.95, 0.75, 0.2, 1),
            (0.6, 0.35, 0.75, 1), (0.95, 0.5, 0.15, 1), (0.4, 0.8, 0.8, 1), (0.8, 0.4, 0.6, 1)]
@@ -89,7 +89,9 @@ def load_scene(path: str | Path) -> SceneSpec:
         raise SceneFileError(f"{where}: invalid YAML ({getattr(exc, 'problem', None) or exc})") from None
     _check_keys(doc, TOP_KEYS, str(path))
     if "family" in doc:
-        return _family(doc["family"], path)
+        spec = _family(doc["family"], path)
+        spec.robot = _robot(doc.get("robot"), path)
+        return spec
     return _explicit(doc, path)
 
 
@@ -222,12 +224,28 @@ def _explicit(doc: dict, path: Path) -> SceneSpec:
         tops[name] = pos[2] + height / 2
         frames[name] = (np.array(pos[:2]), yaw, (size[0] / 2, size[1] / 2) if kind == "cuboid" else (size[0] / 2,) * 2)
     camera = _camera(doc.get("camera", {}), doc.get("viewpoint", "train"), domain, look, extent, path)
-    spec = SceneSpec(domain=domain, bodies=bodies, camera=camera, approach=approach, meta={"scene_file": str(path)}, **shelf_info)
+    spec = SceneSpec(domain=domain, bodies=bodies, camera=camera, approach=approach, meta={"scene_file": str(path)},
+                     robot=_robot(doc.get("robot"), path), **shelf_info)
     try:
         spec.validate()
     except ValueError as exc:
         raise SceneFileError(f"{path}: {exc}") from None
     return spec
+
+
+def _robot(r: Any, path: Path) -> tuple[float, float, float, float] | None:
+    """``robot: {position: [x, y, z], yaw: rad}``: where the Panda's base stands (default: tamp.motion.placement)."""
+    if r is None:
+        return None
+    where = f"{path}: robot"
+    if not isinstance(r, dict):
+        raise SceneFileError(f"{where}: expected a mapping with 'position' (and 'yaw'), got {r!r}")
+    _check_keys(r, {"position", "yaw"}, where)
+    pos = _vec(r.get("position"), 3, "position (x, y, z)", where)
+    yaw = r.get("yaw", 0.0)
+    if not isinstance(yaw, (int, float)):
+        raise SceneFileError(f"{where}: yaw must be a number (rad), got {yaw!r}")
+    return (float(pos[0]), float(pos[1]), float(pos[2]), float(yaw))
 
 
 def _camera(c: Any, viewpoint: str, domain: str, look: np.ndarray, extent: float, path: Path) -> CameraSpec:

@@ -101,6 +101,7 @@ class SceneSpec:
     front_origin: tuple[float, float] = (0.0, 0.0)
     front_offset: float = 0.0
     meta: dict[str, Any] = field(default_factory=dict)
+    robot: tuple[float, float, float, float] | None = None  # Panda base x, y, z (m), yaw (rad); None: tamp.motion.placement decides
 
     def validate(self) -> None:
         names = [b.name for b in self.bodies]
@@ -114,6 +115,8 @@ class SceneSpec:
         for b in self.bodies:
             b.validate()
         self.camera.validate()
+        if self.robot is not None and (len(self.robot) != 4 or not all(isinstance(v, (int, float)) for v in self.robot)):
+            raise ValueError(f"robot base {self.robot!r} must be [x, y, z, yaw]")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -1,0 +1,201 @@
+"""Collision checking for the arm in its own pybullet client (DIRECT, never stepped).
+
+The scene the arm is checked against is what the planner knows: the scene
+file's fixtures exactly (tables, boards, shelf frames: a static map), and every
+movable segment as the world-frame box of its observed points (or the box the
+planner imagines after earlier steps). A held object moves with the tool.
+Self-collision covers the base, link1 and link2 against link5, link6, link7,
+the hand and the fingers (the pairs the Panda's usual SRDF keeps).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet as p
+
+from tamp.motion.panda import ARM_JOINTS, FINGER_JOINTS, FINGER_OPEN, PandaKinematics, RobotBase, check_joint_tables, urdf_path
+
+CLEARANCE = 0.003  # m: a contact closer than this (or penetrating) is a collision
+
+
+@dataclass
+class Held:
+    """Segments carried by the tool: indices and their fixed poses (4, 4) in the tool frame."""
+
+    segments: list[int]
+    T_tool_obj: list[np.ndarray]
+
+
+def _quat_from_matrix(r: np.ndarray) -> list[float]:
+    w = np.sqrt(max(1e-12, 1.0 + r[0, 0] + r[1, 1] + r[2, 2])) / 2.0
+    if w > 1e-3:
+        return [(r[2, 1] - r[1, 2]) / (4 * w), (r[0, 2] - r[2, 0]) / (4 * w), (r[1, 0] - r[0, 1]) / (4 * w), w]
+    i = int(np.argmax(np.diag(r)))
+    j, k = (i + 1) % 3, (i + 2) % 3
+    s = np.sqrt(max(1e-12, 1.0 + r[i, i] - r[j, j] - r[k, k])) * 2.0
+    q = [0.0, 0.0, 0.0, 0.0]
+    q[i] = s / 4.0
+    q[j] = (r[j, i] + r[i, j]) / s
+    q[k] = (r[k, i] + r[i, k]) / s
+    q[3] = (r[k, j] - r[j, k]) / s
+    return q
+
+
+@dataclass
+class CollisionScene:
+    """The arm plus the known scene in one pybullet client; ``valid(q)`` is the OMPL checker."""
+
+    base: RobotBase
+    fixtures: list = field(default_factory=list)  # BodySpec of the scene's fixtures (exact shapes)
+    client: int = -1
+
+    def __post_init__(self) -> None:
+        from tamp.world.sim import World
+        from tamp.world.spec import CameraSpec, SceneSpec
+
+        self.kin = PandaKinematics(self.base)
+        self._world = None
+        if self.fixtures:
+            spec = SceneSpec("fixtures", list(self.fixtures), CameraSpec((-1.0, 0.0, 1.0), (0.0, 0.0, 0.0)))
+            self._world = World(spec)
+            self.client = self._world.client
+            self.fixture_ids = set(self._world.body_ids)
+        else:
+            import pybullet_data
+
+            self.client = p.connect(p.DIRECT)
+            p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
+            self.fixture_ids = set()
+        c = self.client
+        orn = p.getQuaternionFromEuler([0.0, 0.0, self.base.yaw])
+        self.robot = p.loadURDF(urdf_path(), list(self.base.position), orn, useFixedBase=True,
+                                flags=p.URDF_USE_SELF_COLLISION, physicsClientId=c)
+        check_joint_tables(c, self.robot, self.kin)
+        idx = {p.getJointInfo(self.robot, j, physicsClientId=c)[1].decode(): j for j in range(p.getNumJoints(self.robot, physicsClientId=c))}
+        self.arm = [idx[n] for n in ARM_JOINTS]
+        for n in FINGER_JOINTS:
+            p.resetJointState(self.robot, idx[n], FINGER_OPEN, physicsClientId=c)
+        hand = [idx["panda_hand_joint"], idx[FINGER_JOINTS[0]], idx[FINGER_JOINTS[1]]]
+        # link pairs that can collide (as the Panda's usual SRDF has it): base, link1, link2 against link5..link7, the hand and fingers
+        far = [idx["panda_joint5"], idx["panda_joint6"], idx["panda_joint7"], *hand]
+        self.self_pairs = {tuple(sorted((a, b))) for a in (-1, idx["panda_joint1"], idx["panda_joint2"]) for b in far}
+        self.boxes: dict[int, int] = {}  # segment index -> box body
+        self.box_half: dict[int, np.ndarray] = {}
+        self.floor = p.loadURDF("plane.urdf", physicsClientId=c) if self._world is None else self._world.floor
+        self.checks = 0
+
+    # ------------------------------------------------------------------ scene
+    def set_boxes(self, lo: np.ndarray, hi: np.ndarray, indices: list[int]) -> None:
+        """Place (creating if needed) a box for each segment in ``indices`` from world bounds lo/hi (N, 3)."""
+        c = self.client
+        for k in indices:
+            half = np.maximum((hi[k] - lo[k]) / 2.0, 0.005)
+            centre = (hi[k] + lo[k]) / 2.0
+            if k not in self.boxes or np.any(np.abs(self.box_half[k] - half) > 1e-4):
+                if k in self.boxes:
+                    p.removeBody(self.boxes[k], physicsClientId=c)
+                shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half.tolist(), physicsClientId=c)
+                self.boxes[k] = p.createMultiBody(0.0, shape, -1, centre.tolist(), physicsClientId=c)
+                self.box_half[k] = half
+            p.resetBasePositionAndOrientation(self.boxes[k], centre.tolist(), [0, 0, 0, 1], physicsClientId=c)
+        for k in list(self.boxes):
+            if k not in indices:
+                p.removeBody(self.boxes.pop(k), physicsClientId=c)
+                self.box_half.pop(k)
+
+    def set_geometry(self, geometry, movable_only: bool = True) -> None:
+        """Boxes for the movable segments of ``geometry`` (all segments when there are no fixtures)."""
+        mov = geometry.movable_mask()
+        use = [k for k in range(len(geometry.names)) if mov[k] or not (movable_only and self.fixtures)]
+        self.set_boxes(geometry.lo, geometry.hi, use)
+
+    # ------------------------------------------------------------------ checks
+    def set_q(self, q: np.ndarray) -> None:
+        for j, v in zip(self.arm, q):
+            p.resetJointState(self.robot, j, float(v), physicsClientId=self.client)
+
+    def valid(self, q: np.ndarray, ignore: set[int] = frozenset(), held: Held | None = None) -> bool:
+        """True when ``q`` is within limits and free of self- and scene collisions.
+
+        ``ignore``: segment indices (their boxes) the arm may touch; held segments
+        move with the tool and are checked against everything else.
+        """
+        c = self.client
+        self.checks += 1
+        q = np.asarray(q, float)
+        if not self.kin.within_limits(q):
+            return False
+        self.set_q(q)
+        skip = {self.boxes[k] for k in ignore if k in self.boxes}
+        held_ids = set()
+        if held is not None:
+            t_tool = self.kin.fk(q)
+            for k, t_rel in zip(held.segments, held.T_tool_obj):
+                if k in self.boxes:
+                    t = t_tool @ t_rel
+                    p.resetBasePositionAndOrientation(self.boxes[k], t[:3, 3].tolist(), _quat_from_matrix(t[:3, :3]), physicsClientId=c)
+                    held_ids.add(self.boxes[k])
+        p.performCollisionDetection(physicsClientId=c)
+        for pt in p.getContactPoints(bodyA=self.robot, physicsClientId=c):
+            other = pt[2]
+            if pt[8] >= CLEARANCE:
+                continue
+            if other == self.robot:
+                a, b = sorted((pt[3], pt[4]))
+                if (a, b) in self.self_pairs:
+                    return False
+            elif other not in skip and other not in held_ids:
+                return False
+        for hid in held_ids:
+            for pt in p.getContactPoints(bodyA=hid, physicsClientId=c):
+                if pt[8] < -CLEARANCE and pt[2] not in held_ids and pt[2] != self.robot and pt[2] not in skip:
+                    return False
+        return True
+
+    def solve(self, pose: np.ndarray, seeds: list[np.ndarray], rng: np.random.Generator, restarts: int = 6,
+              ignore: set[int] = frozenset(), held: Held | None = None):
+        """A collision-free IK solution for the tool pose (4, 4): each seed, then random restarts.
+
+        Returns (q or None, reason) with reason "" | "ik" (no solution within the
+        joint limits) | "collision: <what>" (every solution collides).
+        """
+        hit: list[str] = []
+        starts = list(seeds) + [rng.uniform(self.kin.lower, self.kin.upper) for _ in range(restarts)]
+        for s in starts:
+            r = self.kin.ik(pose, seeds=[s])
+            if not r.ok:
+                continue
+            if self.valid(r.q, ignore, held):
+                return r.q, ""
+            if not hit:
+                hit = self.collisions(r.q) or ["held object"]
+        return None, ("collision: " + ", ".join(hit)) if hit else "ik"
+
+    def collisions(self, q: np.ndarray, names: list[str] | None = None) -> list[str]:
+        """What the arm at ``q`` touches (for messages): 'self', 'fixture', 'floor' or segment names."""
+        c = self.client
+        self.set_q(q)
+        p.performCollisionDetection(physicsClientId=c)
+        inv = {b: k for k, b in self.boxes.items()}
+        out = set()
+        for pt in p.getContactPoints(bodyA=self.robot, physicsClientId=c):
+            if pt[8] >= CLEARANCE:
+                continue
+            if pt[2] == self.robot:
+                if tuple(sorted((pt[3], pt[4]))) in self.self_pairs:
+                    out.add("self")
+            elif pt[2] in inv:
+                out.add(names[inv[pt[2]]] if names else f"segment {inv[pt[2]]}")
+            elif pt[2] == self.floor:
+                out.add("floor")
+            else:
+                out.add("fixture")
+        return sorted(out)
+
+    def close(self) -> None:
+        if self._world is not None:
+            self._world.close()
+        elif p.isConnected(self.client):
+            p.disconnect(self.client)

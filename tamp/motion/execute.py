@@ -1,0 +1,143 @@
+"""The Panda in the simulated world: joint trajectories, a parallel grasp, and closed-loop execution.
+
+``PandaArm`` loads the same URDF into a ``World``'s pybullet client on a
+pedestal at the scene's robot base. It tracks joint paths with position
+control at a bounded joint speed (the physics acts on whatever the arm
+touches), closes the fingers and attaches a grasped object with a fixed
+constraint, and opens them to release it. Between steps it rests in the stow
+pose, out of the camera's way.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+import pybullet as p
+
+from tamp.motion.panda import ARM_JOINTS, FINGER_JOINTS, FINGER_OPEN, PandaKinematics, RobotBase, check_joint_tables, urdf_path
+from tamp.world.sim import TIME_STEP, World
+
+JOINT_SPEED = 1.2  # rad/s, largest joint speed along a trajectory
+FORCES = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]) * 3.0  # N m: position-control torque limits
+GRIP_FORCE = 40.0  # N per finger
+
+
+class PandaArm:
+    def __init__(self, world: World, base: RobotBase, on_step: Callable[[], None] | None = None) -> None:
+        self.world = world
+        self.base = base
+        c = world.client
+        self.client = c
+        orn = p.getQuaternionFromEuler([0.0, 0.0, base.yaw])
+        self.body = p.loadURDF(urdf_path(), list(base.position), orn, useFixedBase=True, physicsClientId=c)
+        self.kin = PandaKinematics(base)
+        check_joint_tables(c, self.body, self.kin)
+        idx = {p.getJointInfo(self.body, j, physicsClientId=c)[1].decode(): j for j in range(p.getNumJoints(self.body, physicsClientId=c))}
+        self.arm = [idx[n] for n in ARM_JOINTS]
+        self.fingers = [idx[n] for n in FINGER_JOINTS]
+        self.hand = idx["panda_hand_joint"]
+        self.pedestal = None
+        if base.position[2] > 0.01:  # a fixed column under the base
+            h = base.position[2]
+            col = p.createCollisionShape(p.GEOM_CYLINDER, radius=0.09, height=h, physicsClientId=c)
+            vis = p.createVisualShape(p.GEOM_CYLINDER, radius=0.09, length=h, rgbaColor=[0.3, 0.3, 0.35, 1], physicsClientId=c)
+            self.pedestal = p.createMultiBody(0.0, col, vis, [base.position[0], base.position[1], h / 2], physicsClientId=c)
+        for j in self.fingers:
+            p.changeDynamics(self.body, j, lateralFriction=1.5, physicsClientId=c)
+        self.on_step = on_step
+        self.grasp_cid: int | None = None
+        self.held: int | None = None
+        self.home = np.asarray(base.home, float)
+        self.reset(self.home)
+
+    def reset(self, q: np.ndarray) -> None:
+        for j, v in zip(self.arm, q):
+            p.resetJointState(self.body, j, float(v), physicsClientId=self.client)
+        for j in self.fingers:
+            p.resetJointState(self.body, j, FINGER_OPEN, physicsClientId=self.client)
+        self._command(np.asarray(q, float), FINGER_OPEN)
+
+    def q(self) -> np.ndarray:
+        return np.array([p.getJointState(self.body, j, physicsClientId=self.client)[0] for j in self.arm])
+
+    def _command(self, q: np.ndarray, finger: float | None = None) -> None:
+        c = self.client
+        p.setJointMotorControlArray(self.body, self.arm, p.POSITION_CONTROL, targetPositions=q.tolist(),
+                                    forces=FORCES.tolist(), positionGains=[0.3] * 7, physicsClientId=c)
+        if finger is not None:
+            p.setJointMotorControlArray(self.body, self.fingers, p.POSITION_CONTROL, targetPositions=[finger] * 2,
+                                        forces=[GRIP_FORCE] * 2, physicsClientId=c)
+
+    def _step(self) -> None:
+        p.stepSimulation(physicsClientId=self.client)
+        if self.on_step is not None:
+            self.on_step()
+
+    def follow(self, path: list[np.ndarray], speed: float = JOINT_SPEED) -> float:
+        """Track the joint path (waypoints, 7 each) at ``speed``; returns the final tracking error (rad)."""
+        q = np.asarray(path[0], float)
+        for nxt in path[1:]:
+            nxt = np.asarray(nxt, float)
+            n = max(1, int(np.ceil(np.abs(nxt - q).max() / (speed * TIME_STEP))))
+            for k in range(1, n + 1):
+                self._command(q + (nxt - q) * (k / n))
+                self._step()
+            q = nxt
+        for _ in range(60):  # let the controller catch up
+            if np.abs(self.q() - q).max() < 0.01:
+                break
+            self._step()
+        return float(np.abs(self.q() - q).max())
+
+    def close(self, grasp: int | None = None) -> bool:
+        """Close the fingers; with ``grasp`` (a body id) attach it if both fingers touch it."""
+        c = self.client
+        q = self.q()
+        for _ in range(90):
+            self._command(q, 0.0)
+            self._step()
+        if grasp is None:
+            return True
+        touching = {pt[3] for pt in p.getContactPoints(bodyA=self.body, bodyB=grasp, physicsClientId=c)}
+        if not set(self.fingers) <= touching:
+            return False
+        hs = p.getLinkState(self.body, self.hand, physicsClientId=c)
+        hp, ho = hs[4], hs[5]
+        bp, bo = p.getBasePositionAndOrientation(grasp, physicsClientId=c)
+        ip, io = p.invertTransform(hp, ho)
+        rp, ro = p.multiplyTransforms(ip, io, bp, bo)
+        self.grasp_cid = p.createConstraint(self.body, self.hand, grasp, -1, p.JOINT_FIXED, [0, 0, 0], rp, [0, 0, 0],
+                                            parentFrameOrientation=ro, physicsClientId=c)
+        p.changeConstraint(self.grasp_cid, maxForce=500.0, physicsClientId=c)
+        self.held = grasp
+        return True
+
+    def open(self) -> None:
+        c = self.client
+        if self.grasp_cid is not None:
+            p.removeConstraint(self.grasp_cid, physicsClientId=c)
+        self.grasp_cid, self.held = None, None
+        q = self.q()
+        for _ in range(60):
+            self._command(q, FINGER_OPEN)
+            self._step()
+
+    def run(self, verdict, target_body: int) -> dict:
+        """Carry out a reachable candidate's motion plan (``Verdict.segments``); returns what happened."""
+        grasped = None
+        err = 0.0
+        for seg in verdict.segments:
+            err = max(err, self.follow([self.q(), *seg["path"][1:]] if len(seg["path"]) > 1 else [self.q(), *seg["path"]]))
+            if seg["gripper"] == "close":
+                grasped = self.close(target_body)
+                if not grasped:
+                    self.open()
+                    self.follow([self.q(), self.home])
+                    return {"ok": False, "reason": "grasp_failed", "tracking_error": err}
+            elif seg["gripper"] == "shut":
+                self.close(None)
+            elif seg["gripper"] == "open":
+                self.open()
+        self.open()
+        return {"ok": True, "reason": "", "tracking_error": err, "grasped": grasped}

@@ -1,0 +1,188 @@
+"""The Franka Panda: one URDF for Pinocchio (kinematics, IK) and pybullet (collisions, execution).
+
+The URDF is pybullet_data's ``franka_panda/panda.urdf``. Pinocchio reads it
+with the two finger joints locked (open), leaving the 7 arm joints whose names
+and limits pybullet reads from the same file (``check_joint_tables`` compares
+them). The tool frame is ``panda_grasptarget``: 10.5 cm beyond the hand flange,
+between the fingertips; its z axis is the approach direction and its y axis
+the direction the fingers close along.
+
+A ``RobotBase`` places the arm in the world: position (m) of ``panda_link0``
+and yaw (rad) about world z.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
+FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
+TOOL_FRAME = "panda_grasptarget"
+FINGER_OPEN = 0.04  # m per finger (8 cm opening)
+MAX_GRASP_WIDTH = 0.075  # m: widest object side the fingers close on with margin
+# Joint configurations (rad): 'ready' above the base, tool pointing down; 'stow' folded low to the side, out of the camera's way.
+READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+STOW = np.array([1.57, 0.3, 0.0, -2.6, 0.0, 2.9, 0.785])  # folded down to the base's left; placement mirrors it away from the camera
+REACH = 0.855  # m: the Panda's reach from the shoulder (joint 2 axis)
+SHOULDER_HEIGHT = 0.333  # m above the base
+
+
+def urdf_path() -> str:
+    import pybullet_data
+
+    return os.path.join(pybullet_data.getDataPath(), "franka_panda", "panda.urdf")
+
+
+@dataclass(frozen=True)
+class RobotBase:
+    """Where the arm stands: ``position`` (3,) of its base link in the world (m), ``yaw`` (rad)."""
+
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw: float = 0.0
+    home: tuple[float, ...] = tuple(STOW)  # joint angles the arm rests in between skills (and when the camera looks)
+
+    def matrix(self) -> np.ndarray:
+        c, s = np.cos(self.yaw), np.sin(self.yaw)
+        t = np.eye(4)
+        t[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+        t[:3, 3] = self.position
+        return t
+
+    def shoulder(self) -> np.ndarray:
+        return np.asarray(self.position, float) + [0.0, 0.0, SHOULDER_HEIGHT]
+
+    def to_dict(self) -> dict:
+        return {"position": [float(v) for v in self.position], "yaw": float(self.yaw), "home": [float(v) for v in self.home]}
+
+
+@dataclass
+class IKResult:
+    q: np.ndarray | None  # (7,) or None
+    position_error: float  # m
+    rotation_error: float  # rad
+    iterations: int
+
+    @property
+    def ok(self) -> bool:
+        return self.q is not None
+
+
+@functools.lru_cache(maxsize=1)
+def _pin_model():
+    import pinocchio as pin
+
+    full = pin.buildModelFromUrdf(urdf_path())
+    lock = [full.getJointId(n) for n in FINGER_JOINTS]
+    q_ref = pin.neutral(full)
+    for jid in lock:
+        q_ref[full.joints[jid].idx_q] = FINGER_OPEN
+    model = pin.buildReducedModel(full, lock, q_ref)
+    return model
+
+
+class PandaKinematics:
+    """Forward kinematics and damped least-squares IK of the tool frame, in the world frame."""
+
+    def __init__(self, base: RobotBase = RobotBase()) -> None:
+        import pinocchio as pin
+
+        self.pin = pin
+        self.model = _pin_model()
+        self.data = self.model.createData()
+        self.tool = self.model.getFrameId(TOOL_FRAME)
+        names = [self.model.names[j] for j in range(1, self.model.njoints)]
+        if tuple(names) != ARM_JOINTS:
+            raise RuntimeError(f"{urdf_path()}: expected arm joints {ARM_JOINTS}, Pinocchio reads {names}")
+        self.lower = np.array(self.model.lowerPositionLimit, float)
+        self.upper = np.array(self.model.upperPositionLimit, float)
+        self.set_base(base)
+
+    def set_base(self, base: RobotBase) -> None:
+        self.base = base
+        self.T_world_base = base.matrix()
+        self.T_base_world = np.linalg.inv(self.T_world_base)
+
+    def fk(self, q: np.ndarray) -> np.ndarray:
+        """(4, 4) world pose of the tool frame at joint angles ``q`` (7,)."""
+        pin = self.pin
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, float))
+        m = self.data.oMf[self.tool]
+        t = np.eye(4)
+        t[:3, :3], t[:3, 3] = m.rotation, m.translation
+        return self.T_world_base @ t
+
+    def within_limits(self, q: np.ndarray, margin: float = 0.0) -> bool:
+        return bool(np.all(q >= self.lower + margin) and np.all(q <= self.upper - margin))
+
+    def ik(
+        self,
+        target: np.ndarray,
+        seeds: list[np.ndarray] | None = None,
+        rng: np.random.Generator | None = None,
+        restarts: int = 4,
+        max_iter: int = 120,
+        pos_tol: float = 1e-3,
+        rot_tol: float = 1e-2,
+        damping: float = 0.05,
+    ) -> IKResult:
+        """Joint angles putting the tool frame at ``target`` (4, 4, world), within the joint limits.
+
+        Tries each seed (default: the ready pose), then ``restarts`` uniform
+        draws from ``rng``; returns the first converged solution, or
+        ``IKResult(None, ...)`` with the smallest error reached.
+        """
+        pin = self.pin
+        goal_b = self.T_base_world @ np.asarray(target, float)
+        goal = pin.SE3(goal_b[:3, :3].copy(), goal_b[:3, 3].copy())
+        starts = [np.asarray(s, float) for s in (seeds if seeds else [READY])]
+        if rng is not None:
+            starts += [rng.uniform(self.lower, self.upper) for _ in range(restarts)]
+        best = (np.inf, np.inf, 0)
+        total = 0
+        eye = np.eye(6)
+        for q0 in starts:
+            q = np.clip(q0, self.lower, self.upper)
+            for it in range(max_iter):
+                pin.framesForwardKinematics(self.model, self.data, q)
+                err = pin.log6(self.data.oMf[self.tool].actInv(goal)).vector  # tool-frame twist to the goal
+                ep, er = float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
+                if ep < pos_tol and er < rot_tol:
+                    return IKResult(q, ep, er, total + it)
+                jac = pin.computeFrameJacobian(self.model, self.data, q, self.tool, pin.LOCAL)
+                dq = jac.T @ np.linalg.solve(jac @ jac.T + damping**2 * eye, err)
+                step = min(1.0, 0.5 / max(1e-9, float(np.abs(dq).max())))  # at most 0.5 rad per joint per iteration
+                q = np.clip(q + step * dq, self.lower, self.upper)
+            total += max_iter
+            if ep + 0.1 * er < best[0] + 0.1 * best[1]:
+                best = (ep, er, total)
+        return IKResult(None, best[0], best[1], total)
+
+
+def tool_pose(position: np.ndarray, approach: np.ndarray, closing: np.ndarray) -> np.ndarray:
+    """(4, 4) tool pose at ``position`` with z along ``approach`` and y along ``closing`` (made orthogonal)."""
+    z = np.asarray(approach, float)
+    z = z / np.linalg.norm(z)
+    y = np.asarray(closing, float) - float(np.dot(closing, z)) * z
+    y = y / np.linalg.norm(y)
+    x = np.cross(y, z)
+    t = np.eye(4)
+    t[:3, :3] = np.stack([x, y, z], axis=1)
+    t[:3, 3] = position
+    return t
+
+
+def check_joint_tables(client: int, body: int, kin: PandaKinematics) -> None:
+    """Raise unless pybullet's joint names and limits for ``body`` match Pinocchio's model."""
+    import pybullet as p
+
+    names = {p.getJointInfo(body, j, physicsClientId=client)[1].decode(): j for j in range(p.getNumJoints(body, physicsClientId=client))}
+    for k, n in enumerate(ARM_JOINTS):
+        if n not in names:
+            raise RuntimeError(f"{urdf_path()}: pybullet has no joint {n}")
+        info = p.getJointInfo(body, names[n], physicsClientId=client)
+        if abs(info[8] - kin.lower[k]) > 1e-6 or abs(info[9] - kin.upper[k]) > 1e-6:
+            raise RuntimeError(f"{n}: pybullet limits [{info[8]}, {info[9]}] differ from Pinocchio's [{kin.lower[k]}, {kin.upper[k]}]")

@@ -1,0 +1,227 @@
+"""Reachability of skill candidates: key tool poses by IK, then joint paths between them.
+
+A skill names the key tool poses of one candidate (``Skill.key_poses``): for
+pick-and-place pre-grasp, grasp, lift, pre-place, place, retreat; for a push
+pre-push, push start, push end, retreat. Each comes with how the tool gets
+there (``free``: an OMPL path; ``linear``: a straight Cartesian line), what it
+may touch on the way, and what the gripper does on arrival. A candidate is
+checked cheap-first:
+
+1. ``prefilter`` (vectorised, every CEM sample): the skill's reach points lie
+   within the arm's reach sphere about the shoulder;
+2. ``check(..., paths=False)``: a collision-free IK solution for every key pose;
+3. ``check(..., paths=True)`` (only the candidates CEM would return): the
+   whole motion from the stow pose and back, free segments by RRTConnect,
+   linear ones by IK tracking, within a time budget.
+
+Verdicts are cached per plan (keyed by the geometry, skill, target and the
+parameters rounded to 1 mm / 0.01 rad).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tamp.motion.collision import CollisionScene, Held
+from tamp.motion.panda import READY, REACH, RobotBase
+from tamp.motion.paths import plan_free, plan_linear
+
+
+@dataclass(frozen=True)
+class MotionContext:
+    """How the scene may be approached: ``approach`` "top" or "front"; ``front`` unit xy out of a shelf's open side; ``front_plane`` a point on it."""
+
+    approach: str = "top"
+    front: tuple[float, float] = (-1.0, 0.0)
+    front_plane: tuple[float, float] = (0.0, 0.0)
+
+    @classmethod
+    def from_spec(cls, spec) -> "MotionContext":
+        f = np.asarray(spec.front, float)
+        plane = np.asarray(spec.front_origin, float) + spec.front_offset * f
+        return cls(spec.approach, tuple(map(float, f)), tuple(map(float, plane)))
+
+    def outside(self, point: np.ndarray, margin: float) -> float:
+        """Distance (m) to move ``point`` along ``front`` so it lies ``margin`` beyond the front plane."""
+        f = np.asarray(self.front)
+        return max(0.0, margin - float((np.asarray(point[:2]) - np.asarray(self.front_plane)) @ f))
+
+
+@dataclass
+class Waypoint:
+    """A key tool pose and how to reach it from the previous one."""
+
+    name: str
+    pose: np.ndarray  # (4, 4) world
+    motion: str = "free"  # "free" (OMPL) or "linear" (straight line)
+    ignore: str = "none"  # what the arm may touch on the way: "none", "target", "movables"
+    carrying: bool = False  # the target (and what rests on it) moves with the tool on the way here
+    gripper: str = ""  # on arrival: "close" (grasp the target), "open" (release), "" nothing
+
+
+@dataclass
+class Verdict:
+    """Reachability of one candidate. ``stage``: where it stopped ("prefilter", "ik", "path", "ok", "unchecked")."""
+
+    ok: bool
+    stage: str
+    failed_pose: str = ""
+    reason: str = ""
+    position: list[float] | None = None  # the failed pose's tool position (m)
+    configs: dict[str, list[float]] = field(default_factory=dict)
+    segments: list[dict[str, Any]] = field(default_factory=list, repr=False)  # motion plan: {"to", "path", "gripper", "carrying"}
+    time_s: float = 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"ok": self.ok, "stage": self.stage, "time_s": round(self.time_s, 4)}
+        if not self.ok:
+            out.update(failed_pose=self.failed_pose, reason=self.reason, position=self.position)
+        return out
+
+
+def _key(geometry, skill: str, target: int, theta: np.ndarray, paths: bool) -> tuple:
+    g = (round(float(np.abs(geometry.lo).sum() + 7 * np.abs(geometry.hi).sum()), 4), len(geometry.names))
+    return (g, skill, target, tuple(np.round(np.asarray(theta, float), 2)), paths)
+
+
+class Reachability:
+    """Checks skill candidates against the arm and the known scene; one per plan (its cache)."""
+
+    def __init__(
+        self,
+        base: RobotBase,
+        context: MotionContext = MotionContext(),
+        fixtures: list | None = None,
+        path_budget_s: float = 1.0,
+        seed: int = 0,
+        home: np.ndarray | None = None,
+    ) -> None:
+        self.base = base
+        self.context = context
+        self.scene = CollisionScene(base, list(fixtures or []))
+        self.path_budget_s = path_budget_s
+        self.rng = np.random.default_rng(seed)
+        self.seed = seed
+        self.home = np.asarray(base.home if home is None else home, float)
+        self.cache: dict[tuple, Verdict] = {}
+        self.stats = {"prefilter": 0, "ik": 0, "path": 0, "cache_hits": 0}
+
+    def close(self) -> None:
+        self.scene.close()
+
+    # ------------------------------------------------------------------ cheap
+    def prefilter(self, skill, geometry, target: int, thetas: np.ndarray) -> np.ndarray:
+        """(n,) bool: every reach point of each candidate within the arm's reach (no IK)."""
+        pts = skill.reach_points(geometry, target, thetas, self.context) if hasattr(skill, "reach_points") else None
+        self.stats["prefilter"] += len(thetas)
+        if pts is None:
+            return np.ones(len(thetas), bool)
+        d = np.linalg.norm(pts - self.base.shoulder(), axis=-1)  # (n, W)
+        return np.all(d < REACH - 0.02, axis=1)
+
+    # ------------------------------------------------------------------ full
+    def check(self, skill, geometry, target: int, theta: np.ndarray, paths: bool = True, budget_s: float | None = None) -> Verdict:
+        """IK for every key pose of the candidate, and with ``paths`` the joint paths through them."""
+        key = _key(geometry, skill.name, target, theta, paths)
+        if key in self.cache:
+            self.stats["cache_hits"] += 1
+            return self.cache[key]
+        t0 = time.perf_counter()
+        alts = skill.key_poses(geometry, target, np.asarray(theta, float), self.context) if hasattr(skill, "key_poses") else None
+        if alts is None:
+            v = Verdict(True, "unchecked", reason=f"skill {skill.name} names no key poses")
+            self.cache[key] = v
+            return v
+        if isinstance(alts, str):  # the skill says why the candidate cannot be carried out (e.g. too wide to grasp)
+            v = Verdict(False, "ik", "grasp", alts, geometry_centre(geometry, target))
+            self.cache[key] = v
+            return v
+        first = None
+        for wps in alts:  # e.g. the two ways a parallel gripper can hold a box
+            v = self._check_one(wps, geometry, target, paths, t0, budget_s)
+            if v.ok:
+                break
+            first = first or v
+        v = v if v.ok else first
+        self.cache[key] = v
+        return v
+
+    def _check_one(self, wps: list[Waypoint], geometry, target: int, paths: bool, t0: float, budget_s: float | None) -> Verdict:
+        self.scene.set_geometry(geometry)  # also puts back boxes a held-object check moved
+        movables = {k for k in range(len(geometry.names)) if geometry.movable_mask()[k]}
+        riders = [target, *geometry.resting_on(target)]
+        centre = 0.5 * (geometry.lo[target] + geometry.hi[target])
+        configs: dict[str, np.ndarray] = {}
+        held = None
+        q_prev = self.home
+        self.stats["ik"] += 1
+        for w in wps:
+            ignore = _ignore(w.ignore, target, riders, movables)
+            hold = held if w.carrying else None
+            q, why = self.scene.solve(w.pose, [q_prev, READY], self.rng, restarts=4, ignore=ignore, held=hold)
+            if q is None:
+                v = Verdict(False, "ik", w.name, why, [float(x) for x in w.pose[:3, 3]], time_s=time.perf_counter() - t0)
+                return v
+            configs[w.name] = q
+            q_prev = q
+            if w.gripper == "close":
+                held = _held(self.scene, geometry, riders, centre, q)
+        if not paths:
+            return Verdict(True, "ik", configs={k: q.tolist() for k, q in configs.items()}, time_s=time.perf_counter() - t0)
+        self.stats["path"] += 1
+        budget = self.path_budget_s if budget_s is None else budget_s
+        deadline = t0 + budget
+        segments: list[dict[str, Any]] = []
+        q = self.home
+        held = None
+        for w in [*wps, Waypoint("home", np.eye(4), "free", "none")]:
+            ignore = _ignore(w.ignore, target, riders, movables)
+            hold = held if w.carrying else None
+            left = deadline - time.perf_counter()
+            if left <= 0:
+                v = Verdict(False, "path", w.name, "timeout", [float(x) for x in w.pose[:3, 3]], time_s=time.perf_counter() - t0)
+                return v
+            if w.name == "home":
+                r = plan_free(self.scene, q, self.home, left, ignore | set(riders), None, self.seed)
+            elif w.motion == "linear":
+                r = plan_linear(self.scene, q, w.pose, ignore=ignore, held=hold)
+            else:
+                r = plan_free(self.scene, q, configs[w.name], left, ignore, hold, self.seed)
+            if not r.ok:
+                v = Verdict(False, "path", w.name, r.status, [float(x) for x in w.pose[:3, 3]], time_s=time.perf_counter() - t0)
+                return v
+            segments.append({"to": w.name, "path": r.path, "gripper": w.gripper, "carrying": w.carrying, "motion": w.motion})
+            q = r.path[-1]
+            if w.gripper == "close":
+                held = _held(self.scene, geometry, riders, centre, q)
+            elif w.gripper == "open":
+                held = None
+        v = Verdict(True, "ok", configs={k: c.tolist() for k, c in configs.items()}, segments=segments, time_s=time.perf_counter() - t0)
+        return v
+
+
+def geometry_centre(geometry, target: int) -> list[float]:
+    return [float(x) for x in 0.5 * (geometry.lo[target] + geometry.hi[target])]
+
+
+def _ignore(what: str, target: int, riders: list[int], movables: set[int]) -> set[int]:
+    if what == "target":
+        return set(riders)
+    if what == "movables":
+        return set(movables)
+    return set()
+
+
+def _held(scene: CollisionScene, geometry, riders: list[int], centre: np.ndarray, q: np.ndarray) -> Held:
+    t_tool = scene.kin.fk(q)
+    inv = np.linalg.inv(t_tool)
+    rel = []
+    for k in riders:
+        t = np.eye(4)
+        t[:3, 3] = 0.5 * (geometry.lo[k] + geometry.hi[k])
+        rel.append(inv @ t)
+    return Held(list(riders), rel)
