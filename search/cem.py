@@ -131,6 +131,7 @@ def cem(
     thetas = [op.skill.repair(geometry, t, op.skill.propose(geometry, t, rng, n)) for op, t in pairs]  # each (n, P_s)
     best: list[Candidate | None] = [None] * len(pairs)
     pool: list[Candidate] = []  # top candidates of every pair and iteration, for the reachability walk
+    outside_best: Candidate | None = None  # best-scored sample before the reach prefilter
     skill_idx = torch.tensor(np.repeat([op.index for op, _ in pairs], n), dtype=torch.long)  # (M,)
     target = torch.tensor(np.repeat([t for _, t in pairs], n), dtype=torch.long)  # (M,)
     base = latent_index(latent, torch.zeros(len(pairs) * n, dtype=torch.long))  # (M, ...)
@@ -143,6 +144,9 @@ def cem(
         score = Grounding.score(probs).reshape(len(pairs), n)  # (pairs, n)
         if reach is not None:
             for p, (op, t) in enumerate(pairs):
+                top = int(torch.argmax(score[p]))
+                if outside_best is None or float(score[p, top]) > outside_best.score:  # kept to explain a total rejection
+                    outside_best = Candidate(op.skill.name, t, thetas[p][top].copy(), float(score[p, top]), probs[p * n + top].numpy().copy())
                 ok = torch.from_numpy(reach.checker.prefilter(op.skill, geometry, t, thetas[p]))
                 score[p] = torch.where(ok, score[p], score[p] - reach.penalty if reach.mode == "penalise" else torch.full_like(score[p], -torch.inf))
         probs = probs.reshape(len(pairs), n, -1)  # (pairs, n, L)
@@ -165,6 +169,11 @@ def cem(
     out = sorted([c for c in best if c is not None], key=lambda c: -c.score)
     if reach is None:
         return out
+    if not pool and outside_best is not None:  # every sample lay beyond the arm's reach
+        skill = next(op.skill for op, _ in pairs if op.skill.name == outside_best.skill)
+        outside_best.reach = reach.checker.explain_prefilter(skill, geometry, outside_best.target, outside_best.theta)
+        reach.failures.append(outside_best)
+        return []
     return _reachable_first(pool, pairs, geometry, reach)
 
 

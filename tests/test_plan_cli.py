@@ -40,7 +40,7 @@ def test_plan_execute_writes_json(tiny_checkpoint, tmp_path):
 def test_plan_from_a_recorded_observation_matches_the_simulated_one(tiny_checkpoint, tmp_path):
     obs = tmp_path / "obs.npz"
     a, b = tmp_path / "a.json", tmp_path / "b.json"
-    r = tamp("plan", SHELF / "stack.pddl", "--checkpoint", tiny_checkpoint, "--save-observation", obs, "--json", a, *FAST)
+    r = tamp("plan", SHELF / "stack.pddl", "--checkpoint", tiny_checkpoint, "--save-observation", obs, "--json", a, "--no-reach", *FAST)
     assert r.returncode in (0, 2), r.stderr
     r = tamp("plan", SHELF / "stack.pddl", "--checkpoint", tiny_checkpoint, "--observation", obs, "--json", b, *FAST)
     assert r.returncode in (0, 2), r.stderr

@@ -123,6 +123,15 @@ class Reachability:
         d = np.linalg.norm(pts - self.base.shoulder(), axis=-1)  # (n, W)
         return np.all(d < REACH - 0.02, axis=1)
 
+    def explain_prefilter(self, skill, geometry, target: int, theta: np.ndarray) -> Verdict:
+        """The verdict for a candidate the prefilter rejected: which reach point lies how far out."""
+        pts = skill.reach_points(geometry, target, np.asarray(theta, float)[None], self.context)[0]
+        d = np.linalg.norm(pts - self.base.shoulder(), axis=-1)
+        k = int(np.argmax(d))
+        names = ("object", "goal") if skill.name == "pick_place" else ("push_start", "push_end") if skill.name == "push" else tuple(f"point_{i}" for i in range(len(pts)))
+        return Verdict(False, "prefilter", names[k] if k < len(names) else f"point_{k}",
+                       f"{d[k]:.2f} m from the shoulder, beyond the arm's reach ({REACH} m)", [float(v) for v in pts[k]])
+
     # ------------------------------------------------------------------ full
     def check(self, skill, geometry, target: int, theta: np.ndarray, paths: bool = True, budget_s: float | None = None) -> Verdict:
         """IK for every key pose of the candidate, and with ``paths`` the joint paths through them."""

@@ -1,0 +1,246 @@
+"""The arm: Pinocchio IK, pybullet collisions, OMPL paths, skill reachability and closed-loop execution."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import tamp_exe
+from tamp.motion.collision import CollisionScene
+from tamp.motion.panda import READY, PandaKinematics, RobotBase, tool_pose
+from tamp.motion.paths import plan_free, plan_linear, segment_valid
+from tamp.motion.reach import MotionContext, Reachability
+from tamp.observation import Geometry
+
+ROOT = Path(__file__).resolve().parent.parent
+SHELF = ROOT / "domains" / "shelf"
+
+
+def tamp(*args, **kw):
+    return subprocess.run(tamp_exe() + [str(a) for a in args], capture_output=True, text=True, timeout=600, **kw)
+
+
+@pytest.fixture(scope="module")
+def wall():
+    """An arm at the origin and a 2 cm wall standing between two tool poses just in front of it."""
+    scene = CollisionScene(RobotBase())
+    scene.set_boxes(np.array([[0.3, -0.05, 0.0]]), np.array([[0.8, 0.02, 0.45]]), [0])
+    rng = np.random.default_rng(0)
+    a, why_a = scene.solve(tool_pose([0.55, -0.2, 0.15], [0, 0, -1], [1, 0, 0]), [READY], rng)
+    b, why_b = scene.solve(tool_pose([0.55, 0.2, 0.15], [0, 0, -1], [1, 0, 0]), [READY], rng)
+    assert a is not None and b is not None, (why_a, why_b)
+    yield scene, a, b
+    scene.close()
+
+
+def test_ik_recovers_known_poses():
+    kin = PandaKinematics(RobotBase((0.1, -0.2, 0.3), 0.7))
+    rng = np.random.default_rng(1)
+    solved = 0
+    for _ in range(30):
+        q = rng.uniform(kin.lower, kin.upper)
+        target = kin.fk(q)
+        r = kin.ik(target, rng=rng)
+        if r.ok:
+            solved += 1
+            got = kin.fk(r.q)
+            assert np.linalg.norm(got[:3, 3] - target[:3, 3]) < 2e-3
+            assert np.abs(got[:3, :3] - target[:3, :3]).max() < 2e-2
+            assert kin.within_limits(r.q)
+    assert solved >= 28
+    # the ready pose puts the tool straight down in front of the base
+    t = PandaKinematics().fk(READY)
+    assert t[2, 2] == pytest.approx(-1.0, abs=1e-3) and 0.2 < t[0, 3] < 0.4 and abs(t[1, 3]) < 1e-3
+
+
+def test_ik_fails_out_of_reach():
+    kin = PandaKinematics()
+    r = kin.ik(tool_pose([1.6, 0.0, 0.3], [0, 0, -1], [0, 1, 0]), rng=np.random.default_rng(0))
+    assert not r.ok and r.position_error > 0.5
+
+
+def test_collision_scene_sees_self_collision_and_obstacles(wall):
+    scene, a, b = wall
+    assert scene.valid(READY)
+    folded = np.array([0.0, 1.8, 0.0, -3.0, 0.0, 0.5, 0.0])
+    assert not scene.valid(folded) and "self" in scene.collisions(folded)
+    mid = 0.5 * (a + b)
+    assert not scene.valid(mid) and "segment 0" in scene.collisions(mid)
+    assert scene.valid(mid, ignore={0}) or "self" in scene.collisions(mid)
+
+
+def test_rrtconnect_finds_a_path_around_an_obstacle(wall):
+    scene, a, b = wall
+    check = scene.valid
+    assert not segment_valid(scene, a, b, check)  # the straight joint line crosses the wall
+    r = plan_free(scene, a, b, budget_s=5.0, seed=0)
+    assert r.status == "ok" and r.ok
+    assert np.allclose(r.path[0], a) and np.allclose(r.path[-1], b)
+    for q0, q1 in zip(r.path[:-1], r.path[1:]):
+        assert segment_valid(scene, q0, q1, check)
+
+
+def test_motion_planning_timeout_is_reported(wall):
+    scene, a, b = wall
+    r = plan_free(scene, a, b, budget_s=1e-4, seed=0)
+    assert not r.ok and r.status == "timeout"
+
+
+def test_linear_move_tracks_a_straight_line(wall):
+    scene, a, _ = wall
+    goal = tool_pose([0.55, -0.2, 0.05], [0, 0, -1], [1, 0, 0])
+    r = plan_linear(scene, a, goal)
+    assert r.ok
+    pts = np.array([scene.kin.fk(q)[:3, 3] for q in r.path])
+    assert np.abs(pts[:, :2] - [0.55, -0.2]).max() < 3e-3  # straight down
+    assert pts[-1, 2] == pytest.approx(0.05, abs=2e-3)
+
+
+def _block_geometry(x: float, y: float, size=(0.05, 0.05, 0.06)) -> Geometry:
+    """A table top (0.6 x 0.8 m, top at 0.4 m) and one block on it, as perceived boxes."""
+    s = np.asarray(size)
+    lo = np.array([[0.2, -0.4, 0.37], [x - s[0] / 2, y - s[1] / 2, 0.4]])
+    hi = np.array([[0.8, 0.4, 0.4], [x + s[0] / 2, y + s[1] / 2, 0.4 + s[2]]])
+    return Geometry(["table", "block"], lo, hi, movable=np.array([False, True]))
+
+
+def test_reachability_accepts_a_near_candidate_and_rejects_a_far_one():
+    from tamp.skills.registry import get_skill
+
+    pp = get_skill("pick_place")
+    reach = Reachability(RobotBase((0.0, 0.0, 0.3)), MotionContext("top"))
+    try:
+        g = _block_geometry(0.5, 0.0)
+        near = np.array([0.45, 0.2, 0.431, 0.0])
+        v = reach.check(pp, g, 1, near, paths=True)
+        assert v.ok and v.stage == "ok", v
+        assert [s["to"] for s in v.segments] == ["pre_grasp", "grasp", "lift", "pre_place", "place", "retreat", "home"]
+        far = np.array([1.45, 0.0, 0.431, 0.0])  # 1.4 m from the shoulder
+        v = reach.check(pp, g, 1, far, paths=False)
+        assert not v.ok and v.stage == "ik" and v.failed_pose in ("pre_place", "place")
+        assert v.position is not None and v.position[0] > 1.3
+        assert not reach.prefilter(pp, g, 1, far[None])[0] and reach.prefilter(pp, g, 1, near[None])[0]
+        # too wide for the fingers: said before any IK
+        wide = _block_geometry(0.5, 0.0, size=(0.09, 0.09, 0.05))
+        v = reach.check(pp, wide, 1, near, paths=False)
+        assert not v.ok and "exceeds" in v.reason
+    finally:
+        reach.close()
+
+
+def test_cem_rejects_unreachable_candidates():
+    """With a model that rewards moving the block far away, CEM with reachability returns only reachable steps."""
+    from tamp.motion.reach import Verdict
+    from tamp.search.cem import ReachConfig, _reachable_first, Candidate
+
+    class FakeChecker:
+        def check(self, skill, geometry, target, theta, paths=True):
+            return Verdict(theta[0] < 1.0, "ok" if theta[0] < 1.0 else "ik", "place", "ik", [float(theta[0]), 0.0, 0.0])
+
+        def prefilter(self, skill, geometry, target, thetas):
+            return thetas[:, 0] < 1.0
+
+    class Op:
+        class skill:
+            name = "pick_place"
+
+    pool = [Candidate("pick_place", 1, np.array([x, 0.0, 0.4, 0.0]), x * 0.1, np.array([0.9])) for x in (1.4, 1.2, 0.6, 0.3)]
+    cfg = ReachConfig(FakeChecker())
+    out = _reachable_first(pool, [(Op, 1)], None, cfg)
+    assert len(out) == 1 and out[0].theta[0] == pytest.approx(0.6) and out[0].reach.ok
+    cfg = ReachConfig(FakeChecker())
+    out = _reachable_first(pool[:2], [(Op, 1)], None, cfg)
+    assert out == [] and cfg.failures and cfg.failures[0].theta[0] == pytest.approx(1.4)  # the best-scored one
+    cfg = ReachConfig(FakeChecker(), mode="penalise")
+    out = _reachable_first(pool[:2], [(Op, 1)], None, cfg)
+    assert len(out) == 1 and not out[0].reach.ok  # kept, penalised, with its verdict
+
+
+def test_closed_loop_plan_with_the_arm(tmp_path):
+    """The shipped shelf checkpoint plans, the Panda executes, the step is verified and the goal holds."""
+    out = tmp_path / "plan.json"
+    rec = tmp_path / "rec"
+    r = tamp("plan", SHELF / "problems" / "to_top_board.pddl", "--robot", "--json", out, "--record", rec, "--samples", "100")
+    res = json.loads(out.read_text())
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert res["status"] == "solved" and res["success"] is True and res["reachability_checked"] is True
+    assert res["executed_steps"] >= 1 and res["replans"] >= 0
+    assert all(st["reachability"]["ok"] for st in res["plan"])
+    ex = res["execution"][0]
+    assert ex["executed"] and ex["verified"] and ex["motion"]["ok"]
+    assert set(ex["learned"]) == set(res["goal"]) and ex["reachability"]["ok"]
+    assert (rec / "before.png").read_bytes()[:4] == b"\x89PNG" and (rec / "execution.gif").read_bytes()[:3] == b"GIF"
+    assert "leaked" not in r.stdout + r.stderr
+
+
+def test_closed_loop_replans_after_a_failed_step(monkeypatch):
+    """A grasp that slips (forced here) is caught by verification and the planner replans from the new observation."""
+    from tamp.motion.execute import PandaArm
+    from tamp.motion.placement import robot_base
+    from tamp.observation import perceive
+    from tamp.planner import PlanConfig, Planner, execute_with_robot
+    from tamp.problem import read_problem
+    from tamp.scenefile import load_scene
+    from tamp.search.cem import CEMConfig
+    from tamp.training.checkpoint import load_checkpoint, resolve_checkpoint
+    from tamp.world.sim import World
+
+    problem = read_problem(SHELF / "problems" / "to_top_board.pddl")
+    model, _ = load_checkpoint(resolve_checkpoint("erdt-shelf"))
+    spec = load_scene(problem.scene)
+    world = World(spec)
+    base = robot_base(spec)
+    arm = PandaArm(world, base)
+    world.settle()
+    reach = Reachability(base, MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable])
+    try:
+        planner = Planner(model)
+        cfg = PlanConfig(cem=CEMConfig(samples=100))
+        out = planner.plan(problem, perceive(world), cfg, reach)
+        assert out.result.solved
+        real_run, calls = arm.run, []
+
+        def flaky(verdict, body):
+            calls.append(body)
+            if len(calls) == 1:
+                return {"ok": False, "reason": "grasp_failed", "tracking_error": 0.0}
+            return real_run(verdict, body)
+
+        monkeypatch.setattr(arm, "run", flaky)
+        res = execute_with_robot(world, planner, problem, out, cfg, reach, arm, max_replans=2)
+        assert res["replans"] >= 1 and res["replan_log"][0]["reason"].startswith("step 1")
+        assert res["execution"][0]["verified"] is False and res["executed_steps"] >= 2
+        assert res["success"] is True
+    finally:
+        reach.close()
+        world.close()
+
+
+def test_unreachable_goal_exits_2_naming_skill_and_pose(tmp_path):
+    scene = tmp_path / "far.yaml"
+    src = (SHELF / "scenes" / "two_boards.yaml").read_text()
+    scene.write_text(src + "robot: {position: [-1.6, 0.0, 0.2], yaw: 0.0}\n")  # the arm stands 2 m from the shelf
+    out = tmp_path / "plan.json"
+    r = tamp("plan", SHELF / "problems" / "to_top_board.pddl", "--scene", scene, "--json", out, "--samples", "60", "--max-depth", "1")
+    assert r.returncode == 2, r.stdout + r.stderr
+    res = json.loads(out.read_text())
+    assert res["status"] == "unreachable"
+    u = res["unreachable"]
+    assert u["skill"] in ("pick_place", "push") and u["failed_pose"] and len(u["position"]) == 3
+    assert "unreachable:" in r.stdout and u["failed_pose"] in r.stdout
+
+
+def test_scene_file_robot_key(tmp_path):
+    from tamp.scenefile import SceneFileError, load_scene
+
+    p = tmp_path / "s.yaml"
+    src = (SHELF / "scenes" / "two_boards.yaml").read_text()
+    p.write_text(src + "robot: {position: [0.1, 0.2, 0.3], yaw: 0.5}\n")
+    assert load_scene(p).robot == (0.1, 0.2, 0.3, 0.5)
+    p.write_text(src + "robot: {position: [0.1, 0.2], yaw: 0.5}\n")
+    with pytest.raises(SceneFileError, match="robot"):
+        load_scene(p)
