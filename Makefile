@@ -1,4 +1,4 @@
-# make demo: plan and execute one shelf problem with the shipped checkpoint.  make test: the test suite.
+# make demo: plan one shelf problem with the shipped checkpoint, execute it with the Panda (closed loop), write runs/demo/.  make test: the test suite.
 # Both create or refresh .venv first (torch comes from the local CPU wheel: torch==2.13.0).
 PYTHON ?= python3
 VENV   := .venv
@@ -16,8 +16,8 @@ $(STAMP): pyproject.toml Makefile
 
 demo: $(STAMP)
 	mkdir -p runs/demo
-	$(TAMP) scene --domain shelf --seed 3 --png runs/demo/scene.png
-	$(TAMP) plan domains/shelf/problems/to_top_board.pddl --execute --json runs/demo/plan.json --png runs/demo/plan.png
+	$(TAMP) plan domains/shelf/problems/to_top_board.pddl --robot --max-replans 2 \
+	    --json runs/demo/plan.json --png runs/demo/plan.png --record runs/demo
 
 test: $(STAMP)
 	$(PY) -m pytest -q tests

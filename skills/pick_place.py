@@ -221,45 +221,48 @@ class PickPlace(Skill):
         """Tool poses for the Panda: alternatives (one per way to hold the object), or a reason it cannot be grasped.
 
         Top approach: grasp from above at the object's centre (no deeper than
-        4 cm below its top, so the palm stays clear), closing across its narrower
-        horizontal side; lift 10 cm, carry, lower to the release pose (the grasp
+        4 cm below its top, so the palm stays clear), closing across a side of
+        the observed footprint's minimum-area rectangle narrower than the hand opens; lift 10 cm, carry, lower to the release pose (the grasp
         turned by the yaw change), open, retreat up. Front approach (shelves): the
         same with the tool horizontal, entering and leaving through the open side.
         The yaw change is taken modulo pi (a box held either way round), from the
         heading of the observed footprint.
         """
-        from tamp.geometry import min_area_rect_angle
+        from tamp.geometry import min_area_rect
         from tamp.motion.panda import MAX_GRASP_WIDTH, tool_pose
         from tamp.motion.reach import Waypoint
 
         lo, hi = geometry.lo[target], geometry.hi[target]
         c, size = 0.5 * (lo + hi), hi - lo
         x, y, z, yaw = np.asarray(theta, float)
-        h0 = min_area_rect_angle(geometry.top_outline(target))
+        h0, side_u, side_w = min_area_rect(geometry.top_outline(target))
+        e1, e2 = np.array([np.cos(h0), np.sin(h0), 0.0]), np.array([-np.sin(h0), np.cos(h0), 0.0])
+        across = lambda d: abs(float(d @ e1)) * side_u + abs(float(d @ e2)) * side_w  # noqa: E731  footprint width along d
         dyaw = (yaw - h0 + np.pi / 2) % np.pi - np.pi / 2
         cz, sz = np.cos(dyaw), np.sin(dyaw)
         rz = np.array([[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]])
         goal = np.array([x, y, z])
         up = np.array([0.0, 0.0, 1.0])
+        grasps = []  # (approach, closing axis, width across the fingers, tool point, depth along the approach)
         if context.approach == "front":
             f = np.array([*context.front, 0.0])
-            a = -f
-            v = np.array([-a[1], a[0], 0.0])
-            depth = abs(a[0]) * size[0] + abs(a[1]) * size[1]
-            axes = [(v, abs(v[0]) * size[0] + abs(v[1]) * size[1]), (up, size[2])]
-            grasp_p = c - a * (0.5 * depth) + a * min(0.5 * depth, 0.04)
-            grasp_p[2] = min(max(c[2], lo[2] + 0.05), hi[2] - 0.01)  # the hand's lower edge clears the board
+            for e, side_along, side_across in ((e1, side_u, side_w), (-e1, side_u, side_w), (e2, side_w, side_u), (-e2, side_w, side_u)):
+                if float(e @ -f) < np.cos(np.deg2rad(50.0)):
+                    continue  # enter through the open side, square to one of the object's faces
+                p = c - e * (0.5 * side_along) + e * min(0.5 * side_along, 0.04)
+                p[2] = min(max(c[2], lo[2] + 0.05), hi[2] - 0.01)  # the hand's lower edge clears the board
+                grasps.append((e, np.array([-e[1], e[0], 0.0]), side_across, p, side_along))
         else:
-            a = -up
-            axes = [(np.array([1.0, 0.0, 0.0]), size[0]), (np.array([0.0, 1.0, 0.0]), size[1])]
-            grasp_p = c.copy()
-            grasp_p[2] = hi[2] - min(0.5 * size[2], 0.04)
-        axes = sorted([ax for ax in axes if ax[1] < MAX_GRASP_WIDTH], key=lambda t: t[1])
-        if not axes:
-            return f"{geometry.names[target]} is {np.round(size, 3).tolist()} m: every side the fingers could close on exceeds {MAX_GRASP_WIDTH} m"
-        place_p = goal + rz @ (grasp_p - c)
+            p = c.copy()
+            p[2] = hi[2] - min(0.5 * size[2], 0.04)
+            grasps = [(-up, e1, side_u, p, size[2]), (-up, e2, side_w, p, size[2])]  # across the footprint's sides
+        grasps = sorted([gr for gr in grasps if gr[2] < MAX_GRASP_WIDTH], key=lambda gr: gr[2])
+        if not grasps:
+            return (f"{geometry.names[target]} footprint {side_u:.3f} x {side_w:.3f} m: every side the fingers could close on "
+                    f"{'from the open side ' if context.approach == 'front' else ''}exceeds {MAX_GRASP_WIDTH} m")
         out = []
-        for closing, _ in axes:
+        for a, closing, _, grasp_p, depth in grasps:
+            place_p = goal + rz @ (grasp_p - c)
             for sign in (1.0, -1.0):
                 g = tool_pose(grasp_p, a, sign * closing)
                 pl = np.eye(4)

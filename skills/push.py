@@ -140,13 +140,18 @@ class Push(Skill):
 
         Top approach: tool pointing down, down onto the start, along the line,
         up. Front approach (shelves): tool horizontal through the open side.
-        The stroke may touch any movable object (that is what a push does).
+        The fingers may touch the target on the stroke (that is the push); the
+        rest of the arm must clear everything else.
         """
         from tamp.motion.panda import tool_pose
         from tamp.motion.reach import Waypoint
         from tamp.skills.pick_place import _moved
 
         start, end = self.contact_line(geometry, target, theta)
+        if context.approach == "front":  # a horizontal hand is 6.4 cm thick: push high enough that it clears the board
+            lo, hi = geometry.lo[target, 2], geometry.hi[target, 2]
+            z = min(max(start[2], lo + 0.04), max(hi - 0.005, lo + 0.02))
+            start, end = start + [0.0, 0.0, z - start[2]], end + [0.0, 0.0, z - end[2]]
         u = (end - start) / max(1e-9, float(np.linalg.norm(end - start)))
         v = np.array([-u[1], u[0], 0.0])
         up = np.array([0.0, 0.0, 1.0])
@@ -154,7 +159,7 @@ class Push(Skill):
         for sign in (1.0, -1.0):
             if context.approach == "front":
                 f = np.array([*context.front, 0.0])
-                s0 = tool_pose(start, -f, sign * up)
+                s0 = tool_pose(start, -f, sign * np.array([-f[1], f[0], 0.0]))  # fingers side by side, hand flat
                 fd = lambda p: f * max(0.05, context.outside(p, 0.06))  # noqa: E731
                 pre, back = fd(start), fd(end)
             else:
@@ -163,8 +168,8 @@ class Push(Skill):
             e0 = _moved(s0, end - start)
             out.append([
                 Waypoint("pre_push", _moved(s0, pre), gripper="shut"),
-                Waypoint("push_start", s0, "linear"),
-                Waypoint("push_end", e0, "linear", "movables"),
-                Waypoint("retreat", _moved(e0, back), "linear", "movables"),
+                Waypoint("push_start", s0, "linear", "target"),
+                Waypoint("push_end", e0, "linear", "target"),
+                Waypoint("retreat", _moved(e0, back), "linear", "target"),
             ])
         return out

@@ -133,18 +133,41 @@ def pull_inside(points: np.ndarray, hull: np.ndarray, margin: float) -> np.ndarr
     return c + t[:, None] * v
 
 
-def min_area_rect_angle(hull: np.ndarray) -> float:
-    """Direction (rad, in [-pi/4, pi/4)) of the minimum-area rectangle around a convex polygon (V, 2).
+def min_area_rect(hull: np.ndarray) -> tuple[float, float, float]:
+    """(angle, side along angle, side across) of the minimum-area rectangle around a convex polygon (V, 2).
 
-    A box's footprint gives its heading modulo pi/2; fewer than 3 vertices give 0.
+    The angle (rad) lies in [-pi/4, pi/4): a box's footprint gives its heading
+    modulo pi/2. Fewer than 3 vertices give the axis-aligned bounds.
     """
+    hull = np.asarray(hull, float)
     if len(hull) < 3:
-        return 0.0
+        ext = hull.max(0) - hull.min(0) if len(hull) else np.zeros(2)
+        return 0.0, float(ext[0]), float(ext[1])
     e = np.roll(hull, -1, axis=0) - hull
     ang = np.arctan2(e[:, 1], e[:, 0])  # (V,) candidate directions: the rectangle shares a side with the hull
     c, s = np.cos(ang), np.sin(ang)
     u = hull @ np.stack([c, s])  # (V_pts, V_dirs)
     w = hull @ np.stack([-s, c])
-    area = (u.max(0) - u.min(0)) * (w.max(0) - w.min(0))
-    a = float(ang[int(np.argmin(area))])
-    return (a + np.pi / 4) % (np.pi / 2) - np.pi / 4
+    lu, lw = u.max(0) - u.min(0), w.max(0) - w.min(0)
+    k = int(np.argmin(lu * lw))
+    a, su, sw = float(ang[k]), float(lu[k]), float(lw[k])
+    turns = int(np.floor((a + np.pi / 4) / (np.pi / 2)))
+    a -= turns * np.pi / 2
+    return (a, su, sw) if turns % 2 == 0 else (a, sw, su)
+
+
+def min_area_rect_centre(hull: np.ndarray) -> np.ndarray:
+    """(2,) centre of the minimum-area rectangle around a convex polygon (V, 2)."""
+    hull = np.asarray(hull, float)
+    if len(hull) == 0:
+        return np.zeros(2)
+    a = min_area_rect(hull)[0]
+    c, s = np.cos(a), np.sin(a)
+    u, w = hull @ [c, s], hull @ [-s, c]
+    mu, mw = 0.5 * (u.max() + u.min()), 0.5 * (w.max() + w.min())
+    return np.array([c * mu - s * mw, s * mu + c * mw])
+
+
+def min_area_rect_angle(hull: np.ndarray) -> float:
+    """Direction (rad, in [-pi/4, pi/4)) of the minimum-area rectangle around a convex polygon (V, 2)."""
+    return min_area_rect(hull)[0]

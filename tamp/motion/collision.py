@@ -83,33 +83,59 @@ class CollisionScene:
         self.self_pairs = {tuple(sorted((a, b))) for a in (-1, idx["panda_joint1"], idx["panda_joint2"]) for b in far}
         self.boxes: dict[int, int] = {}  # segment index -> box body
         self.box_half: dict[int, np.ndarray] = {}
+        self.box_pose: dict[int, np.ndarray] = {}  # segment index -> (4, 4) world pose of its box
         self.floor = p.loadURDF("plane.urdf", physicsClientId=c) if self._world is None else self._world.floor
         self.checks = 0
 
     # ------------------------------------------------------------------ scene
-    def set_boxes(self, lo: np.ndarray, hi: np.ndarray, indices: list[int]) -> None:
-        """Place (creating if needed) a box for each segment in ``indices`` from world bounds lo/hi (N, 3)."""
+    def set_boxes(self, lo: np.ndarray, hi: np.ndarray, indices: list[int], yaw: dict[int, tuple] | None = None) -> None:
+        """Place (creating if needed) a box for each segment in ``indices`` from world bounds lo/hi (N, 3).
+
+        ``yaw[k] = (angle, centre_xy, side_u, side_w)`` turns segment k's box to
+        an oriented one with that footprint (the z range stays lo..hi).
+        """
         c = self.client
         for k in indices:
             half = np.maximum((hi[k] - lo[k]) / 2.0, 0.005)
             centre = (hi[k] + lo[k]) / 2.0
+            t = np.eye(4)
+            if yaw is not None and k in yaw:
+                a, cxy, su, sw = yaw[k]
+                half = np.maximum(np.array([su / 2.0, sw / 2.0, half[2]]), 0.005)
+                centre = np.array([cxy[0], cxy[1], centre[2]])
+                t[:3, :3] = [[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]]
+            t[:3, 3] = centre
             if k not in self.boxes or np.any(np.abs(self.box_half[k] - half) > 1e-4):
                 if k in self.boxes:
                     p.removeBody(self.boxes[k], physicsClientId=c)
                 shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half.tolist(), physicsClientId=c)
                 self.boxes[k] = p.createMultiBody(0.0, shape, -1, centre.tolist(), physicsClientId=c)
                 self.box_half[k] = half
-            p.resetBasePositionAndOrientation(self.boxes[k], centre.tolist(), [0, 0, 0, 1], physicsClientId=c)
+            p.resetBasePositionAndOrientation(self.boxes[k], centre.tolist(), _quat_from_matrix(t[:3, :3]), physicsClientId=c)
+            self.box_pose[k] = t
         for k in list(self.boxes):
             if k not in indices:
                 p.removeBody(self.boxes.pop(k), physicsClientId=c)
                 self.box_half.pop(k)
+                self.box_pose.pop(k)
 
     def set_geometry(self, geometry, movable_only: bool = True) -> None:
-        """Boxes for the movable segments of ``geometry`` (all segments when there are no fixtures)."""
+        """Boxes for the movable segments of ``geometry`` (all segments when there are no fixtures).
+
+        A movable segment's box is turned to the minimum-area rectangle of its
+        observed footprint (an axis-aligned box of a turned block is up to 41 %
+        wider and would block the gripper's way beside it).
+        """
+        from tamp.geometry import min_area_rect, min_area_rect_centre
+
         mov = geometry.movable_mask()
         use = [k for k in range(len(geometry.names)) if mov[k] or not (movable_only and self.fixtures)]
-        self.set_boxes(geometry.lo, geometry.hi, use)
+        yaw = {}
+        for k in use:
+            if mov[k] and geometry.tops is not None and len(geometry.tops[k]) >= 3:
+                a, su, sw = min_area_rect(geometry.tops[k])
+                yaw[k] = (a, min_area_rect_centre(geometry.tops[k]), su, sw)
+        self.set_boxes(geometry.lo, geometry.hi, use, yaw)
 
     # ------------------------------------------------------------------ checks
     def set_q(self, q: np.ndarray) -> None:

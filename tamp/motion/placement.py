@@ -1,15 +1,19 @@
 """Where the Panda stands when a scene does not say (``robot:`` in a scene file overrides).
 
-* table: at the side edge of the table (world +y or -y, the side away from
-  the camera so the arm does not hide the scene), 12 cm outside it, facing the
-  table centre, the base 5 cm below the top;
+* table: 12 cm outside the table's far edge (+x, behind the scene as the
+  camera sees it) or a side edge (+y, -y), abreast of the objects' centroid,
+  facing across the table, the base 5 cm below the top; of the three, the one
+  with the most objects inside the workspace (the far edge on a tie);
 * shelf: 50 cm in front of the open side and 20 cm to the side away from the
   camera, facing the shelf centre, the base 25 cm below the middle of the board
   tops (at least on the floor).
 
-The documented workspace: tool positions within ``REACH - 5 cm`` of the
-shoulder and at least 0.25 m from the base axis; a table's far side may lie
-beyond it (``tamp.motion.reach`` reports such goals as unreachable).
+The stow pose folds the arm down to the side away from the camera.
+
+The documented workspace: object centres within ``REACH - 10 cm`` of the
+shoulder, at least 0.25 m from the base axis and above the reach sphere's
+bottom. A large table's far side lies beyond it (``tamp.motion.reach`` reports
+goals there as unreachable).
 """
 
 from __future__ import annotations
@@ -18,26 +22,43 @@ import numpy as np
 
 from tamp.motion.panda import REACH, SHOULDER_HEIGHT, RobotBase
 
-WORKSPACE_MARGIN = 0.05  # m inside the reach sphere
+WORKSPACE_MARGIN = 0.10  # m inside the reach sphere
 WORKSPACE_MIN_RADIUS = 0.25  # m from the base axis
 
 
 def robot_base(spec) -> RobotBase:
-    """The base (and a stow pose folded away from the camera) for a scene spec."""
-    return _with_home(_base(spec), np.asarray(spec.camera.eye, float))
+    """The base (and a stow pose folded away from the camera, clear of the scene) for a scene spec."""
+    return _with_home(_base(spec), spec)
 
 
-def _with_home(base: RobotBase, eye: np.ndarray) -> RobotBase:
-    from tamp.motion.panda import STOW, PandaKinematics
+def _with_home(base: RobotBase, spec) -> RobotBase:
+    """Of the stow pose folded to the left or the right (or upright, pointing back), the collision-free one farthest from the camera."""
+    from tamp.motion.collision import CollisionScene
+    from tamp.motion.panda import READY, STOW
 
-    kin = PandaKinematics(base)
-    best = None
-    for s in (1.0, -1.0):
-        q = STOW.copy()
-        q[0] = s * abs(STOW[0])
-        d = float(np.linalg.norm(kin.fk(q)[:3, 3] - eye))
-        if best is None or d > best[0]:
-            best = (d, q)
+    eye = np.asarray(spec.camera.eye, float)
+    scene = CollisionScene(base, [b for b in spec.bodies if not b.movable])
+    try:
+        mov = [b for b in spec.bodies if b.movable]
+        if mov:
+            c = np.array([b.position for b in mov], float)
+            half = np.array([0.5 * max(b.size) for b in mov], float)[:, None]
+            scene.set_boxes(c - half, c + half, list(range(len(mov))))
+        cands = []
+        for s in (1.0, -1.0):
+            q = STOW.copy()
+            q[0] = s * abs(STOW[0])
+            cands.append(q)
+        back = READY.copy()
+        back[0] = np.pi * 0.9
+        cands.append(back)
+        best = None
+        for q in cands:
+            key = (scene.valid(q), float(np.linalg.norm(scene.kin.fk(q)[:3, 3] - eye)))
+            if best is None or key > best[0]:
+                best = (key, q)
+    finally:
+        scene.close()
     return RobotBase(base.position, base.yaw, tuple(float(v) for v in best[1]))
 
 
@@ -59,22 +80,38 @@ def _base(spec) -> RobotBase:
         aim = np.asarray(spec.front_origin, float) - xy
         yaw = float(np.arctan2(aim[1], aim[0]))
     elif table is not None:
+        from tamp.geometry import inside_depth, quat_to_matrix
+
         c = np.asarray(table.position[:2], float)
         top = table.position[2] + table.size[2] / 2
-        side = -np.sign(spec.camera.eye[1] - c[1]) or 1.0
-        d = np.array([0.0, side])  # from the table centre towards the side away from the camera
-        from tamp.geometry import quat_to_matrix
-
+        objs = np.array([b.position for b in spec.bodies if b.movable]).reshape(-1, 3)
+        m = objs[:, :2].mean(0) if len(objs) else c
         r = quat_to_matrix(np.asarray(table.orientation))[:2, :2]
-        local = r.T @ d
         hx, hy = table.size[0] / 2, table.size[1] / 2
         if table.shape == "rect":
-            t = min(hx / max(1e-9, abs(local[0])), hy / max(1e-9, abs(local[1])))
+            outline = c + np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) @ r.T
         else:
-            t = hx
-        xy = c + (t + 0.12) * d
-        z = top - 0.05
-        yaw = float(np.arctan2(-d[1], -d[0]))
+            a = np.linspace(0.0, 2 * np.pi, 24, endpoint=False)
+            outline = c + hx * np.stack([np.cos(a), np.sin(a)], axis=1)
+        best = None
+        for d in (np.array([1.0, 0.0]), np.array([0.0, 1.0]), np.array([0.0, -1.0])):  # behind the table, or a side edge
+            local = r.T @ d
+            if table.shape == "rect":
+                t = min(hx / max(1e-9, abs(local[0])), hy / max(1e-9, abs(local[1])))
+            else:
+                t = hx
+            xy = c + (t + 0.12) * d
+            k = int(np.argmax(np.abs(d) < 0.5))  # the coordinate along the edge: abreast of the objects
+            xy[k] = float(np.clip(m[k], c[k] - 0.5 * hx, c[k] + 0.5 * hx))
+            for _ in range(40):  # the pedestal (9 cm radius) stands clear of the table top's outline
+                if inside_depth(xy[None], outline)[0] < -0.12:
+                    break
+                xy = xy + 0.02 * d
+            cand = RobotBase((float(xy[0]), float(xy[1]), float(top - 0.05)), float(np.arctan2(-d[1], -d[0])))
+            n = int(in_workspace(cand, objs).sum()) if len(objs) else 0
+            if best is None or n > best[0]:
+                best = (n, cand)
+        return best[1]
     else:
         return RobotBase()
     return RobotBase((float(xy[0]), float(xy[1]), float(z)), yaw)

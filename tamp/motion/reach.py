@@ -182,6 +182,7 @@ class Reachability:
         if not paths:
             return Verdict(True, "ik", configs={k: q.tolist() for k, q in configs.items()}, time_s=time.perf_counter() - t0)
         self.stats["path"] += 1
+        self.scene.set_geometry(geometry)  # the IK pass left held boxes at the placement
         budget = self.path_budget_s if budget_s is None else budget_s
         deadline = t0 + budget
         segments: list[dict[str, Any]] = []
@@ -230,7 +231,9 @@ def _held(scene: CollisionScene, geometry, riders: list[int], centre: np.ndarray
     inv = np.linalg.inv(t_tool)
     rel = []
     for k in riders:
-        t = np.eye(4)
-        t[:3, 3] = 0.5 * (geometry.lo[k] + geometry.hi[k])
+        t = scene.box_pose.get(k)
+        if t is None:
+            t = np.eye(4)
+            t[:3, 3] = 0.5 * (geometry.lo[k] + geometry.hi[k])
         rel.append(inv @ t)
     return Held(list(riders), rel)

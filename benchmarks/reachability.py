@@ -1,0 +1,117 @@
+"""How often the arm reaches the skills' key poses: IK per key pose, then whole motions (IK + OMPL paths).
+
+    python benchmarks/reachability.py [--domains table shelf] [--scenes 20] [--per-object 5] [--seed 9100] [--json OUT]
+
+For seeded test scenes of each family (the arm placed by ``tamp.motion.placement``),
+every movable object whose centre lies inside the documented workspace gets
+``--per-object`` candidates of each skill from the planner's own proposals
+(``propose`` + ``repair``, so placements sit on observed surfaces), keeping
+those whose reach points (``reach_points``: the object and the goal, or the
+push line) all lie inside the workspace. Each key pose is solved by IK
+(collision-free, joint limits), and each candidate's whole motion by
+``Reachability.check(paths=True)``. Candidates the gripper cannot hold (every
+side wider than the opening) are counted apart: they are the skill's limit,
+not the arm's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import Counter
+
+import numpy as np
+
+from tamp.data.episode import GenerationConfig, episode_rng, reset_world
+from tamp.motion.execute import PandaArm
+from tamp.motion.placement import in_workspace, robot_base
+from tamp.motion.reach import MotionContext, Reachability
+from tamp.observation import perceive
+from tamp.skills.registry import get_skill
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--domains", nargs="+", default=["table", "shelf"])
+    ap.add_argument("--scenes", type=int, default=20)
+    ap.add_argument("--per-object", type=int, default=5)
+    ap.add_argument("--seed", type=int, default=9100)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    rows = []
+    for domain in args.domains:
+        cfg = GenerationConfig(domain=domain, carry_out_of_view=False)
+        poses_ok = Counter()
+        poses_n = Counter()
+        motions = Counter()
+        fails = Counter()
+        ungraspable = 0
+        t0 = time.perf_counter()
+        scenes = 0
+        attempt = 0
+        while scenes < args.scenes and attempt < 5 * args.scenes:
+            attempt += 1
+            try:
+                world = reset_world(cfg, episode_rng(args.seed, attempt, 0))
+            except Exception:  # noqa: BLE001 - a rejected draw: take the next
+                continue
+            scenes += 1
+            spec = world.spec
+            base = robot_base(spec)
+            PandaArm(world, base)
+            world.settle()
+            per = perceive(world)
+            g = per.geometry()
+            g.movable = world.movable
+            reach = Reachability(base, MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable], seed=attempt)
+            rng = np.random.default_rng([args.seed, attempt])
+            try:
+                for t in np.nonzero(world.movable)[0]:
+                    if per.flags[t] != 0 or not in_workspace(base, world.poses()[t, :3])[()]:
+                        continue
+                    for name in ("pick_place", "push"):
+                        sk = get_skill(name)
+                        th = sk.repair(g, t, sk.propose(g, t, rng, 20 * args.per_object))
+                        inside = in_workspace(base, sk.reach_points(g, t, th, reach.context)).all(axis=1)
+                        for theta in th[inside][: args.per_object]:
+                            alts = sk.key_poses(g, t, theta, reach.context)
+                            if isinstance(alts, str):
+                                ungraspable += 1
+                                continue
+                            v_ik = reach.check(sk, g, t, theta, paths=False)
+                            names = [w.name for w in alts[0]]
+                            failed_at = names.index(v_ik.failed_pose) if not v_ik.ok and v_ik.failed_pose in names else len(names)
+                            for k, n in enumerate(names):  # poses before the failure were solved
+                                poses_n[name] += 1 if k <= failed_at else 0
+                                poses_ok[name] += 1 if k < failed_at else 0
+                            v = reach.check(sk, g, t, theta, paths=True) if v_ik.ok else v_ik
+                            motions[(name, v.ok)] += 1
+                            if not v.ok:
+                                fails[(name, v.stage, v.failed_pose, v.reason.split(":")[0])] += 1
+            finally:
+                reach.close()
+                world.close()
+        el = time.perf_counter() - t0
+        for name in ("pick_place", "push"):
+            n_m = motions[(name, True)] + motions[(name, False)]
+            rows.append({
+                "domain": domain, "skill": name, "key_poses": poses_n[name],
+                "ik_rate": poses_ok[name] / max(1, poses_n[name]),
+                "candidates": n_m, "motion_rate": motions[(name, True)] / max(1, n_m),
+            })
+        print(f"{domain}: {scenes} scenes in {el:.0f} s; {ungraspable} pick candidates too wide for the gripper (not counted)")
+        for (name, stage, pose, reason), k in fails.most_common(6):
+            print(f"  {k:4d} x {name} {stage} at {pose}: {reason}")
+    print()
+    print("| domain | skill | key poses | IK found | candidates | IK + paths found |")
+    print("|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['domain']} | {r['skill']} | {r['key_poses']} | {r['ik_rate']:.1%} | {r['candidates']} | {r['motion_rate']:.1%} |")
+    if args.json:
+        from tamp.io import atomic_write_json
+
+        atomic_write_json(args.json, {"rows": rows, "args": vars(args)})
+
+
+if __name__ == "__main__":
+    main()
