@@ -79,6 +79,7 @@ def main() -> None:
     ap.add_argument("--robot", action="store_true", help="execute with the Panda, closed loop")
     ap.add_argument("--no-reach", action="store_true", help="with --robot: plan without reachability checks")
     ap.add_argument("--max-replans", type=int, default=2)
+    ap.add_argument("--verbose", action="store_true", help="with --robot: print each executed step and replan")
     args = ap.parse_args()
     root = Path(__file__).resolve().parent.parent / "domains"
     rows, results = [], []
@@ -130,7 +131,8 @@ def main() -> None:
                         skipped += 1
                         continue
                     if args.robot:
-                        ex = execute_with_robot(world, planner, prob, out, pc, exec_reach, arm, args.max_replans) if out.result.solved else \
+                        ex = execute_with_robot(world, planner, prob, out, pc, exec_reach, arm, args.max_replans,
+                                                log_fn=(lambda m: print("    " + m)) if args.verbose else None) if out.result.solved else \
                             {"success": False, "replans": 0, "execution": []}
                     else:
                         ex = execute_plan(world, out, planner.skills)

@@ -135,6 +135,14 @@ class Push(Skill):
         start = c - (r + CLEARANCE + PADDLE[0]) * u
         return np.stack([start, start + (CLEARANCE + theta[:, 3:4]) * u], axis=1)
 
+    def feasible(self, geometry, target: int, theta: np.ndarray, context) -> np.ndarray:
+        """(n,) bool, vectorised: in a shelf the hand enters through the open side, so it cannot push outwards from behind."""
+        theta = np.atleast_2d(theta)
+        if context.approach != "front":
+            return np.ones(len(theta), bool)
+        u = np.stack([np.cos(theta[:, 2]), np.sin(theta[:, 2])], axis=1)
+        return u @ np.asarray(context.front) <= 0.35
+
     def key_poses(self, geometry, target: int, theta: np.ndarray, context):
         """Tool poses for the Panda: the closed fingertips travel the push line.
 

@@ -316,6 +316,9 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
         if verdict.stage == "unchecked":
             raise ValueError(f"skill {s.skill} names no key poses; the robot cannot carry it out (run without --robot)")
         run = arm.run(verdict, world.segments[s.target].body_id)
+        if not run["ok"]:  # for the record: where the camera put the object, and where it was
+            run["perceived_centre"] = [round(float(v), 4) for v in 0.5 * (geometry.lo[s.target] + geometry.hi[s.target])]
+            run["true_centre"] = [round(float(v), 4) for v in world.poses()[s.target, :3]]
         world.settle()
         executed += 1
         perceived = perceive(world)
@@ -326,7 +329,7 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
         entry.update(executed=True, motion=run, expected=[goal_str[k] for k in expect],
                      learned={g: float(p) for g, p in zip(goal_str, probs)}, truth=truth, verified=bool(ok_learned and run["ok"]))
         report.append(entry)
-        say(f"step {executed} {s.skill}({name}): {'ok' if run['ok'] else run['reason']}; subgoal "
+        say(f"step {executed} {s.skill}({name}): {'ok' if run['ok'] else run['reason'] + ' ' + str({k: v for k, v in run.items() if k not in ('ok', 'reason')})}; subgoal "
             f"{'holds' if ok_learned else 'does NOT hold'} (learned), goal literals true: {sum(truth.values())}/{len(truth)}")
         if all(probs > config.threshold):
             break

@@ -48,6 +48,7 @@ class PandaArm:
         self.on_step = on_step
         self.grasp_cid: int | None = None
         self.held: int | None = None
+        self.last_grasp: dict = {}
         self.home = np.asarray(base.home, float)
         self.reset(self.home)
 
@@ -100,6 +101,8 @@ class PandaArm:
         if grasp is None:
             return True
         touching = {pt[3] for pt in p.getContactPoints(bodyA=self.body, bodyB=grasp, physicsClientId=c)}
+        self.last_grasp = {"fingers_touching": int(len(set(self.fingers) & touching)),
+                           "opening": float(sum(p.getJointState(self.body, j, physicsClientId=c)[0] for j in self.fingers))}
         if not set(self.fingers) <= touching:
             return False
         hs = p.getLinkState(self.body, self.hand, physicsClientId=c)
@@ -134,7 +137,7 @@ class PandaArm:
                 if not grasped:
                     self.open()
                     self.follow([self.q(), self.home])
-                    return {"ok": False, "reason": "grasp_failed", "tracking_error": err}
+                    return {"ok": False, "reason": "grasp_failed", "tracking_error": err, **self.last_grasp}
             elif seg["gripper"] == "shut":
                 self.close(None)
             elif seg["gripper"] == "open":

@@ -8,7 +8,8 @@ may touch on the way, and what the gripper does on arrival. A candidate is
 checked cheap-first:
 
 1. ``prefilter`` (vectorised, every CEM sample): the skill's reach points lie
-   within the arm's reach sphere about the shoulder;
+   within the arm's reach sphere about the shoulder, and the skill's own
+   ``feasible`` rule holds (e.g. no outward push from behind in a shelf);
 2. ``check(..., paths=False)``: a collision-free IK solution for every key pose;
 3. ``check(..., paths=True)`` (only the candidates CEM would return): the
    whole motion from the stow pose and back, free segments by RRTConnect,
@@ -118,13 +119,17 @@ class Reachability:
         """(n,) bool: every reach point of each candidate within the arm's reach (no IK)."""
         pts = skill.reach_points(geometry, target, thetas, self.context) if hasattr(skill, "reach_points") else None
         self.stats["prefilter"] += len(thetas)
+        ok = skill.feasible(geometry, target, thetas, self.context) if hasattr(skill, "feasible") else np.ones(len(thetas), bool)
         if pts is None:
-            return np.ones(len(thetas), bool)
+            return ok
         d = np.linalg.norm(pts - self.base.shoulder(), axis=-1)  # (n, W)
-        return np.all(d < REACH - 0.02, axis=1)
+        return ok & np.all(d < REACH - 0.02, axis=1)
 
     def explain_prefilter(self, skill, geometry, target: int, theta: np.ndarray) -> Verdict:
         """The verdict for a candidate the prefilter rejected: which reach point lies how far out."""
+        if hasattr(skill, "feasible") and not skill.feasible(geometry, target, np.asarray(theta, float)[None], self.context)[0]:
+            return Verdict(False, "prefilter", "approach", f"{skill.name} cannot be approached this way through the open side",
+                           geometry_centre(geometry, target))
         pts = skill.reach_points(geometry, target, np.asarray(theta, float)[None], self.context)[0]
         d = np.linalg.norm(pts - self.base.shoulder(), axis=-1)
         k = int(np.argmax(d))
