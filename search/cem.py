@@ -44,7 +44,7 @@ class ReachConfig:
     mode: str = "reject"
     penalty: float = 5.0
     max_ik: int = 24
-    max_paths: int = 4
+    max_paths: int = 6
     failures: list = field(default_factory=list)  # best-scored unreachable candidate of each CEM call that found none
 
 
@@ -178,27 +178,36 @@ def cem(
 
 
 def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig) -> list[Candidate]:
-    """Walk the pool best-first: IK, then paths; the first fully reachable candidate leads."""
+    """Walk the pool best-first: IK, then paths; the first fully reachable candidate leads.
+
+    A (skill, target) pair whose candidate failed at a pose its parameters do
+    not move (the skill's ``fixed_poses``, e.g. the grasp of a pick) is not
+    tried again: its other candidates would fail there too.
+    """
     skills = {op.skill.name: op.skill for op, _ in pairs}
     pool = sorted(pool, key=lambda c: -c.score)
     n_ik = n_path = 0
     first_fail = None
     seen = set()
+    dead: set[tuple[str, int]] = set()
     for c in pool:
         key = (c.skill, c.target, tuple(np.round(c.theta, 3)))
-        if key in seen:
+        if key in seen or (c.skill, c.target) in dead:
             continue
         seen.add(key)
         if n_ik >= reach.max_ik or n_path >= reach.max_paths:
             break
         n_ik += 1
-        v = reach.checker.check(skills[c.skill], geometry, c.target, c.theta, paths=False)
+        sk = skills[c.skill]
+        v = reach.checker.check(sk, geometry, c.target, c.theta, paths=False)
         if v.ok and v.stage != "unchecked":
             n_path += 1
-            v = reach.checker.check(skills[c.skill], geometry, c.target, c.theta, paths=True)
+            v = reach.checker.check(sk, geometry, c.target, c.theta, paths=True)
         c.reach = v
         if v.ok:
             return [c]
+        if v.failed_pose in getattr(sk, "fixed_poses", ()):
+            dead.add((c.skill, c.target))
         if first_fail is None:
             first_fail = c
     if first_fail is not None:

@@ -28,6 +28,7 @@ from tamp.world.effector import FloatingEffector
 from tamp.world.sim import World
 
 LIFT = 0.02  # m
+GRASP_DEPTH = 0.03  # m: the fingertips reach at most this far past the face they enter by (the palm stays clear)
 EDGE_MARGIN = 0.02  # m: a placement's centre stays this far inside a surface's observed outline
 SPEED = 0.4  # m/s
 SURFACE_KINDS = ("table", "shelf_board")
@@ -35,6 +36,7 @@ SURFACE_KINDS = ("table", "shelf_board")
 
 class PickPlace(Skill):
     name = "pick_place"
+    fixed_poses = ("pre_grasp", "grasp", "lift", "withdraw")  # key poses the parameters do not move (see tamp.search.cem)
     params = (
         Param("x", "m", -0.2, 1.5, "goal x of the object's box centre", frame="x"),
         Param("y", "m", -0.9, 0.9, "goal y of the object's box centre", frame="y"),
@@ -221,12 +223,15 @@ class PickPlace(Skill):
         """Tool poses for the Panda: alternatives (one per way to hold the object), or a reason it cannot be grasped.
 
         Top approach: grasp from above at the object's centre (no deeper than
-        4 cm below its top, so the palm stays clear), closing across a side of
-        the observed footprint's minimum-area rectangle narrower than the hand opens; lift 10 cm, carry, lower to the release pose (the grasp
-        turned by the yaw change), open, retreat up. Front approach (shelves): the
-        same with the tool horizontal, entering and leaving through the open side.
-        The yaw change is taken modulo pi (a box held either way round), from the
-        heading of the observed footprint.
+        3 cm below its top, so the palm stays clear), closing across a side of
+        the observed footprint's minimum-area rectangle narrower than the hand
+        opens; lift 10 cm, carry, lower to the release pose (the grasp turned by
+        the yaw change), open, retreat up. Front approach (shelves): the same
+        with the tool horizontal, square to a face of the object, entering and
+        leaving through the open side; grasps from above follow as alternatives
+        (an object on top of the shelf, or with room overhead). The yaw change
+        is taken modulo pi (a box held either way round), from the heading of
+        the observed footprint.
         """
         from tamp.geometry import min_area_rect
         from tamp.motion.panda import MAX_GRASP_WIDTH, tool_pose
@@ -249,25 +254,26 @@ class PickPlace(Skill):
             for e, side_along, side_across in ((e1, side_u, side_w), (-e1, side_u, side_w), (e2, side_w, side_u), (-e2, side_w, side_u)):
                 if float(e @ -f) < np.cos(np.deg2rad(50.0)):
                     continue  # enter through the open side, square to one of the object's faces
-                p = c - e * (0.5 * side_along) + e * min(0.5 * side_along, 0.04)
+                p = c - e * (0.5 * side_along) + e * min(0.5 * side_along, GRASP_DEPTH)
                 p[2] = min(max(c[2], lo[2] + 0.05), hi[2] - 0.01)  # the hand's lower edge clears the board
-                grasps.append((e, np.array([-e[1], e[0], 0.0]), side_across, p, side_along))
-        else:
-            p = c.copy()
-            p[2] = hi[2] - min(0.5 * size[2], 0.04)
-            grasps = [(-up, e1, side_u, p, size[2]), (-up, e2, side_w, p, size[2])]  # across the footprint's sides
-        grasps = sorted([gr for gr in grasps if gr[2] < MAX_GRASP_WIDTH], key=lambda gr: gr[2])
+                grasps.append(("front", e, np.array([-e[1], e[0], 0.0]), side_across, p, side_along))
+        grasps = sorted([gr for gr in grasps if gr[3] < MAX_GRASP_WIDTH], key=lambda gr: gr[3])
+        # from above: a table's objects, and in a shelf the ones with room overhead (IK's collision check decides)
+        p = c.copy()
+        p[2] = hi[2] - min(0.5 * size[2], GRASP_DEPTH)
+        top = [("top", -up, e1, side_u, p, size[2]), ("top", -up, e2, side_w, p, size[2])]  # across the footprint's sides
+        grasps += sorted([gr for gr in top if gr[3] < MAX_GRASP_WIDTH], key=lambda gr: gr[3])
         if not grasps:
             return (f"{geometry.names[target]} footprint {side_u:.3f} x {side_w:.3f} m: every side the fingers could close on "
                     f"{'from the open side ' if context.approach == 'front' else ''}exceeds {MAX_GRASP_WIDTH} m")
         out = []
-        for a, closing, _, grasp_p, depth in grasps:
+        for mode, a, closing, _, grasp_p, depth in grasps:
             place_p = goal + rz @ (grasp_p - c)
             for sign in (1.0, -1.0):
                 g = tool_pose(grasp_p, a, sign * closing)
                 pl = np.eye(4)
                 pl[:3, :3], pl[:3, 3] = rz @ g[:3, :3], place_p
-                if context.approach == "front":
+                if mode == "front":
                     fd = lambda p, m: f * max(0.05, context.outside(p, m))  # noqa: E731
                     lift = _moved(g, 0.015 * up)
                     wps = [
