@@ -1,6 +1,7 @@
 """How often the arm reaches the skills' key poses: IK per key pose, then whole motions (IK + OMPL paths).
 
-    python benchmarks/reachability.py [--domains table shelf] [--scenes 20] [--per-object 5] [--seed 9100] [--json OUT]
+    python benchmarks/reachability.py [--domains table shelf] [--scenes 20] [--per-object 5] [--seed 9100]
+                                      [--isolated] [--json OUT]
 
 For seeded test scenes of each family (the arm placed by ``tamp.motion.placement``),
 every movable object whose centre lies inside the documented workspace gets
@@ -11,7 +12,9 @@ push line) all lie inside the workspace. Each key pose is solved by IK
 (collision-free, joint limits), and each candidate's whole motion by
 ``Reachability.check(paths=True)``. Candidates the gripper cannot hold (every
 side wider than the opening) are counted apart: they are the skill's limit,
-not the arm's.
+not the arm's. ``--isolated`` leaves the other movable objects out of the
+collision scene (the fixtures stay): the arm's reach in the workspace, without
+the clutter that blocks some grasps.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ def main() -> None:
     ap.add_argument("--scenes", type=int, default=20)
     ap.add_argument("--per-object", type=int, default=5)
     ap.add_argument("--seed", type=int, default=9100)
+    ap.add_argument("--isolated", action="store_true", help="check each object with the other movables left out")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     rows = []
@@ -69,6 +73,9 @@ def main() -> None:
                 for t in np.nonzero(world.movable)[0]:
                     if per.flags[t] != 0 or not in_workspace(base, world.poses()[t, :3])[()]:
                         continue
+                    if args.isolated:
+                        g = per.geometry()
+                        g.movable = np.arange(len(world.names)) == t
                     for name in ("pick_place", "push"):
                         sk = get_skill(name)
                         th = sk.repair(g, t, sk.propose(g, t, rng, 20 * args.per_object))
@@ -99,7 +106,7 @@ def main() -> None:
                 "ik_rate": poses_ok[name] / max(1, poses_n[name]),
                 "candidates": n_m, "motion_rate": motions[(name, True)] / max(1, n_m),
             })
-        print(f"{domain}: {scenes} scenes in {el:.0f} s; {ungraspable} pick candidates too wide for the gripper (not counted)")
+        print(f"{domain}{' (isolated)' if args.isolated else ''}: {scenes} scenes in {el:.0f} s; {ungraspable} pick candidates too wide for the gripper (not counted)")
         for (name, stage, pose, reason), k in fails.most_common(6):
             print(f"  {k:4d} x {name} {stage} at {pose}: {reason}")
     print()

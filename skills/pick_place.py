@@ -277,14 +277,14 @@ class PickPlace(Skill):
                     fd = lambda p, m: f * max(0.05, context.outside(p, m))  # noqa: E731
                     lift = _moved(g, 0.015 * up)
                     wps = [
-                        Waypoint("pre_grasp", _moved(g, fd(grasp_p, 0.06))),
+                        Waypoint("pre_grasp", _moved(g, -0.08 * a)),
                         Waypoint("grasp", g, "linear", "target", gripper="close"),
                         Waypoint("lift", lift, "linear", carrying=True),
-                        Waypoint("withdraw", _moved(lift, fd(lift[:3, 3], 0.06 + 0.5 * depth)), "linear", carrying=True),
-                        Waypoint("pre_place", _moved(pl, 0.015 * up + fd(place_p, 0.06 + 0.5 * depth)), "free", carrying=True),
+                        Waypoint("withdraw", _moved(lift, fd(lift[:3, 3], 0.02 + 0.5 * depth)), "linear", carrying=True),
+                        Waypoint("pre_place", _moved(pl, 0.015 * up + fd(place_p, 0.02 + 0.5 * depth)), "free", carrying=True),
                         Waypoint("place_above", _moved(pl, 0.015 * up), "linear", carrying=True),
                         Waypoint("place", pl, "linear", carrying=True, gripper="open"),
-                        Waypoint("retreat", _moved(pl, fd(place_p, 0.06)), "linear", "target"),
+                        Waypoint("retreat", _moved(pl, -0.08 * a), "linear", "target"),
                     ]
                 else:
                     wps = [
