@@ -5,25 +5,27 @@
   facing across the table, the base 5 cm below the top; of the three, the one
   with the most objects inside the workspace (the far edge on a tie);
 * shelf: 50 cm in front of the open side and 20 cm to the side away from the
-  camera, facing the shelf centre, the base 25 cm below the middle of the board
-  tops (at least on the floor).
+  camera, facing the shelf centre, the base at the middle of the board tops'
+  heights (on a pedestal).
 
 The stow pose folds the arm down to the side away from the camera.
 
-The documented workspace: object centres within ``REACH - 10 cm`` of the
-shoulder, at least 0.25 m from the base axis and above the reach sphere's
-bottom. A large table's far side lies beyond it (``tamp.motion.reach`` reports
-goals there as unreachable).
+The documented workspace: object centres 0.25 to 0.75 m from the base axis,
+from 15 cm below to 60 cm above the base. A large table's far side lies beyond
+it (``tamp.motion.reach`` reports goals there as unreachable).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from tamp.motion.panda import REACH, SHOULDER_HEIGHT, RobotBase
+from tamp.motion.panda import RobotBase
 
-WORKSPACE_MARGIN = 0.10  # m inside the reach sphere
-WORKSPACE_MIN_RADIUS = 0.25  # m from the base axis
+WORKSPACE_RADIAL = (0.25, 0.75)  # m from the base axis
+WORKSPACE_HEIGHT = (-0.15, 0.6)  # m below / above the base
+SHELF_STANDOFF = 0.5  # m in front of a shelf's open side
+SHELF_LATERAL = 0.2  # m to the side away from the camera
+SHELF_BELOW_MID = 0.0  # m the base stands below the middle of the board tops
 
 
 def robot_base(spec) -> RobotBase:
@@ -73,10 +75,10 @@ def _base(spec) -> RobotBase:
         plane = np.asarray(spec.front_origin, float) + spec.front_offset * f
         lateral = np.array([-f[1], f[0]])
         side = -np.sign((np.asarray(spec.camera.eye[:2]) - plane) @ lateral) or 1.0
-        xy = plane + 0.5 * f + 0.2 * side * lateral
+        xy = plane + SHELF_STANDOFF * f + SHELF_LATERAL * side * lateral
         tops = spec.meta.get("board_tops") or [b.position[2] + b.size[2] / 2 for b in fixtures if b.kind == "shelf_board"]
         mid = float(np.mean(tops)) if tops else 0.4
-        z = max(0.0, mid - 0.25)
+        z = max(0.0, mid - SHELF_BELOW_MID)
         aim = np.asarray(spec.front_origin, float) - xy
         yaw = float(np.arctan2(aim[1], aim[0]))
     elif table is not None:
@@ -118,8 +120,12 @@ def _base(spec) -> RobotBase:
 
 
 def in_workspace(base: RobotBase, points: np.ndarray) -> np.ndarray:
-    """(...,) bool: tool positions (..., 3) inside the documented workspace of an arm at ``base``."""
+    """(...,) bool: object centres (..., 3) inside the documented workspace of an arm at ``base``.
+
+    A ring about the base axis, ``WORKSPACE_RADIAL`` (m) from it, between
+    ``WORKSPACE_HEIGHT`` (m) below and above the base.
+    """
     pts = np.asarray(points, float)
-    d = np.linalg.norm(pts - base.shoulder(), axis=-1)
     radial = np.linalg.norm(pts[..., :2] - np.asarray(base.position[:2]), axis=-1)
-    return (d < REACH - WORKSPACE_MARGIN) & (radial > WORKSPACE_MIN_RADIUS) & (pts[..., 2] > base.position[2] + SHOULDER_HEIGHT - REACH)
+    dz = pts[..., 2] - base.position[2]
+    return (radial > WORKSPACE_RADIAL[0]) & (radial < WORKSPACE_RADIAL[1]) & (dz > WORKSPACE_HEIGHT[0]) & (dz < WORKSPACE_HEIGHT[1])
