@@ -164,7 +164,7 @@ def test_closed_loop_plan_with_the_arm(tmp_path):
     """The shipped shelf checkpoint plans, the Panda executes, the step is verified and the goal holds."""
     out = tmp_path / "plan.json"
     rec = tmp_path / "rec"
-    r = tamp("plan", SHELF / "problems" / "to_top_board.pddl", "--robot", "--json", out, "--record", rec, "--samples", "100")
+    r = tamp("plan", SHELF / "problems" / "to_top_board.pddl", "--robot", "--json", out, "--record", rec, "--samples", "100", "--path-budget", "5")
     res = json.loads(out.read_text())
     assert r.returncode == 0, r.stdout + r.stderr
     assert res["status"] == "solved" and res["success"] is True and res["reachability_checked"] is True
@@ -196,7 +196,7 @@ def test_closed_loop_replans_after_a_failed_step(monkeypatch):
     base = robot_base(spec)
     arm = PandaArm(world, base)
     world.settle()
-    reach = Reachability(base, MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable])
+    reach = Reachability(base, MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable], path_budget_s=5.0)
     try:
         planner = Planner(model)
         cfg = PlanConfig(cem=CEMConfig(samples=100))
