@@ -86,13 +86,12 @@ def plan_free(
     remaining = budget_s - (time.perf_counter() - t0)
     if remaining <= 0:
         return done(None, "timeout")
-    status = ss.solve(remaining)
+    ss.solve(remaining)
     if not ss.haveExactSolutionPath():
         return done(None, "timeout" if time.perf_counter() - t0 >= budget_s * 0.95 else "no_path")
     ss.simplifySolution(min(0.2, max(0.01, budget_s - (time.perf_counter() - t0))))
     sol = ss.getSolutionPath()
     path = [np.array([sol.getState(i)[k] for k in range(7)]) for i in range(sol.getStateCount())]
-    del status
     return done(path, "ok")
 
 
