@@ -169,12 +169,17 @@ def cem(
     out = sorted([c for c in best if c is not None], key=lambda c: -c.score)
     if reach is None:
         return out
-    if not pool and outside_best is not None:  # every sample lay beyond the arm's reach
+    found = _reachable_first(pool, pairs, geometry, reach) if pool else []
+    if outside_best is not None and (not found or found[0].score < outside_best.score - 1e-6):
+        # the best sample before the reach checks: why the arm cannot do it (for an "unreachable" report)
         skill = next(op.skill for op, _ in pairs if op.skill.name == outside_best.skill)
-        outside_best.reach = reach.checker.explain_prefilter(skill, geometry, outside_best.target, outside_best.theta)
-        reach.failures.append(outside_best)
-        return []
-    return _reachable_first(pool, pairs, geometry, reach)
+        if not reach.checker.prefilter(skill, geometry, outside_best.target, outside_best.theta[None])[0]:
+            outside_best.reach = reach.checker.explain_prefilter(skill, geometry, outside_best.target, outside_best.theta)
+        else:
+            outside_best.reach = reach.checker.check(skill, geometry, outside_best.target, outside_best.theta, paths=False)
+        if not outside_best.reach.ok:
+            reach.failures.append(outside_best)
+    return found
 
 
 def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig) -> list[Candidate]:

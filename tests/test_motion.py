@@ -170,8 +170,9 @@ def test_closed_loop_plan_with_the_arm(tmp_path):
     assert res["status"] == "solved" and res["success"] is True and res["reachability_checked"] is True
     assert res["executed_steps"] >= 1 and res["replans"] >= 0
     assert all(st["reachability"]["ok"] for st in res["plan"])
-    ex = res["execution"][0]
+    ex = res["execution"][-1]  # the step that finished the goal (an earlier one may have been replanned)
     assert ex["executed"] and ex["verified"] and ex["motion"]["ok"]
+    assert len(res["execution"]) == res["executed_steps"] + sum(1 for e in res["execution"] if not e["executed"])
     assert set(ex["learned"]) == set(res["goal"]) and ex["reachability"]["ok"]
     assert (rec / "before.png").read_bytes()[:4] == b"\x89PNG" and (rec / "execution.gif").read_bytes()[:3] == b"GIF"
     assert "leaked" not in r.stdout + r.stderr
