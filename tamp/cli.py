@@ -594,7 +594,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.png is not None:
         from tamp.viz import plan_figure
 
-        plan_lines = [f"{k}. {st['skill']}({st['object']})" for k, st in enumerate(res["plan"], 1)]
+        def arm(st) -> str:
+            r = st.get("reachability")
+            return "" if not isinstance(r, dict) else ("  [arm: reachable]" if r["ok"] else f"  [arm: unreachable at {r['failed_pose']}]")
+
+        plan_lines = [f"{k}. {st['skill']}({st['object']}){arm(st)}" for k, st in enumerate(res["plan"], 1)]
+        if res.get("replans"):
+            plan_lines.append(f"{res['replans']} replan(s) during execution")
         last = res["plan"][-1]["p_goal"] if res["plan"] else res["p_goal_initial"]
         goal_lines = [f"{g}  p={last[g]:.2f}" + (f"  true={'yes' if res['true_relations'][g] else 'no'}" if "true_relations" in res else "") for g in res["goal"]]
         status = res["status"] + (f", {'achieved' if res.get('success') else 'not achieved'}" if "success" in res else "")
