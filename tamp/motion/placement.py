@@ -4,7 +4,7 @@
   camera sees it) or a side edge (+y, -y), abreast of the objects' centroid,
   facing across the table, the base 5 cm below the top; of the three, the one
   with the most objects inside the workspace (the far edge on a tie);
-* shelf: 50 cm in front of the open side and 20 cm to the side away from the
+* shelf: 45 cm in front of the open side and 10 cm to the side away from the
   camera, facing the shelf centre, the base at the middle of the board tops'
   heights (on a pedestal).
 
@@ -23,8 +23,8 @@ from tamp.motion.panda import RobotBase
 
 WORKSPACE_RADIAL = (0.25, 0.75)  # m from the base axis
 WORKSPACE_HEIGHT = (-0.15, 0.6)  # m below / above the base
-SHELF_STANDOFF = 0.5  # m in front of a shelf's open side
-SHELF_LATERAL = 0.2  # m to the side away from the camera
+SHELF_STANDOFF = 0.45  # m in front of a shelf's open side
+SHELF_LATERAL = 0.1  # m to the side away from the camera
 SHELF_BELOW_MID = 0.0  # m the base stands below the middle of the board tops
 
 
