@@ -32,6 +32,9 @@ from tamp.motion.panda import READY, REACH, RobotBase
 from tamp.motion.paths import plan_free, plan_linear
 
 
+REACH_MARGIN = 0.02  # m: the prefilter keeps reach points this far inside the reach sphere
+
+
 @dataclass(frozen=True)
 class MotionContext:
     """How the scene may be approached: ``approach`` "top" or "front"; ``front`` unit xy out of a shelf's open side; ``front_plane`` a point on it."""
@@ -123,7 +126,7 @@ class Reachability:
         if pts is None:
             return ok
         d = np.linalg.norm(pts - self.base.shoulder(), axis=-1)  # (n, W)
-        return ok & np.all(d < REACH - 0.02, axis=1)
+        return ok & np.all(d < REACH - REACH_MARGIN, axis=1)
 
     def explain_prefilter(self, skill, geometry, target: int, theta: np.ndarray) -> Verdict:
         """The verdict for a candidate the prefilter rejected: which reach point lies how far out."""
@@ -135,7 +138,8 @@ class Reachability:
         k = int(np.argmax(d))
         names = ("object", "goal") if skill.name == "pick_place" else ("push_start", "push_end") if skill.name == "push" else tuple(f"point_{i}" for i in range(len(pts)))
         return Verdict(False, "prefilter", names[k] if k < len(names) else f"point_{k}",
-                       f"{d[k]:.2f} m from the shoulder, beyond the arm's reach ({REACH} m)", [float(v) for v in pts[k]])
+                       f"{d[k]:.3f} m from the shoulder, beyond {REACH - REACH_MARGIN:.3f} m (the arm's {REACH} m reach less "
+                       f"{100 * REACH_MARGIN:.0f} cm)", [float(v) for v in pts[k]])
 
     # ------------------------------------------------------------------ full
     def check(self, skill, geometry, target: int, theta: np.ndarray, paths: bool = True, budget_s: float | None = None) -> Verdict:
