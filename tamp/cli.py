@@ -213,7 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--gui", action="store_true", help="open the pybullet GUI (needs a display)")
     s.set_defaults(func=cmd_scene)
 
-    pl = sub.add_parser("plan", help="plan a goal conjunction from a PDDL problem (exit 0 solved, 2 no plan, 1 bad input)")
+    pl = sub.add_parser("plan", help="plan a goal conjunction from a PDDL problem (exit 0 solved, 2 no plan or unreachable, 1 bad input)")
     _add_problem_args(pl)
     pl.add_argument("--timeout", type=float, default=60.0, help="seconds; returns the best partial plan when reached")
     pl.add_argument("--max-depth", type=_positive("--max-depth"), default=3, help="longest plan tried (iterative deepening)")
@@ -529,6 +529,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
         raise UsageError(f"--timeout must be positive, got {args.timeout}")
     if args.max_replans < 0:
         raise UsageError(f"--max-replans must be >= 0, got {args.max_replans}")
+    if args.path_budget <= 0:
+        raise UsageError(f"--path-budget must be positive (seconds), got {args.path_budget}")
     if args.robot and not args.execute:
         args.execute = True  # --robot means: execute with the arm
     if args.record is not None and not args.robot:
