@@ -245,3 +245,11 @@ def test_scene_file_robot_key(tmp_path):
     p.write_text(src + "robot: {position: [0.1, 0.2], yaw: 0.5}\n")
     with pytest.raises(SceneFileError, match="robot"):
         load_scene(p)
+
+
+def test_bad_motion_flags_fail_with_one_line():
+    for flags, word in ((["--path-budget", "0"], "--path-budget"), (["--robot", "--max-replans", "-1"], "--max-replans"),
+                        (["--record", "x"], "--record")):
+        r = tamp("plan", SHELF / "problems" / "left.pddl", *flags)
+        assert r.returncode == 1 and word in r.stderr, (flags, r.stdout, r.stderr)
+        assert len(r.stderr.strip().splitlines()) == 1
