@@ -540,33 +540,28 @@ def cmd_plan(args: argparse.Namespace) -> int:
         raise UsageError("--png needs a simulated scene (not --observation)")
     before = world.render().rgb if (args.png is not None or args.record is not None) else None
     after = None
-    reach = None
+    checker = None
     try:
         planner = Planner(model)
         cfg = PlanConfig(seed=args.seed, timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
                          prune=not args.no_prune, cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites),
                          reach_mode=args.reach_mode)
-        if world is not None and not args.no_reach:
+        checker = None  # the arm's reachability: inside planning unless --no-reach, and for the motions of --robot
+        if world is not None and (args.robot or not args.no_reach):
             from tamp.motion.placement import robot_base
             from tamp.motion.reach import MotionContext, Reachability
 
             spec = world.spec
-            reach = Reachability(robot_base(spec), MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable],
-                                 path_budget_s=args.path_budget, seed=args.seed)
-        elif args.robot:
-            from tamp.motion.placement import robot_base
-            from tamp.motion.reach import MotionContext, Reachability
-
-            spec = world.spec
-            exec_reach = Reachability(robot_base(spec), MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable],
-                                      path_budget_s=args.path_budget, seed=args.seed)
+            checker = Reachability(robot_base(spec), MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable],
+                                   path_budget_s=args.path_budget, seed=args.seed)
+        reach = None if args.no_reach else checker
         out = planner.plan(problem, perceived, cfg, reach)
         if args.robot:
             _print_plan(out.to_json())
             rec = FrameRecorder(world) if args.record is not None else None
             world.arm.on_step = rec
             if out.result.solved:
-                out.execution = execute_with_robot(world, planner, problem, out, cfg, reach if reach is not None else exec_reach,
+                out.execution = execute_with_robot(world, planner, problem, out, cfg, checker,
                                                    world.arm, args.max_replans, log_fn=lambda m: console.print(m, highlight=False))
             after = world.render().rgb
             if rec is not None:
@@ -575,9 +570,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
             out.execution = execute_plan(world, out, planner.skills)
             after = world.render().rgb
     finally:
-        for r in (reach, locals().get("exec_reach")):
-            if r is not None:
-                r.close()
+        if checker is not None:
+            checker.close()
         if world is not None:
             world.close()
     res = out.to_json()

@@ -244,10 +244,11 @@ class FrameRecorder:
             self.frames.append(self.world.render().rgb[..., :3].copy())
 
     def save_gif(self, path: str | Path, fps: int = 10) -> None:
+        import io
+
         from PIL import Image
 
         from tamp.io import atomic_write_bytes
-        import io
 
         if not self.frames:
             raise ValueError("no frames recorded")
@@ -279,13 +280,10 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
     report: list[dict[str, Any]] = []
     replans, executed = 0, 0
     replan_log: list[dict[str, Any]] = []
-    current = outcome
-
-    def learned(per: Perceived) -> np.ndarray:
-        return grounding.probabilities(planner.encode(per), compiled)[0].numpy()
+    latent = planner.encode(perceived)  # of the latest observation
 
     def replan(reason: str) -> bool:
-        nonlocal steps, replans, current
+        nonlocal steps, replans
         if replans >= max_replans:
             say(f"replan needed ({reason}) but --max-replans {max_replans} is spent")
             return False
@@ -301,7 +299,7 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
         s = steps.pop(0)
         name = world.names[s.target]
         geometry = perceived.geometry()
-        pm = grounding.movable_probability(planner.encode(perceived))
+        pm = grounding.movable_probability(latent)
         if pm is not None:
             geometry.movable = (pm > 0.5).numpy()
         verdict = reach.check(planner.skills[s.skill], geometry, s.target, s.theta, paths=True)
@@ -322,7 +320,8 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
         world.settle()
         executed += 1
         perceived = perceive(world)
-        probs = learned(perceived)
+        latent = planner.encode(perceived)
+        probs = grounding.probabilities(latent, compiled)[0].numpy()
         expect = [k for k, p in enumerate(s.probs) if p > config.threshold]
         ok_learned = all(probs[k] > config.threshold for k in expect)
         truth = true_literals(world, outcome.goal)
@@ -337,7 +336,7 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
             if not replan(f"step {executed} {'subgoal not verified' if run['ok'] else run['reason']}"):
                 break
     truth = true_literals(world, outcome.goal)
-    final = learned(perceived) if executed else outcome.result.initial_probs
+    final = grounding.probabilities(latent, compiled)[0].numpy() if executed else outcome.result.initial_probs
     return {
         "success": bool(all(truth.values())),
         "true_relations": truth,

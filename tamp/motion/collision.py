@@ -61,13 +61,11 @@ class CollisionScene:
             spec = SceneSpec("fixtures", list(self.fixtures), CameraSpec((-1.0, 0.0, 1.0), (0.0, 0.0, 0.0)))
             self._world = World(spec)
             self.client = self._world.client
-            self.fixture_ids = set(self._world.body_ids)
         else:
             import pybullet_data
 
             self.client = p.connect(p.DIRECT)
             p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
-            self.fixture_ids = set()
         c = self.client
         orn = p.getQuaternionFromEuler([0.0, 0.0, self.base.yaw])
         self.robot = p.loadURDF(urdf_path(), list(self.base.position), orn, useFixedBase=True,

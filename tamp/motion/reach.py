@@ -76,7 +76,6 @@ class Verdict:
     failed_pose: str = ""
     reason: str = ""
     position: list[float] | None = None  # the failed pose's tool position (m)
-    configs: dict[str, list[float]] = field(default_factory=dict)
     segments: list[dict[str, Any]] = field(default_factory=list, repr=False)  # motion plan: {"to", "path", "gripper", "carrying"}
     time_s: float = 0.0
 
@@ -112,7 +111,7 @@ class Reachability:
         self.seed = seed
         self.home = np.asarray(base.home if home is None else home, float)
         self.cache: dict[tuple, Verdict] = {}
-        self.stats = {"prefilter": 0, "ik": 0, "path": 0, "cache_hits": 0}
+        self._ik: dict[tuple, tuple[Verdict, dict[str, np.ndarray]]] = {}  # (IK key, alternative) -> IK pass
 
     def close(self) -> None:
         self.scene.close()
@@ -121,7 +120,6 @@ class Reachability:
     def prefilter(self, skill, geometry, target: int, thetas: np.ndarray) -> np.ndarray:
         """(n,) bool: every reach point of each candidate within the arm's reach (no IK)."""
         pts = skill.reach_points(geometry, target, thetas, self.context) if hasattr(skill, "reach_points") else None
-        self.stats["prefilter"] += len(thetas)
         ok = skill.feasible(geometry, target, thetas, self.context) if hasattr(skill, "feasible") else np.ones(len(thetas), bool)
         if pts is None:
             return ok
@@ -146,7 +144,6 @@ class Reachability:
         """IK for every key pose of the candidate, and with ``paths`` the joint paths through them."""
         key = _key(geometry, skill.name, target, theta, paths)
         if key in self.cache:
-            self.stats["cache_hits"] += 1
             return self.cache[key]
         t0 = time.perf_counter()
         alts = skill.key_poses(geometry, target, np.asarray(theta, float), self.context) if hasattr(skill, "key_poses") else None
@@ -159,8 +156,13 @@ class Reachability:
             self.cache[key] = v
             return v
         first = None
-        for wps in alts:  # e.g. the two ways a parallel gripper can hold a box
-            v = self._check_one(wps, geometry, target, paths, t0, budget_s)
+        ik_key = _key(geometry, skill.name, target, theta, False)
+        for i, wps in enumerate(alts):  # e.g. the two ways a parallel gripper can hold a box
+            if (ik_key, i) not in self._ik:  # IK once per alternative, for the IK check and the path check alike
+                self._ik[(ik_key, i)] = self._ik_pass(wps, geometry, target, t0)
+            v, configs = self._ik[(ik_key, i)]
+            if v.ok and paths:
+                v = self._path_pass(wps, configs, geometry, target, t0, budget_s)
             if v.ok:
                 break
             first = first or v
@@ -168,32 +170,31 @@ class Reachability:
         self.cache[key] = v
         return v
 
-    def _check_one(self, wps: list[Waypoint], geometry, target: int, paths: bool, t0: float, budget_s: float | None) -> Verdict:
+    def _ik_pass(self, wps: list[Waypoint], geometry, target: int, t0: float) -> tuple[Verdict, dict[str, np.ndarray]]:
+        """A collision-free IK solution for each key pose in turn, each seeded by the last."""
         self.scene.set_geometry(geometry)  # also puts back boxes a held-object check moved
-        movables = {k for k in range(len(geometry.names)) if geometry.movable_mask()[k]}
-        riders = [target, *geometry.resting_on(target)]
-        centre = 0.5 * (geometry.lo[target] + geometry.hi[target])
+        movables, riders, centre = _scene_sets(geometry, target)
         configs: dict[str, np.ndarray] = {}
         held = None
         q_prev = self.home
-        self.stats["ik"] += 1
         for w in wps:
             ignore = _ignore(w.ignore, target, riders, movables)
             hold = held if w.carrying else None
             q, why = self.scene.solve(w.pose, [q_prev, READY], self.rng, restarts=4, ignore=ignore, held=hold)
             if q is None:
-                v = Verdict(False, "ik", w.name, why, [float(x) for x in w.pose[:3, 3]], time_s=time.perf_counter() - t0)
-                return v
+                return Verdict(False, "ik", w.name, why, [float(x) for x in w.pose[:3, 3]], time_s=time.perf_counter() - t0), configs
             configs[w.name] = q
             q_prev = q
             if w.gripper == "close":
                 held = _held(self.scene, geometry, riders, centre, q)
-        if not paths:
-            return Verdict(True, "ik", configs={k: q.tolist() for k, q in configs.items()}, time_s=time.perf_counter() - t0)
-        self.stats["path"] += 1
+        return Verdict(True, "ik", time_s=time.perf_counter() - t0), configs
+
+    def _path_pass(self, wps: list[Waypoint], configs: dict[str, np.ndarray], geometry, target: int, t0: float,
+                   budget_s: float | None) -> Verdict:
+        """Joint paths from the stow pose through the key poses (IK solutions ``configs``) and back."""
         self.scene.set_geometry(geometry)  # the IK pass left held boxes at the placement
-        budget = self.path_budget_s if budget_s is None else budget_s
-        deadline = t0 + budget
+        movables, riders, centre = _scene_sets(geometry, target)
+        deadline = t0 + (self.path_budget_s if budget_s is None else budget_s)
         segments: list[dict[str, Any]] = []
         q = self.home
         held = None
@@ -202,8 +203,7 @@ class Reachability:
             hold = held if w.carrying else None
             left = deadline - time.perf_counter()
             if left <= 0:
-                v = Verdict(False, "path", w.name, "timeout", [float(x) for x in w.pose[:3, 3]], time_s=time.perf_counter() - t0)
-                return v
+                return Verdict(False, "path", w.name, "timeout", [float(x) for x in w.pose[:3, 3]], time_s=time.perf_counter() - t0)
             if w.name == "home":
                 r = plan_free(self.scene, q, self.home, left, ignore | set(riders), None, self.seed)
             elif w.motion == "linear":
@@ -211,16 +211,20 @@ class Reachability:
             else:
                 r = plan_free(self.scene, q, configs[w.name], left, ignore, hold, self.seed)
             if not r.ok:
-                v = Verdict(False, "path", w.name, r.status, [float(x) for x in w.pose[:3, 3]], time_s=time.perf_counter() - t0)
-                return v
+                return Verdict(False, "path", w.name, r.status, [float(x) for x in w.pose[:3, 3]], time_s=time.perf_counter() - t0)
             segments.append({"to": w.name, "path": r.path, "gripper": w.gripper, "carrying": w.carrying, "motion": w.motion})
             q = r.path[-1]
             if w.gripper == "close":
                 held = _held(self.scene, geometry, riders, centre, q)
             elif w.gripper == "open":
                 held = None
-        v = Verdict(True, "ok", configs={k: c.tolist() for k, c in configs.items()}, segments=segments, time_s=time.perf_counter() - t0)
-        return v
+        return Verdict(True, "ok", segments=segments, time_s=time.perf_counter() - t0)
+
+
+def _scene_sets(geometry, target: int) -> tuple[set[int], list[int], np.ndarray]:
+    """(movable segments, the target and what rests on it, the target's box centre)."""
+    mov = geometry.movable_mask()
+    return {k for k in range(len(geometry.names)) if mov[k]}, [target, *geometry.resting_on(target)], 0.5 * (geometry.lo[target] + geometry.hi[target])
 
 
 def geometry_centre(geometry, target: int) -> list[float]:
