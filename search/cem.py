@@ -1,11 +1,19 @@
 """One-step cross-entropy method over every (skill, segment) pair at once.
 
 Each iteration draws ``samples`` parameter vectors for every pair (the skill's
-``propose`` first, then a Gaussian fitted to that pair's ``elites``), encodes
-them in the network frame, rolls all of them out in **one** batched dynamics
-call and scores the decoded literals of the subgoal in one decoder call. The
-best candidate over all iterations and pairs wins; each pair's best is kept
-too, so the search can report alternatives.
+``propose`` first, then a Gaussian fitted to that pair's ``elites``) and hands
+all of them to a *rollout*, which says what each candidate leads to and how
+likely each subgoal literal is afterwards. The best candidate over all
+iterations and pairs wins; each pair's best is kept too, so the search can
+report alternatives.
+
+Rollouts (same interface, so the same search runs on either):
+
+- ``LatentRollout``: the learned model. Candidates are encoded in the network
+  frame, rolled out in **one** batched dynamics call and scored in one decoder
+  call (``batched=False`` steps them one at a time, for the speed benchmark).
+- ``tamp.search.physics.PhysicsRollout``: the physics-in-the-loop baseline,
+  which simulates every candidate in pybullet and reads ground truth.
 """
 
 from __future__ import annotations
@@ -15,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from tamp.models.common import Latent, LatentModel, latent_index
+from tamp.models.common import Latent, LatentModel, latent_cat, latent_index
 from tamp.predicates.grounding import CompiledGoal, Grounding
 
 
@@ -55,7 +63,7 @@ class Candidate:
     theta: np.ndarray  # (P,) world frame
     score: float  # log-probability that every subgoal literal holds
     probs: np.ndarray  # (L,) literal probabilities after the step
-    latent: Latent = field(repr=False, default_factory=dict)  # batch of one
+    latent: object = field(repr=False, default=None)  # the state after the step (for LatentRollout: a Latent, batch of one)
     reach: object = None  # tamp.motion.reach.Verdict, when reachability was checked
 
 
@@ -79,6 +87,53 @@ def operators(model: LatentModel, skills: dict[str, object]) -> dict[str, Operat
             raise KeyError(f"skill {name!r}: model expects an action encoding of width {model.config.skills[name]}, the skill gives {sk.encoding_dim}")
         out[name] = Operator(sk, order.index(name), model.config.skills[name])
     return out
+
+
+class LatentRollout:
+    """The learned latent dynamics and decoders as CEM's simulator.
+
+    A state is a ``Latent`` (a batch of one for the search's nodes).
+    ``frame`` = (rotation, origin) maps world-frame parameters into the frame
+    the network sees.
+    """
+
+    def __init__(self, model: LatentModel, grounding: Grounding, frame: tuple[np.ndarray, np.ndarray], batched: bool = True) -> None:
+        self.model, self.grounding, self.frame, self.batched = model, grounding, frame, batched
+        self.dynamics_calls = 0
+
+    def compile(self, atoms: list) -> CompiledGoal:
+        return self.grounding.compile(atoms)
+
+    def probabilities(self, state: Latent, goal: CompiledGoal) -> torch.Tensor:
+        """(B, L) literal probabilities."""
+        return self.grounding.probabilities(state, goal)
+
+    def select(self, states: Latent, m: int) -> Latent:
+        return latent_index(states, torch.tensor([m]))
+
+    @torch.no_grad()
+    def rollout(self, state: Latent, pairs: list[tuple["Operator", int]], thetas: list[np.ndarray], goal: CompiledGoal):
+        """Next states of all candidates (M = pairs x n) and their literal probabilities (M, L)."""
+        rot, origin = self.frame
+        n = len(thetas[0])
+        e_max = max(self.model.config.skills.values())
+        action = np.zeros((len(pairs) * n, e_max), np.float32)  # (M, E_max)
+        for p, (op, _) in enumerate(pairs):
+            action[p * n:(p + 1) * n, : op.width] = op.skill.encode(op.skill.to_frame(thetas[p], rot, origin))
+        skill_idx = torch.tensor(np.repeat([op.index for op, _ in pairs], n), dtype=torch.long)  # (M,)
+        target = torch.tensor(np.repeat([t for _, t in pairs], n), dtype=torch.long)  # (M,)
+        act = torch.from_numpy(action)
+        if self.batched:
+            base = latent_index(state, torch.zeros(len(pairs) * n, dtype=torch.long))  # (M, ...)
+            nxt = self.model.step(base, skill_idx, target, act)  # one batched rollout of all candidates
+            self.dynamics_calls += 1
+            return nxt, self.grounding.probabilities(nxt, goal)
+        outs = []
+        for m in range(len(target)):  # one candidate at a time: the comparison for the speed benchmark
+            one = self.model.step(state, skill_idx[m:m + 1], target[m:m + 1], act[m:m + 1])
+            self.dynamics_calls += 1
+            outs.append((one, self.grounding.probabilities(one, goal)))
+        return latent_cat([o[0] for o in outs]), torch.cat([o[1] for o in outs])
 
 
 def _wrap(v: np.ndarray) -> np.ndarray:
@@ -107,40 +162,32 @@ def _gaussian(skill, mean: np.ndarray, std: np.ndarray, rng: np.random.Generator
 
 @torch.no_grad()
 def cem(
-    model: LatentModel,
-    grounding: Grounding,
-    latent: Latent,
-    goal: CompiledGoal,
+    rollout,
+    state,
+    goal,
     pairs: list[tuple[Operator, int]],
-    frame: tuple[np.ndarray, np.ndarray],
     geometry,
     rng: np.random.Generator,
     config: CEMConfig = CEMConfig(),
     reach: ReachConfig | None = None,
 ) -> list[Candidate]:
-    """Best candidate per (operator, target) pair, best first. ``latent`` is a batch of one.
+    """Best candidate per (operator, target) pair, best first.
 
-    With ``reach``, the first candidate is the best-scored one found reachable
-    (see ``ReachConfig``); the list is empty when none is, in "reject" mode.
+    ``rollout`` is a ``LatentRollout`` (or any object with its interface),
+    ``state`` one state of it (for the latent: a batch of one), ``goal`` the
+    subgoal compiled by ``rollout.compile``. With ``reach``, the first
+    candidate is the best-scored one found reachable (see ``ReachConfig``);
+    the list is empty when none is, in "reject" mode.
     """
     if not pairs:
         return []
-    rot, origin = frame
     n = config.samples
-    e_max = max(model.config.skills.values())
     thetas = [op.skill.repair(geometry, t, op.skill.propose(geometry, t, rng, n)) for op, t in pairs]  # each (n, P_s)
     best: list[Candidate | None] = [None] * len(pairs)
     pool: list[Candidate] = []  # top candidates of every pair and iteration, for the reachability walk
     outside_best: Candidate | None = None  # best-scored sample before the reach prefilter
-    skill_idx = torch.tensor(np.repeat([op.index for op, _ in pairs], n), dtype=torch.long)  # (M,)
-    target = torch.tensor(np.repeat([t for _, t in pairs], n), dtype=torch.long)  # (M,)
-    base = latent_index(latent, torch.zeros(len(pairs) * n, dtype=torch.long))  # (M, ...)
     for it in range(config.iterations):
-        action = np.zeros((len(pairs) * n, e_max), np.float32)  # (M, E_max)
-        for p, (op, _) in enumerate(pairs):
-            action[p * n:(p + 1) * n, : op.width] = op.skill.encode(op.skill.to_frame(thetas[p], rot, origin))
-        nxt = model.step(base, skill_idx, target, torch.from_numpy(action))  # one batched rollout of all candidates
-        probs = grounding.probabilities(nxt, goal)  # (M, L)
+        nxt, probs = rollout.rollout(state, pairs, thetas, goal)  # probs (M, L)
         score = Grounding.score(probs).reshape(len(pairs), n)  # (pairs, n)
         if reach is not None:
             for p, (op, t) in enumerate(pairs):
@@ -156,12 +203,12 @@ def cem(
             if best[p] is None or float(score[p, top]) > best[p].score:
                 m = p * n + top
                 best[p] = Candidate(op.skill.name, t, thetas[p][top].copy(), float(score[p, top]), probs[p, top].numpy().copy(),
-                                    latent_index(nxt, torch.tensor([m])))
+                                    rollout.select(nxt, m))
             if reach is not None:
                 for r in order[p, : config.keep].tolist():
                     if np.isfinite(float(score[p, r])):
                         pool.append(Candidate(op.skill.name, t, thetas[p][r].copy(), float(score[p, r]), probs[p, r].numpy().copy(),
-                                              latent_index(nxt, torch.tensor([p * n + r]))))
+                                              rollout.select(nxt, p * n + r)))
             if it + 1 < config.iterations:
                 elite = thetas[p][order[p, : config.elites].numpy()]
                 mean, std = _fit(op.skill, elite, config.min_std)

@@ -1,7 +1,9 @@
 """Subgoal graph search with iterative deepening over plan length.
 
 The graph (a ``networkx.DiGraph``) grows from the root, the perceived latent
-state. A node holds the goal literals it satisfies, its latent state, its
+state (or, for the physics-in-the-loop baseline, the simulator state; see
+``tamp.search.cem`` for the rollouts). A node holds the goal literals it
+satisfies, its state (key ``latent``), its
 imagined geometry and the one-step action that reached it. Expanding a node
 with remaining literals ``R`` tries subgoals ``S ∪ T`` for subsets ``T`` of
 ``R``, larger ``T`` first (at the last level of the current depth limit only
@@ -22,8 +24,6 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from tamp.models.common import Latent, LatentModel
-from tamp.predicates.grounding import Grounding
 from tamp.search.cem import Candidate, CEMConfig, Operator, ReachConfig, cem
 
 
@@ -67,22 +67,22 @@ class _Timeout(Exception):
 class SubgoalSearch:
     def __init__(
         self,
-        model: LatentModel,
-        grounding: Grounding,
+        rollout,
         pairs: list[tuple[Operator, int]],
-        frame: tuple[np.ndarray, np.ndarray],
         config: SearchConfig = SearchConfig(),
         seed: int = 0,
     ) -> None:
-        self.model, self.grounding, self.pairs, self.frame, self.config = model, grounding, pairs, frame, config
+        """``rollout``: a ``tamp.search.cem.LatentRollout`` or ``tamp.search.physics.PhysicsRollout``."""
+        self.rollout, self.pairs, self.config = rollout, pairs, config
         self.rng = np.random.default_rng(seed)
 
-    def plan(self, latent: Latent, goal_atoms: list, geometry) -> SearchResult:
+    def plan(self, latent, goal_atoms: list, geometry) -> SearchResult:
+        """Search from the root state ``latent`` (a state of the rollout) for ``goal_atoms``."""
         t0 = time.perf_counter()
         cfg = self.config
-        goal = self.grounding.compile(goal_atoms)
+        goal = self.rollout.compile(goal_atoms)
         everything = frozenset(range(len(goal_atoms)))
-        p0 = self.grounding.probabilities(latent, goal)[0].numpy()
+        p0 = self.rollout.probabilities(latent, goal)[0].numpy()
         g = nx.DiGraph()
         root = 0
         g.add_node(root, satisfied=self._held(p0), latent=latent, geometry=geometry, action=None, probs=p0, depth=0)
@@ -114,13 +114,13 @@ class SubgoalSearch:
                 raise _Timeout
             data = g.nodes[node]
             sub_idx = sorted(subgoal)
-            sub = self.grounding.compile([goal_atoms[i] for i in sub_idx])
+            sub = self.rollout.compile([goal_atoms[i] for i in sub_idx])
             self.cem_calls += 1
-            cands = cem(self.model, self.grounding, data["latent"], sub, self.pairs, self.frame, data["geometry"], self.rng, cfg.cem, cfg.reach)
+            cands = cem(self.rollout, data["latent"], sub, self.pairs, data["geometry"], self.rng, cfg.cem, cfg.reach)
             child = None
             if cands and np.all(cands[0].probs > cfg.threshold):
                 c: Candidate = cands[0]
-                probs = self.grounding.probabilities(c.latent, goal)[0].numpy()
+                probs = self.rollout.probabilities(c.latent, goal)[0].numpy()
                 op = next(op for op, t in self.pairs if op.skill.name == c.skill and t == c.target)
                 child = self._next_id
                 self._next_id += 1

@@ -117,6 +117,21 @@ def _csv(text: str) -> tuple[str, ...]:
     return items
 
 
+def _range(name: str):
+    def parse(text: str) -> tuple[int, int]:
+        try:
+            lo, _, hi = text.partition("-")
+            lo_i = int(lo)
+            hi_i = int(hi) if hi else lo_i
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} {text!r}: expected MIN-MAX or N, e.g. 7-8") from None
+        if not (1 <= lo_i <= hi_i):
+            raise argparse.ArgumentTypeError(f"{name} {text!r}: need 1 <= MIN <= MAX")
+        return lo_i, hi_i
+
+    return parse
+
+
 def _image(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
@@ -134,6 +149,8 @@ def _add_scene_family(p: argparse.ArgumentParser) -> None:
     p.add_argument("--table-shapes", type=_csv, default=("rect",), help="table top outlines to draw from: rect,round,hex")
     p.add_argument("--boards", type=_positive("--boards"), default=2, help="shelf boards (2 in training, 3-6 for tests)")
     p.add_argument("--varied-boards", action="store_true", help="draw each board spacing independently (varied heights)")
+    p.add_argument("--objects", type=_range("--objects"), default=None, metavar="MIN-MAX",
+                   help="movable objects per scene, e.g. 7-8 (default: table 2-6, shelf 3-6, as in training)")
     p.add_argument("--image", type=_image, default=(320, 240), help="camera resolution WIDTHxHEIGHT")
     p.add_argument("--points", type=_positive("--points"), default=128, help="points per segment K")
     p.add_argument("--min-points", type=_positive("--min-points"), default=20, help="fewer visible points than this flags a segment")
@@ -234,6 +251,18 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--record", default=None, metavar="DIR", help="with --robot: write before.png, after.png and execution.gif here")
     pl.set_defaults(func=cmd_plan)
 
+    b = sub.add_parser("bench", help="benchmarks that reproduce the paper's evaluation: Markdown table + PNG per question")
+    bsub = b.add_subparsers(dest="bench_command", metavar="BENCHMARK", parser_class=_Parser)
+    bsub.required = True
+    from tamp.bench import BENCHMARKS, module
+
+    for name, doc in BENCHMARKS.items():
+        bp = bsub.add_parser(name, help=doc)
+        bp.add_argument("--quick", action="store_true", help="small counts, a few minutes (a smoke test, not a result)")
+        bp.add_argument("--out", type=Path, default=None, help=f"output folder (default: runs/bench/{name})")
+        module(name).add_arguments(bp)
+        bp.set_defaults(func=cmd_bench)
+
     gr = sub.add_parser("ground", help="print the perceived state as PDDL :init facts with their probabilities")
     _add_problem_args(gr)
     gr.add_argument("--min-p", type=float, default=0.5, help="print facts at least this probable")
@@ -258,7 +287,7 @@ def _config(args: argparse.Namespace):
         domain=args.domain, steps=args.steps, skills=tuple(args.skills), points_per_segment=args.points,
         min_points=args.min_points, carry_out_of_view=not args.no_carry, viewpoint=args.viewpoint,
         shapes=args.shapes, table_shapes=tuple(args.table_shapes), n_boards=args.boards,
-        varied_boards=args.varied_boards, image_width=args.image[0], image_height=args.image[1],
+        varied_boards=args.varied_boards, objects=args.objects, image_width=args.image[0], image_height=args.image[1],
     )
     try:
         cfg.validate()
@@ -675,6 +704,16 @@ def cmd_ground(args: argparse.Namespace) -> int:
     for atom, p in kept:
         print(f"  {atom.pddl_str():<48} ; p = {p:.3f}")
     print(")")
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from tamp.bench import module
+
+    if args.out is None:
+        args.out = Path("runs") / "bench" / args.bench_command
+    md = module(args.bench_command).run(args)
+    print(f"wrote {md} and {md.with_suffix('.png')}")
     return 0
 
 

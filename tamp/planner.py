@@ -23,7 +23,7 @@ from tamp.predicates import GroundAtom
 from tamp.predicates.grounding import MOVABLE, Grounding
 from tamp.problem import FIXTURE_TYPE, Problem, ProblemError
 from tamp.relations import RELATIONS
-from tamp.search.cem import CEMConfig, operators
+from tamp.search.cem import CEMConfig, LatentRollout, operators
 from tamp.search.graph import SearchConfig, SearchResult, SubgoalSearch
 
 log = logging.getLogger(__name__)
@@ -38,6 +38,7 @@ class PlanConfig:
     prune: bool = True  # drop segments the movable head calls immobile
     cem: CEMConfig = field(default_factory=CEMConfig)
     reach_mode: str = "reject"  # with a Reachability checker: "reject" or "penalise" unreachable candidates
+    batched: bool = True  # False: CEM rolls candidates out one at a time (the speed benchmark's comparison)
 
 
 @dataclass
@@ -127,8 +128,14 @@ class Planner:
         ids = torch.arange(n)[None]  # test-time IDs 0..N-1
         return self.model.encode(pts, mask, ids)
 
-    def plan(self, problem: Problem, perceived: Perceived, config: PlanConfig = PlanConfig(), reach=None) -> PlanOutcome:
-        """Search a plan; with ``reach`` (a ``tamp.motion.reach.Reachability``) every step is one the arm can carry out."""
+    def plan(self, problem: Problem, perceived: Perceived, config: PlanConfig = PlanConfig(), reach=None, simulator=None) -> PlanOutcome:
+        """Search a plan; with ``reach`` (a ``tamp.motion.reach.Reachability``) every step is one the arm can carry out.
+
+        ``simulator`` (a ``tamp.search.physics.PhysicsRollout``) swaps the learned
+        dynamics for physics in the loop: the same candidates (the model still
+        perceives, prunes and proposes) are simulated in pybullet and judged by
+        ground truth. It is the speed benchmark's baseline, not a planner to use.
+        """
         t0 = time.perf_counter()
         torch.manual_seed(config.seed)
         names = perceived.names
@@ -169,15 +176,16 @@ class Planner:
         if config.reach_mode not in ("reject", "penalise"):
             raise ValueError(f"reach mode {config.reach_mode!r} is not 'reject' or 'penalise'")
         rc = ReachConfig(reach, config.reach_mode) if reach is not None else None
+        rollout = simulator if simulator is not None else LatentRollout(self.model, grounding, perceived.frame(), batched=config.batched)
         search = SubgoalSearch(
-            self.model, grounding, pairs, perceived.frame(),
+            rollout, pairs,
             SearchConfig(max_depth=config.max_depth, threshold=config.threshold, timeout=config.timeout, cem=config.cem, reach=rc),
             seed=config.seed,
         )
         geometry = perceived.geometry()
         if pm is not None:
             geometry.movable = (pm > 0.5).numpy()
-        result = search.plan(latent, goal, geometry)
+        result = search.plan(latent if simulator is None else simulator.capture(), goal, geometry)
         out = PlanOutcome(problem, perceived, result, goal, cands, pruned, time.perf_counter() - t0, reach_checked=rc is not None)
         if rc is not None and not result.solved and rc.failures:
             # the model finds steps for the goal, but the arm reaches none of them

@@ -28,6 +28,9 @@ def tamp(*args, **kw):
         (["generate", "--domain", "table", "--episodes", "2", "--seed", "1", "--out", "x", "--skills", "fly"], "unknown skill 'fly'"),
         (["generate", "--domain", "table", "--episodes", "2", "--seed", "1", "--out", "x", "--image", "big"], "WIDTHxHEIGHT"),
         (["data", "info", "no/such/dir"], "no manifest.json"),
+        (["generate", "--domain", "table", "--episodes", "2", "--seed", "1", "--out", "x", "--objects", "5-3"], "need 1 <= MIN <= MAX"),
+        (["generate", "--domain", "table", "--episodes", "2", "--seed", "1", "--out", "x", "--objects", "lots"], "expected MIN-MAX"),
+        (["bench", "f1", "--quick", "--rows", "transformer"], "invalid choice: 'transformer'"),
     ],
 )
 def test_bad_input_one_line_exit_1(tmp_path, args, needle):

@@ -19,7 +19,7 @@ from tamp.predicates import GroundAtom
 from tamp.predicates.grounding import Grounding
 from tamp.problem import ProblemError, read_domain, read_problem
 from tamp.relations import RELATIONS
-from tamp.search.cem import CEMConfig, Operator, cem
+from tamp.search.cem import CEMConfig, LatentRollout, Operator, cem
 from tamp.search.graph import SearchConfig, SubgoalSearch
 from tamp.skills.base import Param, Skill, SkillOutcome
 
@@ -90,7 +90,7 @@ def searcher(model, names, config=SearchConfig(), prune=True):
     g = Grounding(model, names)
     op = Operator(Slide(), 0, 1)
     pairs = [(op, i) for i in range(len(names)) if not (prune and i in model.immobile)]
-    return SubgoalSearch(model, g, pairs, (np.eye(3), np.zeros(3)), config, seed=0), g
+    return SubgoalSearch(LatentRollout(model, g, (np.eye(3), np.zeros(3))), pairs, config, seed=0), g
 
 
 def atom(rel, a, b, neg=False):
@@ -164,7 +164,7 @@ def test_cem_refines_towards_the_goal():
     goal = g.compile([atom("left", "s1", "s2")])
     op = Operator(Slide(), 0, 1)
     rng = np.random.default_rng(0)
-    best = cem(model, g, lat, goal, [(op, 1), (op, 2)], (np.eye(3), np.zeros(3)), per.geometry(), rng, CEMConfig(samples=30, iterations=3))
+    best = cem(LatentRollout(model, g, (np.eye(3), np.zeros(3))), lat, goal, [(op, 1), (op, 2)], per.geometry(), rng, CEMConfig(samples=30, iterations=3))
     assert len(best) == 2 and best[0].score >= best[1].score
     top = best[0]
     if top.target == 1:

@@ -50,6 +50,7 @@ class GenerationConfig:
     table_shapes: tuple[str, ...] = ("rect",)
     n_boards: int = 2
     varied_boards: bool = False
+    objects: tuple[int, int] | None = None  # (min, max) movable objects per scene; None: the family's default (table 2-6, shelf 3-6)
     image_width: int = 320
     image_height: int = 240
     max_attempts: int = 50
@@ -76,6 +77,10 @@ class GenerationConfig:
             raise ValueError(f"n_boards={self.n_boards}: expected 1 to 8")
         if self.viewpoint not in ("train", "novel"):
             raise ValueError(f"viewpoint {self.viewpoint!r} not 'train' or 'novel'")
+        if self.objects is not None:
+            lo, hi = self.objects
+            if not (1 <= lo <= hi <= 12):
+                raise ValueError(f"objects={lo}-{hi}: expected 1 <= min <= max <= 12")
         if self.max_attempts < 1:
             raise ValueError("max_attempts must be at least 1")
 
@@ -83,6 +88,10 @@ class GenerationConfig:
         d = asdict(self)
         d["skills"] = list(self.skills)
         d["table_shapes"] = list(self.table_shapes)
+        if self.objects is None:
+            del d["objects"]  # manifests written before the option read the same
+        else:
+            d["objects"] = list(self.objects)
         return d
 
     @staticmethod
@@ -92,7 +101,7 @@ class GenerationConfig:
         if unknown:
             raise ValueError(f"unknown generation config keys {sorted(unknown)}")
         d = dict(d)
-        for k in ("skills", "table_shapes"):
+        for k in ("skills", "table_shapes", "objects"):
             if k in d:
                 d[k] = tuple(d[k])
         cfg = GenerationConfig(**d)
@@ -146,8 +155,9 @@ RESET_DRIFT_MESH = 0.06  # meshes are dropped from their bounding box and may ro
 
 def scene_families(cfg: GenerationConfig) -> tuple[TableFamily, ShelfFamily]:
     objs = ObjectFamily(shapes=cfg.shapes)
-    table = TableFamily(top_shapes=tuple(cfg.table_shapes), objects=objs)
-    shelf = ShelfFamily(n_boards=cfg.n_boards, varied_spacing=cfg.varied_boards, objects=objs)
+    counts = {} if cfg.objects is None else {"n_objects": tuple(cfg.objects)}
+    table = TableFamily(top_shapes=tuple(cfg.table_shapes), objects=objs, **counts)
+    shelf = ShelfFamily(n_boards=cfg.n_boards, varied_spacing=cfg.varied_boards, objects=objs, **counts)
     return table, shelf
 
 

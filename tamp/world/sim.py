@@ -220,6 +220,22 @@ class World:
             out[i, 3:] = orn
         return out
 
+    def snapshot(self) -> np.ndarray:
+        """(N, 7) base position and quaternion of every segment's body, for ``restore``."""
+        out = np.zeros((len(self.segments), 7))
+        for i, s in enumerate(self.segments):
+            pos, orn = p.getBasePositionAndOrientation(s.body_id, physicsClientId=self.client)
+            out[i, :3], out[i, 3:] = pos, orn
+        return out
+
+    def restore(self, state: np.ndarray) -> None:
+        """Put every body back where ``snapshot`` saw it, at rest."""
+        if state.shape != (len(self.segments), 7):
+            raise ValueError(f"state of shape {state.shape} does not fit {len(self.segments)} segments")
+        for s, row in zip(self.segments, state):
+            p.resetBasePositionAndOrientation(s.body_id, row[:3].tolist(), row[3:].tolist(), physicsClientId=self.client)
+            p.resetBaseVelocity(s.body_id, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=self.client)
+
     def oriented_boxes(self, poses: np.ndarray | None = None) -> np.ndarray:
         """(N, 10): box centre (3), half extents (3), quaternion (4) in the world frame."""
         poses = self.poses() if poses is None else poses

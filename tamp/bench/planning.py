@@ -1,0 +1,198 @@
+"""tamp bench planning: planning success executed in simulation and judged by ground truth.
+
+Sections (each over seeded trials from ``tamp.bench.trials``, goals known to be
+achievable, test seeds):
+
+1. by plan length: goals from 1, 2 and 3 random steps, table and shelf;
+2. against the number of objects on the table (2 to 7; training saw 2 to 6);
+3. against the number of goal literals (1 to 17: the changed relations of a
+   2-step episode, filled up with relations the plan must keep);
+4. with and without pruning of segments the movable head calls immobile
+   (success and planning time, the paper's pruning figure);
+5. with and without reachability in planning, the Franka Panda executing
+   closed loop (``--no-reach`` ablation: how many steps fail at execution);
+6. model against model: ``erdt`` against ``ergnn`` and ``erdt-mlp-dyn``, all
+   trained with the f1 benchmark's recipe (``--compare``).
+
+Sections 1-4 and 6 execute with the skills' fast executors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tamp.bench.common import say
+from tamp.bench.report import Report, figure, md_table, pct
+
+MODES = {
+    "quick": dict(trials=2, steps=(1, 2), objects=(2, 4), per_objects=1, literals=(1, 4), per_literals=1, prune=2, robot=1,
+                  compare=1, domains=("table", "shelf")),
+    "full": dict(trials=20, steps=(1, 2, 3), objects=(2, 3, 4, 5, 6, 7), per_objects=10, literals=(1, 2, 4, 8, 12, 17),
+                 per_literals=10, prune=20, robot=20, compare=20, domains=("table", "shelf")),
+}
+COMPARE_ROWS = ("erdt", "ergnn", "erdt-mlp-dyn")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=int, default=70000, help="base seed of the trials (test seeds)")
+    p.add_argument("--samples", type=int, default=200, help="CEM samples per (skill, object) pair and iteration")
+    p.add_argument("--compare", type=Path, default=Path("runs/bench/f1"),
+                   help="output folder of `tamp bench f1` whose erdt, ergnn and erdt-mlp-dyn runs are compared (skipped if absent)")
+    p.add_argument("--sections", nargs="+", default=["steps", "objects", "literals", "prune", "reach", "models"],
+                   choices=["steps", "objects", "literals", "prune", "reach", "models"])
+
+
+def _median(v: list[float]) -> float:
+    return float(statistics.median(v)) if v else float("nan")
+
+
+def _sweep(planner, domain: str, steps: int, seed: int, n: int, config_kw: dict[str, Any], **trial_kw) -> list[dict[str, Any]]:
+    """``n`` trials run to completion (trials skipped by the runner are replaced by the next ones)."""
+    from tamp.bench.trials import run_trial, trials
+    from tamp.planner import PlanConfig
+    from tamp.search.cem import CEMConfig
+
+    robot = trial_kw.pop("robot", False)
+    reach = trial_kw.pop("reach", True)
+    samples = config_kw.pop("samples", 200)
+    out = []
+    for t in trials(domain, steps, seed, **trial_kw):
+        if len(out) >= n:
+            break
+        cfg = PlanConfig(seed=t.index, timeout=30.0, max_depth=max(3, steps), cem=CEMConfig(samples=samples), **config_kw)
+        r = run_trial(t, planner, cfg, robot=robot, reach=reach)
+        if "skipped" in r:
+            continue
+        out.append(r)
+    return out
+
+
+def _summary(rs: list[dict[str, Any]]) -> dict[str, Any]:
+    return {"trials": len(rs), "success": float(np.mean([r["success"] for r in rs])) if rs else float("nan"),
+            "median_time_s": _median([r["planning_time_s"] for r in rs]),
+            "mean_length": float(np.mean([r["plan_length"] for r in rs])) if rs else float("nan"),
+            "replans": sum(r["replans"] for r in rs), "unreachable_at_execution": sum(r["unreachable_at_execution"] for r in rs)}
+
+
+def run(args: argparse.Namespace) -> Path:
+    from tamp.planner import Planner
+    from tamp.training.checkpoint import load_checkpoint
+
+    m = MODES["quick" if args.quick else "full"]
+    rep = Report(args.out, "planning", "Planning success, executed in simulation and judged by ground truth", args.quick)
+    planners = {d: Planner(load_checkpoint(f"erdt-{d}")[0]) for d in m["domains"]}
+    base = {"samples": args.samples}
+    results: dict[str, Any] = {}
+    fig, ax = figure(3, height=3.2)
+
+    if "steps" in args.sections:
+        rows = []
+        for d in m["domains"]:
+            for s in m["steps"]:
+                sm = _summary(_sweep(planners[d], d, s, args.seed, m["trials"], dict(base)))
+                rows.append({"domain": d, "steps": s, **sm})
+                say(f"planning: {d} {s}-step: {pct(sm['success'])} of {sm['trials']}")
+        results["by_steps"] = rows
+        rep.add("Success by plan length (shipped erdt-table / erdt-shelf, fast executors)", md_table(
+            ["domain", "goal from k random steps", "trials", "success", "median planning s", "mean plan length"],
+            [[r["domain"], r["steps"], r["trials"], pct(r["success"]), r["median_time_s"], r["mean_length"]] for r in rows]))
+        for d in m["domains"]:
+            rr = [r for r in rows if r["domain"] == d]
+            ax[0].plot([r["steps"] for r in rr], [r["success"] for r in rr], "o-", label=d)
+        ax[0].set_xlabel("goal from k random steps")
+        ax[0].set_ylabel("success")
+        ax[0].set_ylim(0, 1.05)
+        ax[0].set_title("by plan length")
+
+    if "objects" in args.sections:
+        rows = []
+        for k in m["objects"]:
+            sm = _summary(_sweep(planners["table"], "table", 1, args.seed + 100 * k, m["per_objects"], dict(base), objects=(k, k)))
+            rows.append({"objects": k, **sm})
+            say(f"planning: {k} objects: {pct(sm['success'])}")
+        results["by_objects"] = rows
+        rep.add("Success against the number of objects (table, 1-step goals; training saw 2-6)", md_table(
+            ["objects", "trials", "success", "median planning s"], [[r["objects"], r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))
+        ax[1].plot([r["objects"] for r in rows], [r["success"] for r in rows], "o-", label="vs objects (table, 1 step)")
+
+    if "literals" in args.sections:
+        rows = []
+        for n_lit in m["literals"]:
+            sm = _summary(_sweep(planners["table"], "table", 2, args.seed + 5000 + n_lit, m["per_literals"], dict(base), literals=n_lit, fill=True))
+            rows.append({"literals": n_lit, **sm})
+            say(f"planning: {n_lit} literals: {pct(sm['success'])}")
+        results["by_literals"] = rows
+        rep.add("Success against the number of goal literals (table, goals from 2 random steps, filled up with kept relations)", md_table(
+            ["goal literals", "trials", "success", "median planning s", "mean plan length"],
+            [[r["literals"], r["trials"], pct(r["success"]), r["median_time_s"], r["mean_length"]] for r in rows]))
+        ax1b = ax[1].twiny()
+        ax1b.plot([r["literals"] for r in rows], [r["success"] for r in rows], "s--", color="tab:orange", label="vs goal literals")
+        ax1b.set_xlabel("goal literals", color="tab:orange")
+    ax[1].set_xlabel("objects")
+    ax[1].set_ylim(0, 1.05)
+    ax[1].set_title("objects / goal size", pad=28)
+
+    bars: list[tuple[str, float]] = []
+    if "prune" in args.sections:
+        rows = []
+        for d in m["domains"]:
+            for prune in (True, False):
+                sm = _summary(_sweep(planners[d], d, 1, args.seed + 7000, m["prune"], {**base, "prune": prune}))
+                rows.append({"domain": d, "prune": prune, **sm})
+                bars.append((f"{d}\n{'prune' if prune else 'no prune'}", sm["success"]))
+        results["pruning"] = rows
+        rep.add("Pruning segments predicted immobile (1-step goals)", md_table(
+            ["domain", "pruning", "trials", "success", "median planning s"],
+            [[r["domain"], "on" if r["prune"] else "off", r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))
+
+    if "reach" in args.sections:
+        rows = []
+        for d in m["domains"][: 1 if args.quick else None]:
+            for reach in (True, False):
+                sm = _summary(_sweep(planners[d], d, 1, args.seed, m["robot"], dict(base), robot=True, reach=reach))
+                rows.append({"domain": d, "reach": reach, **sm})
+                bars.append((f"{d} arm\n{'reach' if reach else 'no reach'}", sm["success"]))
+                say(f"planning: {d} arm reach={reach}: {pct(sm['success'])}")
+        results["reachability"] = rows
+        rep.add("With and without reachability in planning (Franka Panda, closed loop, 1-step goals)", md_table(
+            ["domain", "reachability in planning", "trials", "success", "median planning s", "steps unreachable at execution", "replans"],
+            [[r["domain"], "on" if r["reach"] else "off (--no-reach)", r["trials"], pct(r["success"]), r["median_time_s"],
+              r["unreachable_at_execution"], r["replans"]] for r in rows])
+            + "\n\nTrials whose goal involves an object outside the arm's documented workspace are replaced by the next trial.")
+    if bars:
+        ax[2].bar(range(len(bars)), [b for _, b in bars])
+        ax[2].set_xticks(range(len(bars)), [a for a, _ in bars], fontsize=7)
+        ax[2].set_ylim(0, 1.05)
+        ax[2].set_title("pruning and reachability (1 step)")
+
+    if "models" in args.sections:
+        from tamp.training.checkpoint import load_checkpoint as load
+
+        runs = {r: args.compare / "runs" / r / "best" for r in COMPARE_ROWS}
+        missing = [r for r, p in runs.items() if not (p / "config.json").exists()]
+        if missing:
+            rep.add("Model against model", f"Not run: `{args.compare}` lacks trained runs for {', '.join(missing)} "
+                                           f"(run `tamp bench f1` first, or pass `--compare DIR`).")
+        else:
+            rows = []
+            for r, path in runs.items():
+                pl = Planner(load(path)[0])
+                for s in (1, 2):
+                    sm = _summary(_sweep(pl, "table", s, args.seed + 9000, m["compare"], dict(base)))
+                    rows.append({"model": r, "steps": s, **sm})
+                    say(f"planning: {r} {s}-step: {pct(sm['success'])}")
+            results["models"] = rows
+            rep.add(f"Model against model (table, fast executors; models trained with the f1 benchmark's recipe in `{args.compare}`)", md_table(
+                ["model", "goal from k random steps", "trials", "success", "median planning s"],
+                [[r["model"], r["steps"], r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))
+    rep.data.update(results)
+    handles = [h for a in (ax[0],) for h in a.get_legend_handles_labels()[0]]
+    if handles:
+        ax[0].legend(fontsize=8)
+    return rep.save(fig)
+

@@ -1,0 +1,211 @@
+"""tamp bench speed: time ratios measured in one run.
+
+1. The batched latent planner against the physics-in-the-loop planner
+   (``tamp.search.physics``): the same subgoal search and CEM with the same
+   number of candidates, but every candidate simulated in pybullet and judged
+   by ground truth. Both plans are executed in the same seeded scenes and
+   judged by ground truth. Reported: time per plan and success of each.
+2. Batched CEM (all candidates in one dynamics call) against one candidate at
+   a time (same candidates, same search, the default 200 samples).
+3. Planning time against the number of objects and the plan length.
+4. Throughput: 1,024 one-step rollouts of a 6-segment scene (the hot path),
+   training (transitions/s) and data generation (transitions/s).
+
+Timings are wall-clock on whatever runs it; run it on an otherwise idle machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import statistics
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tamp.bench.common import say
+from tamp.bench.report import Report, figure, md_table, pct
+
+MODES = {
+    "quick": dict(phys_trials=2, phys_steps=(1,), samples=8, seq_trials=1, seq_samples=20, objects=(2, 5), per_objects=1,
+                  scale_steps=(1, 2), per_steps=1, gen_episodes=4),
+    "full": dict(phys_trials=10, phys_steps=(1, 2), samples=32, seq_trials=5, seq_samples=200, objects=(2, 3, 4, 5, 6, 7), per_objects=5,
+                 scale_steps=(1, 2, 3), per_steps=5, gen_episodes=40),
+}
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--checkpoint", default="erdt-table", help="the latent planner's model (table domain)")
+    p.add_argument("--seed", type=int, default=90000, help="base seed of the trials (test seeds)")
+
+
+def _mean(v: list[float]) -> float:
+    return float(np.mean(v)) if v else float("nan")
+
+
+def _median(v: list[float]) -> float:
+    return float(statistics.median(v)) if v else float("nan")
+
+
+def run(args: argparse.Namespace) -> Path:
+    import torch
+
+    from tamp.bench.trials import run_trial, trials
+    from tamp.planner import PlanConfig, Planner
+    from tamp.search.cem import CEMConfig
+    from tamp.training.checkpoint import load_checkpoint
+
+    m = MODES["quick" if args.quick else "full"]
+    rep = Report(args.out, "speed", "Speed: latent planner vs physics in the loop, batching, scaling, throughput", args.quick)
+    model, _ = load_checkpoint(args.checkpoint)
+    planner = Planner(model)
+    data: dict[str, Any] = {}
+
+    # 1. latent vs physics in the loop, equal candidates ------------------------------------------------
+    rows, per_trial = [], []
+    for steps in m["phys_steps"]:
+        lat_t, phy_t, lat_ok, phy_ok, sims = [], [], [], [], []
+        for t in itertools.islice(trials("table", steps, args.seed), m["phys_trials"]):
+            cfg = PlanConfig(seed=t.index, timeout=600.0, max_depth=max(3, steps), cem=CEMConfig(samples=m["samples"]))
+            a = run_trial(t, planner, cfg)
+            b = run_trial(t, planner, cfg, physics=True)
+            lat_t.append(a["planning_time_s"]), phy_t.append(b["planning_time_s"])
+            lat_ok.append(a["success"]), phy_ok.append(b["success"]), sims.append(b["simulated_candidates"])
+            per_trial.append({"trial": t.name, "latent": a, "physics": b})
+            say(f"speed: {t.name}: latent {a['planning_time_s']:.2f} s {'ok' if a['success'] else 'FAIL'}, "
+                f"physics {b['planning_time_s']:.1f} s {'ok' if b['success'] else 'FAIL'} ({b['simulated_candidates']} simulated)")
+        rows.append({"steps": steps, "trials": len(lat_t), "latent_s": _mean(lat_t), "physics_s": _mean(phy_t),
+                     "ratio": _mean(phy_t) / _mean(lat_t) if lat_t else float("nan"),
+                     "median_ratio": _median([p / q for p, q in zip(phy_t, lat_t)]),
+                     "latent_success": _mean(lat_ok), "physics_success": _mean(phy_ok), "simulated": _mean(sims)})
+    data["latent_vs_physics"] = {"rows": rows, "trials": per_trial, "samples": m["samples"]}
+    all_l = [x["latent"]["planning_time_s"] for x in per_trial]
+    all_p = [x["physics"]["planning_time_s"] for x in per_trial]
+    ok_l = _mean([x["latent"]["success"] for x in per_trial])
+    ok_p = _mean([x["physics"]["success"] for x in per_trial])
+    ratio = _mean(all_p) / _mean(all_l) if all_l else float("nan")
+    verdict = (f"Over all {len(per_trial)} trials the latent planner is **{ratio:.0f}x** faster per plan (target: at least 50x) with success "
+               f"{pct(ok_l)} against {pct(ok_p)} (target: within 10 points): "
+               f"{'both targets met' if ratio >= 50 and ok_l >= ok_p - 0.10 else 'not met'}.")
+    rep.add("Latent planner vs physics in the loop (equal candidates)", f"""
+Both planners run the same subgoal search with the same CEM ({m['samples']} samples per (skill, object) pair and iteration, 2
+iterations, 3 elites), seeded alike; the physics planner simulates every candidate in a copy of the true scene (pybullet, fast
+executors, ground-truth relations), the latent planner rolls them out through `{args.checkpoint}` in one batched call per
+iteration. Both plans are executed in the same table scenes with the fast executors and judged by ground truth.
+
+{md_table(["goal from k random steps", "trials", "latent s/plan", "physics s/plan", "ratio (mean times)", "median per-trial ratio",
+           "latent success", "physics success", "candidates simulated per plan"],
+          [[r["steps"], r["trials"], r["latent_s"], f"{r['physics_s']:.2f}", f"{r['ratio']:.0f}x", f"{r['median_ratio']:.0f}x",
+            pct(r["latent_success"]), pct(r["physics_success"]), f"{r['simulated']:.0f}"] for r in rows])}
+
+{verdict}""")
+    data["ratio"], data["latent_success"], data["physics_success"] = ratio, ok_l, ok_p
+
+    # 2. batched vs one candidate at a time ----------------------------------------------------------------
+    bt, st, same = [], [], []
+    for t in itertools.islice(trials("table", 1, args.seed + 5), m["seq_trials"]):
+        cfg = PlanConfig(seed=t.index, timeout=600.0, cem=CEMConfig(samples=m["seq_samples"]))
+        a = run_trial(t, planner, cfg)
+        b = run_trial(t, planner, PlanConfig(**{**cfg.__dict__, "batched": False}))
+        bt.append(a["planning_time_s"]), st.append(b["planning_time_s"]), same.append(a["success"] == b["success"])
+        say(f"speed: {t.name}: batched {a['planning_time_s']:.2f} s, one at a time {b['planning_time_s']:.2f} s")
+    data["batched_vs_sequential"] = {"batched_s": bt, "sequential_s": st, "samples": m["seq_samples"]}
+    rep.add("Batched vs one-candidate-at-a-time CEM", f"""
+The same search and candidates ({m['seq_samples']} samples per pair and iteration), the dynamics and decoder called once per
+iteration on all candidates, or once per candidate.
+
+{md_table(["trials", "batched s/plan", "one at a time s/plan", "ratio", "same outcome"],
+          [[len(bt), _mean(bt), _mean(st), f"{_mean(st) / _mean(bt):.0f}x" if bt else "n/a", f"{sum(same)}/{len(same)}"]])}""")
+
+    # 3. planning time against objects and plan length ---------------------------------------------------------
+    obj_rows = []
+    for k in m["objects"]:
+        ts, ok = [], []
+        for t in itertools.islice(trials("table", 1, args.seed + 10 * k, objects=(k, k)), m["per_objects"]):
+            r = run_trial(t, planner, PlanConfig(seed=t.index, timeout=60.0))
+            ts.append(r["planning_time_s"]), ok.append(r["success"])
+        obj_rows.append([k, len(ts), _median(ts), pct(_mean(ok))])
+    step_rows = []
+    for s in m["scale_steps"]:
+        ts, lens, ok = [], [], []
+        for t in itertools.islice(trials("table", s, args.seed + 7), m["per_steps"]):
+            r = run_trial(t, planner, PlanConfig(seed=t.index, timeout=60.0, max_depth=max(3, s)))
+            ts.append(r["planning_time_s"]), lens.append(r["plan_length"]), ok.append(r["success"])
+        step_rows.append([s, len(ts), _median(ts), _mean(lens), pct(_mean(ok))])
+    data["time_vs_objects"], data["time_vs_steps"] = obj_rows, step_rows
+    rep.add("Planning time against objects and plan length (latent planner, 200 samples)",
+            md_table(["objects on the table", "trials", "median planning s", "success"], obj_rows) + "\n\n"
+            + md_table(["goal from k random steps", "trials", "median planning s", "mean plan length", "success"], step_rows))
+
+    # 4. throughput -------------------------------------------------------------------------------------------
+    tput = _throughput(model, m)
+    data["throughput"] = tput
+    rep.add("Throughput", md_table(["what", "figure"], [
+        ["1,024 one-step rollouts of a 6-segment scene + goal decoding (median)", f"{tput['rollout_ms']:.1f} ms (target < 50 ms)"],
+        ["training (erdt, batch 16, CPU threads as above)", f"{tput['train_tps']:.1f} transitions/s"],
+        ["data generation, 1 worker", f"{tput['gen_tps'][1]:.1f} transitions/s"],
+        ["data generation, 2 workers", f"{tput['gen_tps'][2]:.1f} transitions/s"],
+    ]) + f"\n\nTorch threads: {torch.get_num_threads()}.")
+    rep.data.update(data)
+
+    fig, ax = figure(3)
+    x = np.arange(len(rows))
+    ax[0].bar(x - 0.2, [r["latent_s"] for r in rows], 0.4, label="latent (batched)")
+    ax[0].bar(x + 0.2, [r["physics_s"] for r in rows], 0.4, label="physics in the loop")
+    ax[0].set_yscale("log")
+    ax[0].set_xticks(x, [f"{r['steps']}-step\n{pct(r['latent_success'])} vs {pct(r['physics_success'])}" for r in rows])
+    ax[0].set_ylabel("s per plan (log)")
+    ax[0].set_title(f"equal candidates ({m['samples']} samples)")
+    ax[0].legend(fontsize=8)
+    ax[1].bar([0, 1], [_mean(bt), _mean(st)], color=["tab:blue", "tab:gray"])
+    ax[1].set_xticks([0, 1], ["batched", "one at a time"])
+    ax[1].set_ylabel("s per plan")
+    ax[1].set_title(f"CEM, {m['seq_samples']} samples")
+    ax[2].plot([r[0] for r in obj_rows], [r[2] for r in obj_rows], "o-", label="vs objects (1-step)")
+    ax2 = ax[2].twiny()
+    ax2.plot([r[0] for r in step_rows], [r[2] for r in step_rows], "s--", color="tab:orange", label="vs steps")
+    ax2.set_xlabel("goal from k steps", color="tab:orange")
+    ax[2].set_xlabel("objects")
+    ax[2].set_ylabel("median planning s")
+    ax[2].set_title("scaling", pad=28)
+    return rep.save(fig)
+
+
+def _throughput(model, m: dict[str, Any]) -> dict[str, Any]:
+    import torch
+
+    from tamp.data.episode import GenerationConfig
+    from tamp.data.generate import generate
+    from tamp.training.train import TrainConfig, train
+
+    n, b = 6, 1024
+    width = max(model.config.skills.values())
+    times = []
+    with torch.inference_mode():
+        pts = torch.randn(1, n, model.config.points, 3) * 0.03 + torch.randn(1, n, 1, 3) * 0.3
+        lat = model.encode(pts, torch.ones(1, n, dtype=torch.bool), torch.arange(n)[None])
+        big = {k: v.expand(b, *v.shape[1:]).contiguous() for k, v in lat.items()}
+        skill, target, action = torch.arange(b) % len(model.config.skills), torch.arange(b) % n, torch.rand(b, width) * 2 - 1
+        goal_pairs = torch.tensor([[1, 0], [2, 0], [1, 2]])
+        for _ in range(13):
+            t0 = time.perf_counter()
+            model.relation_logits(model.step(big, skill, target, action), goal_pairs)
+            times.append(time.perf_counter() - t0)
+    out: dict[str, Any] = {"rollout_ms": 1000 * statistics.median(times[3:]), "gen_tps": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        for w in (1, 2):
+            t0 = time.perf_counter()
+            man = generate(GenerationConfig(domain="table", steps=2), Path(tmp) / f"g{w}", episodes=m["gen_episodes"], seed=1234,
+                           workers=w, shard_size=max(1, m["gen_episodes"] // (2 * w)))
+            out["gen_tps"][w] = man["totals"]["transitions"] / (time.perf_counter() - t0)
+        data = Path(tmp) / "g2"
+        run = Path(tmp) / "run"
+        t0 = time.perf_counter()
+        train(TrainConfig(data=[str(data)], model="erdt", epochs=1, batch_size=16, lr=1e-3, seed=0, val_fraction=0.0), run)
+        rows = (run / "metrics.csv").read_text().splitlines()
+        header, last = rows[0].split(","), rows[-1].split(",")
+        out["train_tps"] = float(last[header.index("transitions_per_s")])
+    return out

@@ -1,0 +1,186 @@
+"""Seeded planning trials whose goals are known to be achievable, and one function that runs a trial.
+
+A trial's scene is drawn from the domain's family with a test seed (never used
+for training); ``steps`` random skills are run on it in simulation, and the
+goal is made of relations that this changed (positive or negated literals over
+``left``, ``behind``, ``above``, ``contact``, ``boundary``; converses and
+fixture-only literals left out). Asked for more literals than changed, the goal
+is filled up with relations that hold after the random steps and did before
+(the paper's "more relations specified in the goal", up to fully constrained).
+The planner then starts from the untouched scene.
+
+Seeding: trial ``index`` of (domain, steps) with base seed ``seed`` is episode
+``index`` of ``run_episode(config, seed + 1000 * steps)``; its goal draws from
+``default_rng([seed + 1000 * steps, index + 1])``; the plan from ``PlanConfig(seed=index + 1)``.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from tamp.predicates import GroundAtom
+from tamp.relations import RELATIONS
+
+GOAL_RELATIONS = ("left", "behind", "above", "contact", "boundary")
+DOMAINS_DIR = Path(__file__).resolve().parent.parent.parent / "domains"
+
+
+@dataclass
+class Trial:
+    domain: str
+    steps: int
+    index: int  # 1-based trial index within its (domain, steps, seed) stream
+    episode: int
+    goal: list[GroundAtom]
+    record: Any = field(repr=False)  # tamp.data.episode.EpisodeRecord
+
+    @property
+    def name(self) -> str:
+        return f"{self.domain}-{self.steps}-{self.index}"
+
+    @property
+    def n_objects(self) -> int:
+        return int(np.sum(self.record.movable))
+
+
+def goal_candidates(rec, changed: bool) -> list[GroundAtom]:
+    """Literals over movable-involving pairs that changed (``changed``) or held throughout (not ``changed``)."""
+    r0, r1 = rec.relations[0].astype(bool), rec.relations[-1].astype(bool)
+    names, movable = rec.names, rec.movable
+    out = []
+    for k in (RELATIONS.index(r) for r in GOAL_RELATIONS):
+        sel = (r0[:, :, k] != r1[:, :, k]) if changed else (r0[:, :, k] == r1[:, :, k])
+        for i, j in zip(*np.nonzero(sel)):
+            if i == j or not (movable[i] or movable[j]):
+                continue
+            if RELATIONS[k] == "contact" and i > j:  # symmetric: one direction
+                continue
+            out.append(GroundAtom(RELATIONS[k], (names[i], names[j]), negated=not bool(r1[i, j, k])))
+    return out
+
+
+def sample_goal(rec, rng: np.random.Generator, n_literals: int, fill: bool = False) -> list[GroundAtom]:
+    """``n_literals`` goal literals: changed relations first, then (with ``fill``) unchanged ones."""
+    cands = goal_candidates(rec, changed=True)
+    if not cands:
+        return []
+    pick = rng.choice(len(cands), size=min(n_literals, len(cands)), replace=False)
+    goal = [cands[int(p)] for p in sorted(pick)]
+    if fill and len(goal) < n_literals:
+        # fixed literals (positive, or negated on an observed-true pair) only add constraints the plan must keep
+        rest = goal_candidates(rec, changed=False)
+        extra = rng.choice(len(rest), size=min(n_literals - len(goal), len(rest)), replace=False) if rest else []
+        goal += [rest[int(p)] for p in sorted(extra)]
+    return goal
+
+
+def trials(domain: str, steps: int, seed: int, literals: int = 0, objects: tuple[int, int] | None = None,
+           fill: bool = False, max_episodes: int = 200, generation: dict | None = None) -> Iterator[Trial]:
+    """Achievable trials in seed order, from at most ``max_episodes`` episodes; take as many as needed."""
+    from tamp.data.episode import GenerationConfig, run_episode
+
+    cfg = GenerationConfig(domain=domain, steps=steps, carry_out_of_view=False, objects=objects, **(generation or {}))
+    stream = seed + 1000 * steps
+    episode = 0
+    while episode < max_episodes:
+        rec = run_episode(cfg, stream, episode).record
+        episode += 1
+        if rec is None:
+            continue
+        rng = np.random.default_rng([stream, episode])
+        goal = sample_goal(rec, rng, literals or steps, fill=fill)
+        if not goal or (literals and len(goal) < literals):
+            continue
+        yield Trial(domain, steps, episode, episode - 1, goal, rec)
+
+
+@functools.lru_cache(maxsize=None)
+def _domain(name: str):
+    from tamp.problem import read_domain
+
+    return read_domain(DOMAINS_DIR / name / "domain.pddl")
+
+
+def problem_for(trial: Trial):
+    from tamp.problem import Literal, Problem
+
+    dom = _domain(trial.domain)
+    objects = {n: ("movable" if m else "fixture") for n, m in zip(trial.record.names, trial.record.movable)}
+    return Problem(trial.name, Path(f"<trial {trial.domain} steps={trial.steps} episode={trial.episode}>"), dom, objects,
+                   [Literal(a, 0) for a in trial.goal])
+
+
+def run_trial(trial: Trial, planner, config, robot: bool = False, reach: bool = True, max_replans: int = 2,
+              physics: bool = False, log_fn=None) -> dict[str, Any]:
+    """Plan the trial's goal from its untouched scene, execute, judge by ground truth.
+
+    ``config`` is a ``tamp.planner.PlanConfig``. ``robot``: the Panda executes,
+    closed loop (a trial whose goal involves an object outside the documented
+    workspace returns ``{"skipped": "outside workspace"}``); otherwise the fast
+    executors. ``physics``: plan with the physics-in-the-loop rollout
+    (``tamp.search.physics``) in a planning copy of the scene.
+    """
+    from tamp.observation import perceive
+    from tamp.planner import execute_plan, execute_with_robot
+    from tamp.world.sim import World
+    from tamp.world.spec import SceneSpec
+
+    prob = problem_for(trial)
+    spec = SceneSpec.from_dict(trial.record.scene)
+    world = World(spec)
+    closers = [world]
+    try:
+        arm = exec_reach = plan_reach = simulator = None
+        if robot:
+            from tamp.motion.execute import PandaArm
+            from tamp.motion.placement import in_workspace, robot_base
+            from tamp.motion.reach import MotionContext, Reachability
+
+            base = robot_base(spec)
+            rec = trial.record
+            involved = {n for a in trial.goal for n in a.args if rec.movable[rec.names.index(n)]}
+            centres = world.poses()[[world.index(n) for n in sorted(involved)], :3]
+            if not in_workspace(base, centres).all():
+                return {"skipped": "outside workspace"}
+            arm = PandaArm(world, base)
+            exec_reach = Reachability(base, MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable], seed=trial.index)
+            closers.append(exec_reach)
+            plan_reach = exec_reach if reach else None
+        world.settle()
+        per = perceive(world, k=planner.model.config.points)
+        if physics:
+            from tamp.search.physics import PhysicsRollout
+
+            twin = World(spec)
+            closers.append(twin)
+            twin.restore(world.snapshot())
+            simulator = PhysicsRollout(twin, per.names)
+        try:
+            out = planner.plan(prob, per, config, plan_reach, simulator=simulator)
+        except ValueError as exc:  # e.g. a literal the model already misjudges as fixed
+            print(f"  skip {prob.name}: {exc}", file=sys.stderr)
+            return {"skipped": "model calls a goal object immobile"}
+        if robot:
+            ex = execute_with_robot(world, planner, prob, out, config, exec_reach, arm, max_replans, log_fn=log_fn) \
+                if out.result.solved else {"success": False, "replans": 0, "execution": []}
+        else:
+            ex = execute_plan(world, out, planner.skills)
+    finally:
+        for c in closers:
+            c.close()
+    return {
+        "trial": trial.name, "domain": trial.domain, "steps": trial.steps, "episode": trial.episode,
+        "objects": trial.n_objects, "literals": len(trial.goal), "goal": [a.pddl_str() for a in trial.goal],
+        "status": out.status, "plan_length": len(out.result.steps), "success": bool(ex["success"]),
+        "planning_time_s": out.planning_time_s, "cem_calls": out.result.cem_calls,
+        "simulated_candidates": simulator.simulated if simulator is not None else 0,
+        "replans": int(ex.get("replans", 0)),
+        "unreachable_at_execution": sum(1 for e in ex.get("execution", []) if not e["executed"]),
+        "unreachable": out.to_json().get("unreachable"),
+    }
