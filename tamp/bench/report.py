@@ -1,4 +1,10 @@
-"""What every benchmark writes: ``<out>/<name>.md`` (tables, the command, the hardware), ``<name>.png`` and ``<name>.json``."""
+"""What every benchmark writes: ``<out>/<name>.md`` (tables, the command, the hardware), ``<name>.png``, ``<name>.svg`` and ``<name>.json``.
+
+``python -m tamp.bench.report [ROOT] [DOCS]`` collects the full-mode reports
+under ROOT (default ``runs/bench``) into ``DOCS/results.md`` (default
+``docs``), with each plot copied as ``DOCS/results/<name>.svg`` (text, so it
+can live in git).
+"""
 
 from __future__ import annotations
 
@@ -72,9 +78,10 @@ class Report:
         atomic_write_bytes(md, self.markdown().encode())
         atomic_write_json(self.out / f"{self.name}.json", {"command": self.command, "quick": self.quick, "hardware": hardware(), **self.data})
         if fig is not None:
-            buf = io.BytesIO()
-            fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-            atomic_write_bytes(self.out / f"{self.name}.png", buf.getvalue())
+            for fmt in ("png", "svg"):
+                buf = io.BytesIO()
+                fig.savefig(buf, format=fmt, dpi=110, bbox_inches="tight", **({"metadata": {"Date": None}} if fmt == "svg" else {}))
+                atomic_write_bytes(self.out / f"{self.name}.{fmt}", buf.getvalue())
             import matplotlib.pyplot as plt
 
             plt.close(fig)
@@ -89,3 +96,42 @@ def figure(ncols: int, width: float = 4.6, height: float = 3.4):
 
     fig, axes = plt.subplots(1, ncols, figsize=(width * ncols, height), squeeze=False)
     return fig, list(axes[0])
+
+
+ORDER = ("f1", "planning", "generalisation", "speed")
+INTRO = """# Results
+
+Full-mode results of `tamp bench`, one section per benchmark, each with the
+command that regenerates every number in it and the hardware it ran on.
+Assembled by `python -m tamp.bench.report runs/bench docs` from the reports the
+commands wrote (`runs/bench/<name>/<name>.md`); the plots are the same figures
+as the PNGs, saved as SVG.
+"""
+
+
+def collect(root: str | Path = "runs/bench", docs: str | Path = "docs") -> Path:
+    """Assemble ``docs/results.md`` from the full-mode reports under ``root``; a quick-mode or missing report is an error."""
+    root, docs = Path(root), Path(docs)
+    parts = [INTRO]
+    (docs / "results").mkdir(parents=True, exist_ok=True)
+    for name in ORDER:
+        md, js, svg = root / name / f"{name}.md", root / name / f"{name}.json", root / name / f"{name}.svg"
+        for f in (md, js, svg):
+            if not f.exists():
+                raise FileNotFoundError(f"{f}: missing; run `tamp bench {name} --out {root / name}` first")
+        import json
+
+        if json.loads(js.read_text()).get("quick"):
+            raise ValueError(f"{js}: a --quick report; docs/results.md takes full-mode results only")
+        text = md.read_text().replace(f"- plot: `{name}.png`", f"- plot: ![{name}](results/{name}.svg)")
+        lines = text.splitlines()
+        lines[0] = "#" + lines[0]  # "# Title" -> "## Title"
+        parts.append("\n".join(ln.replace("## ", "### ", 1) if ln.startswith("## ") else ln for ln in lines))
+        atomic_write_bytes(docs / "results" / f"{name}.svg", svg.read_bytes())
+    out = docs / "results.md"
+    atomic_write_bytes(out, ("\n\n".join(parts).rstrip() + "\n").encode())
+    return out
+
+
+if __name__ == "__main__":
+    print(f"wrote {collect(*sys.argv[1:3])}")
