@@ -88,7 +88,9 @@ def run(args: argparse.Namespace) -> Path:
     planners = {d: Planner(load_checkpoint(f"erdt-{d}")[0]) for d in m["domains"]}
     base = {"samples": args.samples}
     results: dict[str, Any] = {}
-    fig, ax = figure(3, height=3.2)
+    fig, ax = figure(3, height=3.2, nrows=2)
+    for a in ax:
+        a.set_ylim(0, 1.05)
 
     if "steps" in args.sections:
         rows = []
@@ -104,10 +106,8 @@ def run(args: argparse.Namespace) -> Path:
         for d in m["domains"]:
             rr = [r for r in rows if r["domain"] == d]
             ax[0].plot([r["steps"] for r in rr], [r["success"] for r in rr], "o-", label=d)
-        ax[0].set_xlabel("goal from k random steps")
-        ax[0].set_ylabel("success")
-        ax[0].set_ylim(0, 1.05)
-        ax[0].set_title("by plan length")
+        ax[0].set(xlabel="goal from k random steps", ylabel="success", title="by plan length")
+        ax[0].legend(fontsize=8)
 
     if "objects" in args.sections:
         rows = []
@@ -118,7 +118,8 @@ def run(args: argparse.Namespace) -> Path:
         results["by_objects"] = rows
         rep.add("Success against the number of objects (table, 1-step goals; training saw 2-6)", md_table(
             ["objects", "trials", "success", "median planning s"], [[r["objects"], r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))
-        ax[1].plot([r["objects"] for r in rows], [r["success"] for r in rows], "o-", label="vs objects (table, 1 step)")
+        ax[1].plot([r["objects"] for r in rows], [r["success"] for r in rows], "o-")
+        ax[1].set(xlabel="objects on the table", ylabel="success", title="by objects (table, 1 step)")
 
     if "literals" in args.sections:
         rows = []
@@ -130,22 +131,22 @@ def run(args: argparse.Namespace) -> Path:
         rep.add("Success against the number of goal literals (table, goals from 2 random steps, filled up with kept relations)", md_table(
             ["goal literals", "trials", "success", "median planning s", "mean plan length"],
             [[r["literals"], r["trials"], pct(r["success"]), r["median_time_s"], r["mean_length"]] for r in rows]))
-        ax1b = ax[1].twiny()
-        ax1b.plot([r["literals"] for r in rows], [r["success"] for r in rows], "s--", color="tab:orange", label="vs goal literals")
-        ax1b.set_xlabel("goal literals", color="tab:orange")
-    ax[1].set_xlabel("objects")
-    ax[1].set_ylim(0, 1.05)
-    ax[1].set_title("objects / goal size", pad=28)
+        ax[2].plot([r["literals"] for r in rows], [r["success"] for r in rows], "o-")
+        ax[2].set(xlabel="goal literals", ylabel="success", title="by goal size (table, 2 steps)")
 
-    bars: list[tuple[str, float]] = []
     if "prune" in args.sections:
         rows = []
         for d in m["domains"]:
             for prune in (True, False):
                 sm = _summary(_sweep(planners[d], d, 1, args.seed + 7000, m["prune"], {**base, "prune": prune}))
                 rows.append({"domain": d, "prune": prune, **sm})
-                bars.append((f"{d}\n{'prune' if prune else 'no prune'}", sm["success"]))
         results["pruning"] = rows
+        labels = [f"{r['domain']}\n{'pruned' if r['prune'] else 'kept'}" for r in rows]
+        ax[3].bar(range(len(rows)), [r["success"] for r in rows], color=["tab:blue" if r["prune"] else "tab:gray" for r in rows])
+        for k, r in enumerate(rows):
+            ax[3].text(k, 0.03, f"{r['median_time_s']:.2f} s", ha="center", fontsize=7, color="white")
+        ax[3].set_xticks(range(len(rows)), labels, fontsize=8)
+        ax[3].set(ylabel="success", title="immobile pruning (1 step; median s)")
         rep.add("Pruning segments predicted immobile (1-step goals)", md_table(
             ["domain", "pruning", "trials", "success", "median planning s"],
             [[r["domain"], "on" if r["prune"] else "off", r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))
@@ -156,7 +157,6 @@ def run(args: argparse.Namespace) -> Path:
             for reach in (True, False):
                 sm = _summary(_sweep(planners[d], d, 1, args.seed, m["robot"], dict(base), robot=True, reach=reach))
                 rows.append({"domain": d, "reach": reach, **sm})
-                bars.append((f"{d} arm\n{'reach' if reach else 'no reach'}", sm["success"]))
                 say(f"planning: {d} arm reach={reach}: {pct(sm['success'])}")
         results["reachability"] = rows
         rep.add("With and without reachability in planning (Franka Panda, closed loop, 1-step goals)", md_table(
@@ -164,11 +164,11 @@ def run(args: argparse.Namespace) -> Path:
             [[r["domain"], "on" if r["reach"] else "off (--no-reach)", r["trials"], pct(r["success"]), r["median_time_s"],
               r["unreachable_at_execution"], r["replans"]] for r in rows])
             + "\n\nTrials whose goal involves an object outside the arm's documented workspace are replaced by the next trial.")
-    if bars:
-        ax[2].bar(range(len(bars)), [b for _, b in bars])
-        ax[2].set_xticks(range(len(bars)), [a for a, _ in bars], fontsize=7)
-        ax[2].set_ylim(0, 1.05)
-        ax[2].set_title("pruning and reachability (1 step)")
+        ax[4].bar(range(len(rows)), [r["success"] for r in rows], color=["tab:green" if r["reach"] else "tab:gray" for r in rows])
+        for k, r in enumerate(rows):
+            ax[4].text(k, 0.03, f"{r['unreachable_at_execution']} unreach.", ha="center", fontsize=7, color="white")
+        ax[4].set_xticks(range(len(rows)), [f"{r['domain']}\n{'reach' if r['reach'] else '--no-reach'}" for r in rows], fontsize=8)
+        ax[4].set(ylabel="success", title="arm, closed loop (1 step)")
 
     if "models" in args.sections:
         from tamp.training.checkpoint import load_checkpoint as load
@@ -178,6 +178,7 @@ def run(args: argparse.Namespace) -> Path:
         if missing:
             rep.add("Model against model", f"Not run: `{args.compare}` lacks trained runs for {', '.join(missing)} "
                                            f"(run `tamp bench f1` first, or pass `--compare DIR`).")
+            ax[5].text(0.5, 0.5, "model vs model: not run", ha="center", transform=ax[5].transAxes)
         else:
             rows = []
             for r, path in runs.items():
@@ -187,12 +188,15 @@ def run(args: argparse.Namespace) -> Path:
                     rows.append({"model": r, "steps": s, **sm})
                     say(f"planning: {r} {s}-step: {pct(sm['success'])}")
             results["models"] = rows
+            for k, s in enumerate((1, 2)):
+                rr = [r for r in rows if r["steps"] == s]
+                ax[5].bar(np.arange(len(rr)) + 0.4 * k - 0.2, [r["success"] for r in rr], 0.4, label=f"{s} step{'s' if s > 1 else ''}")
+            ax[5].set_xticks(range(len(COMPARE_ROWS)), COMPARE_ROWS, fontsize=8)
+            ax[5].set(ylabel="success", title="model vs model (table)")
+            ax[5].legend(fontsize=8)
             rep.add(f"Model against model (table, fast executors; models trained with the f1 benchmark's recipe in `{args.compare}`)", md_table(
                 ["model", "goal from k random steps", "trials", "success", "median planning s"],
                 [[r["model"], r["steps"], r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))
     rep.data.update(results)
-    handles = [h for a in (ax[0],) for h in a.get_legend_handles_labels()[0]]
-    if handles:
-        ax[0].legend(fontsize=8)
     return rep.save(fig)
 

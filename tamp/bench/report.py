@@ -88,14 +88,16 @@ class Report:
         return md
 
 
-def figure(ncols: int, width: float = 4.6, height: float = 3.4):
+def figure(ncols: int, width: float = 4.6, height: float = 3.4, nrows: int = 1):
+    """A figure and its axes as one flat list (row by row)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, ncols, figsize=(width * ncols, height), squeeze=False)
-    return fig, list(axes[0])
+    fig, axes = plt.subplots(nrows, ncols, figsize=(width * ncols, height * nrows), squeeze=False)
+    fig.set_layout_engine("tight")
+    return fig, [a for row in axes for a in row]
 
 
 ORDER = ("f1", "planning", "generalisation", "speed")

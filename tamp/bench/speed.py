@@ -32,7 +32,7 @@ from tamp.bench.report import Report, figure, md_table, pct
 MODES = {
     "quick": dict(phys_trials=2, phys_steps=(1,), samples=8, seq_trials=1, seq_samples=20, objects=(2, 5), per_objects=1,
                   scale_steps=(1, 2), per_steps=1, gen_episodes=4),
-    "full": dict(phys_trials=10, phys_steps=(1, 2), samples=32, seq_trials=5, seq_samples=200, objects=(2, 3, 4, 5, 6, 7), per_objects=5,
+    "full": dict(phys_trials=10, phys_steps=(1, 2), samples=64, seq_trials=5, seq_samples=200, objects=(2, 3, 4, 5, 6, 7), per_objects=5,
                  scale_steps=(1, 2, 3), per_steps=5, gen_episodes=40),
 }
 
@@ -151,26 +151,24 @@ iteration on all candidates, or once per candidate.
     ]) + f"\n\nTorch threads: {torch.get_num_threads()}.")
     rep.data.update(data)
 
-    fig, ax = figure(3)
+    fig, ax = figure(4, width=4.0)
     x = np.arange(len(rows))
     ax[0].bar(x - 0.2, [r["latent_s"] for r in rows], 0.4, label="latent (batched)")
     ax[0].bar(x + 0.2, [r["physics_s"] for r in rows], 0.4, label="physics in the loop")
     ax[0].set_yscale("log")
-    ax[0].set_xticks(x, [f"{r['steps']}-step\n{pct(r['latent_success'])} vs {pct(r['physics_success'])}" for r in rows])
-    ax[0].set_ylabel("s per plan (log)")
-    ax[0].set_title(f"equal candidates ({m['samples']} samples)")
+    ax[0].set_xticks(x, [f"{r['steps']}-step: {r['ratio']:.0f}x\nsuccess {pct(r['latent_success'])} / {pct(r['physics_success'])}" for r in rows],
+                     fontsize=8)
+    ax[0].set(ylabel="s per plan (log)", title=f"equal candidates ({m['samples']} samples)")
     ax[0].legend(fontsize=8)
     ax[1].bar([0, 1], [_mean(bt), _mean(st)], color=["tab:blue", "tab:gray"])
     ax[1].set_xticks([0, 1], ["batched", "one at a time"])
-    ax[1].set_ylabel("s per plan")
-    ax[1].set_title(f"CEM, {m['seq_samples']} samples")
-    ax[2].plot([r[0] for r in obj_rows], [r[2] for r in obj_rows], "o-", label="vs objects (1-step)")
-    ax2 = ax[2].twiny()
-    ax2.plot([r[0] for r in step_rows], [r[2] for r in step_rows], "s--", color="tab:orange", label="vs steps")
-    ax2.set_xlabel("goal from k steps", color="tab:orange")
-    ax[2].set_xlabel("objects")
-    ax[2].set_ylabel("median planning s")
-    ax[2].set_title("scaling", pad=28)
+    ax[1].set(ylabel="s per plan", title=f"CEM, {m['seq_samples']} samples")
+    ax[2].plot([r[0] for r in obj_rows], [r[2] for r in obj_rows], "o-")
+    ax[2].set(xlabel="objects on the table", ylabel="median planning s", title="time vs objects (1 step)")
+    ax[3].plot([r[0] for r in step_rows], [r[2] for r in step_rows], "o-")
+    ax[3].set(xlabel="goal from k random steps", ylabel="median planning s", title="time vs plan length")
+    for a in ax[2:]:
+        a.set_ylim(bottom=0)
     return rep.save(fig)
 
 
