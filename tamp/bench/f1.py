@@ -107,10 +107,10 @@ The shipped `erdt-table` used 6,000 transitions and 30 epochs (its model card); 
     rows = []
     for r in results:
         pp, pd, pe, note = PAPER[r["row"]]
-        rows.append([r["row"], r["prediction_f1"], r["detection_f1"], r["env_f1"], pp, pd, pe, note, f"{r['train_time_s'] / 60:.1f}"])
+        rows.append([r["row"], r["prediction_f1"], r["detection_f1"], r["env_f1"], pp, pd, pe, note, f"{r['train_time_s']:.0f}"])
     rep.add("F1 on held-out data", md_table(
         ["row", "prediction F1", "detection F1", "movable (env) F1", "paper prediction", "paper detection", "paper env", "paper source",
-         "train min"], rows) + "\n\nn/a: the row has no movable head, or the paper has no such row.")
+         "train s"], rows) + "\n\nn/a: the row has no movable head, or the paper has no such row.")
     if results:
         rels = list(results[0]["per_relation"])
         rep.add("Prediction F1 per relation", md_table(["row", *rels], [[r["row"], *[r["per_relation"][k]["prediction"] for k in rels]]

@@ -36,7 +36,7 @@ VARIATIONS: dict[str, tuple[str, dict[str, Any]]] = {
     "shelf, 4 boards": ("shelf", {"n_boards": 4}),
     "shelf, 6 boards": ("shelf", {"n_boards": 6}),
 }
-MODES = {"quick": dict(episodes=3, trials=1), "full": dict(episodes=60, trials=10)}
+MODES = {"quick": dict(episodes=3, trials=1), "full": dict(episodes=150, trials=20)}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

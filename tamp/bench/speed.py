@@ -30,9 +30,9 @@ from tamp.bench.common import say
 from tamp.bench.report import Report, figure, md_table, pct
 
 MODES = {
-    "quick": dict(phys_trials=2, phys_steps=(1,), samples=8, seq_trials=1, seq_samples=20, objects=(2, 5), per_objects=1,
+    "quick": dict(phys_trials={1: 2}, samples=8, seq_trials=1, seq_samples=20, objects=(2, 5), per_objects=1,
                   scale_steps=(1, 2), per_steps=1, gen_episodes=4),
-    "full": dict(phys_trials=10, phys_steps=(1, 2), samples=64, seq_trials=5, seq_samples=200, objects=(2, 3, 4, 5, 6, 7), per_objects=5,
+    "full": dict(phys_trials={1: 10, 2: 5}, samples=64, seq_trials=5, seq_samples=200, objects=(2, 3, 4, 5, 6, 7), per_objects=5,
                  scale_steps=(1, 2, 3), per_steps=5, gen_episodes=40),
 }
 
@@ -66,9 +66,9 @@ def run(args: argparse.Namespace) -> Path:
 
     # 1. latent vs physics in the loop, equal candidates ------------------------------------------------
     rows, per_trial = [], []
-    for steps in m["phys_steps"]:
+    for steps, n_trials in m["phys_trials"].items():
         lat_t, phy_t, lat_ok, phy_ok, sims = [], [], [], [], []
-        for t in itertools.islice(trials("table", steps, args.seed), m["phys_trials"]):
+        for t in itertools.islice(trials("table", steps, args.seed), n_trials):
             cfg = PlanConfig(seed=t.index, timeout=600.0, max_depth=max(3, steps), cem=CEMConfig(samples=m["samples"]))
             a = run_trial(t, planner, cfg)
             b = run_trial(t, planner, cfg, physics=True)
