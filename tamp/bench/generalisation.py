@@ -94,7 +94,9 @@ def run(args: argparse.Namespace) -> Path:
     rep.add("Shipped erdt-table / erdt-shelf per variation", md_table(
         ["variation", "test transitions", "prediction F1", "detection F1", "movable F1", "planning trials", "1-step success"],
         [[r["variation"], r["transitions"], r["prediction_f1"], r["detection_f1"], r["env_f1"], r["planning_trials"], pct(r["planning_success"])]
-         for r in rows]) + "\n\nThe reference rows are the training distribution with a new seed; the others change one thing each.")
+         for r in rows]) + "\n\nThe reference rows are the training distribution with a new seed; the others change one thing each. "
+        "Pooled F1 also depends on each set's mix of relations (more objects add many easy left/right pairs, meshes are rarely "
+        "stacked), so a variation can score above its reference; the planning column is the end-to-end measure.")
     rep.data["rows"] = rows
     fig, ax = figure(2, width=5.5)
     x = np.arange(len(rows))
