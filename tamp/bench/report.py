@@ -113,15 +113,19 @@ as the PNGs, saved as SVG.
 
 def collect(root: str | Path = "runs/bench", docs: str | Path = "docs") -> Path:
     """Assemble ``docs/results.md`` from the full-mode reports under ``root``; a quick-mode or missing report is an error."""
+    import json
+
     root, docs = Path(root), Path(docs)
     parts = [INTRO]
+    summary = _summary(root)
+    if summary:
+        parts.append("## At a glance\n\n" + "\n".join(f"- {line}" for line in summary) + "\n")
     (docs / "results").mkdir(parents=True, exist_ok=True)
     for name in ORDER:
         md, js, svg = root / name / f"{name}.md", root / name / f"{name}.json", root / name / f"{name}.svg"
         for f in (md, js, svg):
             if not f.exists():
                 raise FileNotFoundError(f"{f}: missing; run `tamp bench {name} --out {root / name}` first")
-        import json
 
         if json.loads(js.read_text()).get("quick"):
             raise ValueError(f"{js}: a --quick report; docs/results.md takes full-mode results only")
@@ -132,6 +136,35 @@ def collect(root: str | Path = "runs/bench", docs: str | Path = "docs") -> Path:
         atomic_write_bytes(docs / "results" / f"{name}.svg", svg.read_bytes())
     out = docs / "results.md"
     atomic_write_bytes(out, ("\n\n".join(parts).rstrip() + "\n").encode())
+    return out
+
+
+def _summary(root: Path) -> list[str]:
+    """Headline figures read from the reports' JSON (so they are regenerated with them)."""
+    import json
+
+    def load(name: str) -> dict[str, Any] | None:
+        f = root / name / f"{name}.json"
+        return json.loads(f.read_text()) if f.exists() else None
+
+    out = []
+    sp = load("speed")
+    if sp:
+        out.append(f"Latent planner vs physics in the loop at equal candidates: {sp['ratio']:.0f}x faster per plan, success "
+                   f"{pct(sp['latent_success'])} vs {pct(sp['physics_success'])} (speed).")
+    pl = load("planning")
+    if pl and pl.get("by_steps"):
+        out.append("Planning success, fast executors: " + ", ".join(f"{r['domain']} {r['steps']}-step {pct(r['success'])}" for r in pl["by_steps"])
+                   + " (planning).")
+    f1 = load("f1")
+    if f1:
+        best = max(f1["rows"], key=lambda r: r["prediction_f1"])
+        out.append(f"F1 bench recipe: best prediction F1 {best['prediction_f1']:.3f} ({best['row']}); "
+                   + ", ".join(f"{r['row']} {r['prediction_f1']:.3f}" for r in f1["rows"]) + " (f1).")
+    ge = load("generalisation")
+    if ge:
+        out.append("Generalisation, 1-step success: " + "; ".join(f"{r['variation']} {pct(r['planning_success'])}" for r in ge["rows"])
+                   + " (generalisation).")
     return out
 
 
