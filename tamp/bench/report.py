@@ -111,6 +111,24 @@ as the PNGs, saved as SVG.
 """
 
 
+# What the figures mean, for docs/results.md (no numbers here: those come from the reports).
+NOTES = {
+    "f1": """The bench recipe is far shorter than the shipped checkpoints' (their model cards: 6,000 transitions, 30 epochs, test
+prediction F1 0.90-0.92), so every row here stops well before convergence and the order mostly shows how fast each row
+learns: the latent consistency loss, for one, slows detection early (compare `erdt` and `erdt-no-latent`). At the shipped
+budget `erdt`, `ergnn` and `erdt-mlp-dyn` end within 0.002 of each other (`checkpoints/erdt-table/MODEL_CARD.md`). A longer
+recipe (`--epochs`) is the way to a converged comparison.""",
+    "planning": """Goals come from random skill sequences in seeded test scenes, so every goal is achievable; success is read from
+the simulator's ground truth after execution, never from the model.""",
+    "generalisation": """Each variation changes one thing against the training distribution and uses the shipped checkpoints
+unchanged. Shelves with more boards are the hardest: more fixtures, narrower headroom and boards the model never saw stacked.""",
+    "speed": """The physics planner is privileged (it simulates the true scene) and still fails some plans at execution: it
+judges each candidate in a planning copy of the scene put back into the observed poses at rest, and when an outcome is
+marginal (a push that barely reaches contact, a placement near an edge) the executed step does not repeat what the copy
+showed. The latent planner's scores are smooth probabilities and favour candidates with a margin.""",
+}
+
+
 def collect(root: str | Path = "runs/bench", docs: str | Path = "docs") -> Path:
     """Assemble ``docs/results.md`` from the full-mode reports under ``root``; a quick-mode or missing report is an error."""
     import json
@@ -132,7 +150,8 @@ def collect(root: str | Path = "runs/bench", docs: str | Path = "docs") -> Path:
         text = md.read_text().replace(f"- plot: `{name}.png`", f"- plot: ![{name}](results/{name}.svg)")
         lines = text.splitlines()
         lines[0] = "#" + lines[0]  # "# Title" -> "## Title"
-        parts.append("\n".join(ln.replace("## ", "### ", 1) if ln.startswith("## ") else ln for ln in lines))
+        parts.append("\n".join(ln.replace("## ", "### ", 1) if ln.startswith("## ") else ln for ln in lines).rstrip()
+                     + f"\n\n### Reading it\n\n{NOTES[name]}")
         atomic_write_bytes(docs / "results" / f"{name}.svg", svg.read_bytes())
     out = docs / "results.md"
     atomic_write_bytes(out, ("\n\n".join(parts).rstrip() + "\n").encode())

@@ -159,7 +159,8 @@ iteration on all candidates, or once per candidate.
     ax[0].set_xticks(x, [f"{r['steps']}-step: {r['ratio']:.0f}x\nsuccess {pct(r['latent_success'])} / {pct(r['physics_success'])}" for r in rows],
                      fontsize=8)
     ax[0].set(ylabel="s per plan (log)", title=f"equal candidates ({m['samples']} samples)")
-    ax[0].legend(fontsize=8)
+    ax[0].set_ylim(top=20 * max([r["physics_s"] for r in rows] + [1e-3]))
+    ax[0].legend(fontsize=8, loc="upper left")
     ax[1].bar([0, 1], [_mean(bt), _mean(st)], color=["tab:blue", "tab:gray"])
     ax[1].set_xticks([0, 1], ["batched", "one at a time"])
     ax[1].set(ylabel="s per plan", title=f"CEM, {m['seq_samples']} samples")
