@@ -121,11 +121,11 @@ recipe (`--epochs`) is the way to a converged comparison.""",
     "planning": """Goals come from random skill sequences in seeded test scenes, so every goal is achievable; success is read from
 the simulator's ground truth after execution, never from the model.""",
     "generalisation": """Each variation changes one thing against the training distribution and uses the shipped checkpoints
-unchanged. Shelves with more boards are the hardest: more fixtures, narrower headroom and boards the model never saw stacked.""",
+unchanged. The shelf model was trained on two-board shelves only; four and six boards add fixtures and lower the headroom.""",
     "speed": """The physics planner is privileged (it simulates the true scene) and still fails some plans at execution: it
 judges each candidate in a planning copy of the scene put back into the observed poses at rest, and when an outcome is
 marginal (a push that barely reaches contact, a placement near an edge) the executed step does not repeat what the copy
-showed. The latent planner's scores are smooth probabilities and favour candidates with a margin.""",
+showed.""",
 }
 
 
