@@ -214,6 +214,10 @@ def execute_plan(world, outcome: PlanOutcome, skills: dict[str, Any]) -> dict[st
     executed = 0
     failures = []
     for s in outcome.result.steps:
+        if not world.segments[s.target].movable:  # only possible when the problem leaves fixtures untyped and pruning is off
+            executed += 1
+            failures.append({"step": executed, "skill": s.skill, "reason": f"target {world.names[s.target]!r} is a fixture"})
+            break
         res = skills[s.skill].execute(world, s.target, s.theta)
         world.settle()
         executed += 1

@@ -139,3 +139,28 @@ def test_bench_quick_writes_table_plot_and_json(quick_benches, name):
         assert len(lp["trials"]) == 2 and all(t["physics"]["simulated_candidates"] > 0 for t in lp["trials"])
         assert all(t["latent"]["simulated_candidates"] == 0 for t in lp["trials"])
         assert data["throughput"]["train_tps"] > 0 and data["throughput"]["gen_tps"]["1"] > 0
+
+
+def test_executing_a_step_on_a_fixture_fails_cleanly():
+    from types import SimpleNamespace
+
+    from tamp.planner import execute_plan
+    from tamp.predicates import GroundAtom
+    from tamp.search.graph import Step
+    from tamp.skills.registry import get_skill
+    from tamp.world.sim import World
+
+    rec, spec = _scene()
+    world = World(spec)
+    try:
+        fixture = int(np.nonzero(~world.movable)[0][0])
+        pick = get_skill("pick_place")
+        lo, hi = pick.bounds()
+        step = Step("pick_place", fixture, (lo + hi) / 2, np.ones(1))
+        out = SimpleNamespace(result=SimpleNamespace(steps=[step], solved=True), goal=[GroundAtom("movable", (world.names[fixture],))])
+        before = world.snapshot()
+        res = execute_plan(world, out, {"pick_place": pick})
+        assert res["success"] is False and "is a fixture" in res["execution_failures"][0]["reason"]
+        np.testing.assert_allclose(world.snapshot(), before, atol=1e-6)  # nothing was moved
+    finally:
+        world.close()

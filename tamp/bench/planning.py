@@ -41,8 +41,9 @@ COMPARE_ROWS = ("erdt", "ergnn", "erdt-mlp-dyn")
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=70000, help="base seed of the trials (test seeds)")
     p.add_argument("--samples", type=int, default=200, help="CEM samples per (skill, object) pair and iteration")
-    p.add_argument("--compare", type=Path, default=Path("runs/bench/f1"),
-                   help="output folder of `tamp bench f1` whose erdt, ergnn and erdt-mlp-dyn runs are compared (skipped if absent)")
+    p.add_argument("--compare", nargs="+", default=["runs/bench/f1"], metavar="DIR | NAME=CHECKPOINT",
+                   help="models to compare: the output folder of `tamp bench f1` (its erdt, ergnn and erdt-mlp-dyn runs), "
+                        "or NAME=CHECKPOINT pairs; skipped when absent")
     p.add_argument("--sections", nargs="+", default=["steps", "objects", "literals", "prune", "reach", "models"],
                    choices=["steps", "objects", "literals", "prune", "reach", "models"])
 
@@ -59,13 +60,14 @@ def _sweep(planner, domain: str, steps: int, seed: int, n: int, config_kw: dict[
 
     robot = trial_kw.pop("robot", False)
     reach = trial_kw.pop("reach", True)
+    typed = trial_kw.pop("typed", True)
     samples = config_kw.pop("samples", 200)
     out = []
     for t in trials(domain, steps, seed, **trial_kw):
         if len(out) >= n:
             break
         cfg = PlanConfig(seed=t.index, timeout=30.0, max_depth=max(3, steps), cem=CEMConfig(samples=samples), **config_kw)
-        r = run_trial(t, planner, cfg, robot=robot, reach=reach)
+        r = run_trial(t, planner, cfg, robot=robot, reach=reach, typed=typed)
         if "skipped" in r:
             continue
         out.append(r)
@@ -138,7 +140,7 @@ def run(args: argparse.Namespace) -> Path:
         rows = []
         for d in m["domains"]:
             for prune in (True, False):
-                sm = _summary(_sweep(planners[d], d, 1, args.seed + 7000, m["prune"], {**base, "prune": prune}))
+                sm = _summary(_sweep(planners[d], d, 1, args.seed + 7000, m["prune"], {**base, "prune": prune}, typed=False))
                 rows.append({"domain": d, "prune": prune, **sm})
         results["pruning"] = rows
         labels = [f"{r['domain']}\n{'pruned' if r['prune'] else 'kept'}" for r in rows]
@@ -147,7 +149,8 @@ def run(args: argparse.Namespace) -> Path:
             ax[3].text(k, 0.03, f"{r['median_time_s']:.2f} s", ha="center", fontsize=7, color="white")
         ax[3].set_xticks(range(len(rows)), labels, fontsize=8)
         ax[3].set(ylabel="success", title="immobile pruning (1 step; median s)")
-        rep.add("Pruning segments predicted immobile (1-step goals)", md_table(
+        rep.add("Pruning segments predicted immobile (1-step goals; problems leave every object untyped, so only the movable "
+                "head tells fixtures from objects)", md_table(
             ["domain", "pruning", "trials", "success", "median planning s"],
             [[r["domain"], "on" if r["prune"] else "off", r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))
 
@@ -173,11 +176,26 @@ def run(args: argparse.Namespace) -> Path:
     if "models" in args.sections:
         from tamp.training.checkpoint import load_checkpoint as load
 
-        runs = {r: args.compare / "runs" / r / "best" for r in COMPARE_ROWS}
-        missing = [r for r, p in runs.items() if not (p / "config.json").exists()]
+        if all("=" in c for c in args.compare):
+            runs = {c.split("=", 1)[0]: c.split("=", 1)[1] for c in args.compare}
+            where = ", ".join(f"{k}: `{v}`" for k, v in runs.items())
+        elif len(args.compare) == 1:
+            runs = {r: str(Path(args.compare[0]) / "runs" / r / "best") for r in COMPARE_ROWS}
+            where = f"trained with the f1 benchmark's recipe in `{args.compare[0]}`"
+        else:
+            raise ValueError(f"--compare {' '.join(args.compare)}: give one f1 output folder or NAME=CHECKPOINT pairs")
+        from tamp.training.checkpoint import CheckpointError, resolve_checkpoint
+
+        missing = []
+        for r, path in runs.items():
+            try:
+                if not (resolve_checkpoint(path) / "config.json").exists():
+                    missing.append(r)
+            except CheckpointError:
+                missing.append(r)
         if missing:
-            rep.add("Model against model", f"Not run: `{args.compare}` lacks trained runs for {', '.join(missing)} "
-                                           f"(run `tamp bench f1` first, or pass `--compare DIR`).")
+            rep.add("Model against model", f"Not run: no checkpoint for {', '.join(missing)} ({where}); run `tamp bench f1` first, "
+                                           f"or pass `--compare NAME=CHECKPOINT ...`.")
             ax[5].text(0.5, 0.5, "model vs model: not run", ha="center", transform=ax[5].transAxes)
         else:
             rows = []
@@ -191,10 +209,10 @@ def run(args: argparse.Namespace) -> Path:
             for k, s in enumerate((1, 2)):
                 rr = [r for r in rows if r["steps"] == s]
                 ax[5].bar(np.arange(len(rr)) + 0.4 * k - 0.2, [r["success"] for r in rr], 0.4, label=f"{s} step{'s' if s > 1 else ''}")
-            ax[5].set_xticks(range(len(COMPARE_ROWS)), COMPARE_ROWS, fontsize=8)
+            ax[5].set_xticks(range(len(runs)), list(runs), fontsize=8)
             ax[5].set(ylabel="success", title="model vs model (table)")
             ax[5].legend(fontsize=8)
-            rep.add(f"Model against model (table, fast executors; models trained with the f1 benchmark's recipe in `{args.compare}`)", md_table(
+            rep.add(f"Model against model (table, fast executors; {where})", md_table(
                 ["model", "goal from k random steps", "trials", "success", "median planning s"],
                 [[r["model"], r["steps"], r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))
     rep.data.update(results)

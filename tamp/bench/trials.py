@@ -107,31 +107,33 @@ def _domain(name: str):
     return read_domain(DOMAINS_DIR / name / "domain.pddl")
 
 
-def problem_for(trial: Trial):
+def problem_for(trial: Trial, typed: bool = True):
+    """The trial as a problem; ``typed=False`` leaves every object an untyped ``segment`` (pruning then decides)."""
     from tamp.problem import Literal, Problem
 
     dom = _domain(trial.domain)
-    objects = {n: ("movable" if m else "fixture") for n, m in zip(trial.record.names, trial.record.movable)}
+    objects = {n: (("movable" if m else "fixture") if typed else "segment") for n, m in zip(trial.record.names, trial.record.movable)}
     return Problem(trial.name, Path(f"<trial {trial.domain} steps={trial.steps} episode={trial.episode}>"), dom, objects,
                    [Literal(a, 0) for a in trial.goal])
 
 
 def run_trial(trial: Trial, planner, config, robot: bool = False, reach: bool = True, max_replans: int = 2,
-              physics: bool = False, log_fn=None) -> dict[str, Any]:
+              physics: bool = False, typed: bool = True, log_fn=None) -> dict[str, Any]:
     """Plan the trial's goal from its untouched scene, execute, judge by ground truth.
 
     ``config`` is a ``tamp.planner.PlanConfig``. ``robot``: the Panda executes,
     closed loop (a trial whose goal involves an object outside the documented
     workspace returns ``{"skipped": "outside workspace"}``); otherwise the fast
     executors. ``physics``: plan with the physics-in-the-loop rollout
-    (``tamp.search.physics``) in a planning copy of the scene.
+    (``tamp.search.physics``) in a planning copy of the scene. ``typed=False``:
+    the problem does not say which objects are fixtures (see ``problem_for``).
     """
     from tamp.observation import perceive
     from tamp.planner import execute_plan, execute_with_robot
     from tamp.world.sim import World
     from tamp.world.spec import SceneSpec
 
-    prob = problem_for(trial)
+    prob = problem_for(trial, typed)
     spec = SceneSpec.from_dict(trial.record.scene)
     world = World(spec)
     closers = [world]
