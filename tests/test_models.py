@@ -106,30 +106,3 @@ def test_decoding_selected_pairs_matches_full(name):
         pairs = torch.tensor([[1, 0], [3, 2], [0, 3]])
         some = m.relation_logits(lat, pairs)
     assert torch.allclose(some, full[:, pairs[:, 0], pairs[:, 1]], atol=1e-5)
-
-
-def test_oriented_extent_recovers_a_rotated_rectangle():
-    import math
-
-    from tamp.models.common import oriented_extent
-
-    g = torch.Generator().manual_seed(1)
-    local = (torch.rand(1, 400, 2, generator=g) - 0.5) * torch.tensor([0.8, 0.3])  # 0.8 x 0.3 m rectangle
-    for yaw in (0.0, 0.4, -1.2, 2.5):
-        c, s = math.cos(yaw), math.sin(yaw)
-        xy = local @ torch.tensor([[c, s], [-s, c]])  # rotated by yaw
-        pts = torch.cat([xy + torch.tensor([1.0, -2.0]), torch.full((1, 400, 1), 0.7)], -1)
-        f = oriented_extent(pts)[0]
-        assert abs(float(f[1] - f[0]) - 0.8) < 0.02 and abs(float(f[3] - f[2]) - 0.3) < 0.02  # extents along the principal axes
-        assert abs(float(f[4]) - math.cos(2 * yaw)) < 0.06 and abs(float(f[5]) - math.sin(2 * yaw)) < 0.06  # heading, sign-free
-
-
-def test_oriented_box_option_builds_and_old_configs_load_without_it():
-    from tamp.models import config_from_dict
-
-    m = small("erdt", oriented_box=True)
-    pts, mask, ids = scene()
-    assert m.relation_logits(m.encode(pts, mask, ids)).shape == (2, 4, 4, 8)
-    d = small("erdt").config.to_dict()
-    d.pop("oriented_box")  # a checkpoint written before the option
-    assert config_from_dict(d).oriented_box is False

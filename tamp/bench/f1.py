@@ -103,7 +103,9 @@ Training data `{train_dir}`: {tm['totals']['episodes']} episodes, {tm['totals'][
 Test data `{test_dir}` (generated with a seed never used for training, `--no-carry`): {results[0]['test_transitions'] if results else 0} transitions.
 Every row: {epochs} epochs, batch {recipe['batch_size']}, Adam lr {recipe['lr']} ({recipe['lr_schedule']}), seed {recipe['seed']},
 validation split {recipe['val_fraction']} of episodes; the checkpoint with the best validation score is evaluated.
-The shipped `erdt-table` used 6,000 transitions and 30 epochs (its model card); this recipe is smaller so that all rows train in one run.""")
+The shipped `erdt-table` used 6,000 transitions and 30 epochs (its model card); this recipe is smaller so that all rows train in one run.
+Training wall time of all rows: {sum(r['train_time_s'] for r in results) / 60:.0f} min (each run's own record; runs finished earlier are
+reused, not retrained, so this command's run time can be shorter).""")
     rows = []
     for r in results:
         pp, pd, pe, note = PAPER[r["row"]]

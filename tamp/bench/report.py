@@ -117,9 +117,12 @@ NOTES = {
 prediction F1 0.90-0.92), so every row here stops well before convergence and the order mostly shows how fast each row
 learns: the latent consistency loss, for one, slows detection early (compare `erdt` and `erdt-no-latent`). At the shipped
 budget `erdt`, `ergnn` and `erdt-mlp-dyn` end within 0.002 of each other (`checkpoints/erdt-table/MODEL_CARD.md`). A longer
-recipe (`--epochs`) is the way to a converged comparison.""",
+recipe (`--epochs`) is the way to a converged comparison. Some rows' training times include time shared with
+other runs on the same two cores.""",
     "planning": """Goals come from random skill sequences in seeded test scenes, so every goal is achievable; success is read from
-the simulator's ground truth after execution, never from the model.""",
+the simulator's ground truth after execution, never from the model. The model-against-model rows use checkpoints
+trained with the shipped `erdt-table`'s data and recipe; `checkpoints/erdt-table/MODEL_CARD.md` has the commands
+(`tamp train ... --model ergnn` and `--model erdt-mlp-dyn` into `runs/ergnn-table` and `runs/mlpdyn-table`).""",
     "generalisation": """Each variation changes one thing against the training distribution and uses the shipped checkpoints
 unchanged. The shelf model was trained on two-board shelves only; four and six boards add fixtures and lower the headroom.""",
     "speed": """The physics planner is privileged (it simulates the true scene) and still fails some plans at execution: it
@@ -148,9 +151,8 @@ def collect(root: str | Path = "runs/bench", docs: str | Path = "docs") -> Path:
         if json.loads(js.read_text()).get("quick"):
             raise ValueError(f"{js}: a --quick report; docs/results.md takes full-mode results only")
         text = md.read_text().replace(f"- plot: `{name}.png`", f"- plot: ![{name}](results/{name}.svg)")
-        lines = text.splitlines()
-        lines[0] = "#" + lines[0]  # "# Title" -> "## Title"
-        parts.append("\n".join(ln.replace("## ", "### ", 1) if ln.startswith("## ") else ln for ln in lines).rstrip()
+        lines = [("#" + ln) if ln.startswith("#") else ln for ln in text.splitlines()]  # one level down: "# Title" -> "## Title"
+        parts.append("\n".join(lines).rstrip()
                      + f"\n\n### Reading it\n\n{NOTES[name]}")
         atomic_write_bytes(docs / "results" / f"{name}.svg", svg.read_bytes())
     out = docs / "results.md"

@@ -84,15 +84,13 @@ class PointEncoder(nn.Module):
     K/2/16/64/0.2 -> all/128/0.4, the layout of the authors' release.
     """
 
-    def __init__(self, out_ch: int = 128, k: int = 128, box_features: bool = True, oriented_box: bool = False) -> None:
+    def __init__(self, out_ch: int = 128, k: int = 128, box_features: bool = True) -> None:
         super().__init__()
         self.sa1 = PointConvSA(k, 8, 3, 32, 0.1)
         self.sa2 = PointConvSA(max(k // 2, 8), 16, 32, 64, 0.2)
         self.sa3 = PointConvSA(None, 0, 64, out_ch, 0.4)
-        # Our addition: the observed points' centroid and extent, which the relation rules are made of
-        # (and, with oriented_box, the extent along the footprint's principal axes and their heading).
-        self.oriented_box = oriented_box and box_features
-        self.box_mlp = mlp([15 if self.oriented_box else 9, out_ch, out_ch]) if box_features else None
+        # Our addition: the observed points' centroid and extent, which the relation rules are made of.
+        self.box_mlp = mlp([9, out_ch, out_ch]) if box_features else None
         self.out_ch = out_ch
 
     def forward(self, points: Tensor, mask: Tensor) -> Tensor:
@@ -105,29 +103,10 @@ class PointEncoder(nn.Module):
         f = f[:, 0]  # (M, out)
         if self.box_mlp is not None:
             stats = torch.cat([valid.mean(1), valid.amin(1), valid.amax(1)], dim=-1)  # (M, 9)
-            if self.oriented_box:
-                stats = torch.cat([stats, oriented_extent(valid)], dim=-1)  # (M, 15)
             f = f + self.box_mlp(stats)
         out = points.new_zeros(b, n, self.out_ch)
         out[mask] = f
         return out
-
-
-def oriented_extent(points: Tensor) -> Tensor:
-    """(M, K, 3) -> (M, 6): the xy footprint's extent along its principal axes and the axes' heading.
-
-    With the centred xy points' covariance [[a, b], [b, d]], the major axis is at
-    ``t = atan2(2b, a - d) / 2``; the features are min and max of the points
-    projected on u = (cos t, sin t) and on v = (-sin t, cos t) (m), then
-    (cos 2t, sin 2t), which do not depend on the axis' sign.
-    """
-    xy = points[..., :2] - points[..., :2].mean(1, keepdim=True)  # (M, K, 2)
-    a, b, d = (xy[..., 0] ** 2).mean(1), (xy[..., 0] * xy[..., 1]).mean(1), (xy[..., 1] ** 2).mean(1)  # (M,)
-    t = 0.5 * torch.atan2(2 * b, a - d)  # (M,)
-    u = torch.stack([torch.cos(t), torch.sin(t)], -1)  # (M, 2)
-    v = torch.stack([-u[:, 1], u[:, 0]], -1)  # (M, 2)
-    pu, pv = (xy * u[:, None]).sum(-1), (xy * v[:, None]).sum(-1)  # (M, K) each
-    return torch.stack([pu.amin(1), pu.amax(1), pv.amin(1), pv.amax(1), torch.cos(2 * t), torch.sin(2 * t)], -1)  # (M, 6)
 
 
 @dataclass
@@ -142,7 +121,6 @@ class ModelConfig:
     movable_head: bool = True
     pose_head: bool = False
     box_features: bool = True  # add centroid/min/max of the observed points to E_p (off: the paper's E_p)
-    oriented_box: bool = False  # with box_features: also the footprint's principal-axis extents and heading
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)

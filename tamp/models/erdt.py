@@ -54,7 +54,7 @@ class ERDTransformer(LatentModel):
         d = c.width
         if c.dynamics not in ("transformer", "mlp"):
             raise ValueError(f"dynamics {c.dynamics!r} not 'transformer' or 'mlp'")
-        self.point_encoder = PointEncoder(c.point_feature, c.points, c.box_features, c.oriented_box)
+        self.point_encoder = PointEncoder(c.point_feature, c.points, c.box_features)
         self.id_embedding = nn.Embedding(c.max_segments, c.id_dim)
         self.encoder = _encoder(d, c.heads, c.ffn, c.encoder_layers, c.dropout)
         self.action_mlp = nn.ModuleDict({s: mlp([e, c.point_feature, c.point_feature]) for s, e in c.skills.items()})

@@ -53,7 +53,7 @@ class RelationalGNN(LatentModel):
     def __init__(self, config: GNNConfig) -> None:
         super().__init__()
         self.config = c = config
-        self.point_encoder = PointEncoder(c.point_feature, c.points, c.box_features, c.oriented_box)
+        self.point_encoder = PointEncoder(c.point_feature, c.points, c.box_features)
         self.encoder = GraphRound(c.point_feature, 0, c.node_dim, c.edge_dim, c.hidden)
         self.action_mlp = nn.ModuleDict({s: mlp([e, 128, c.action_dim]) for s, e in c.skills.items()})
         self.node_dyn = nn.ModuleDict({s: mlp([c.node_dim + c.action_dim + 1, c.hidden, c.hidden, c.node_dim]) for s in c.skills})

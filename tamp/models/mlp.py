@@ -26,7 +26,7 @@ class PairwiseMLP(LatentModel):
     def __init__(self, config: PairMLPConfig) -> None:
         super().__init__()
         self.config = c = config
-        self.point_encoder = PointEncoder(c.point_feature, c.points, c.box_features, c.oriented_box)
+        self.point_encoder = PointEncoder(c.point_feature, c.points, c.box_features)
         self.pair_fn = mlp([2 * c.point_feature, c.hidden, c.pair_dim], final_act=True)
         self.action_mlp = nn.ModuleDict({s: mlp([e, 128, c.action_dim]) for s, e in c.skills.items()})
         self.pair_dyn = nn.ModuleDict({s: mlp([c.pair_dim + c.action_dim + 2, c.hidden, c.pair_dim]) for s in c.skills})
