@@ -430,7 +430,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     for r in results:
         t.add_column(f"{r['checkpoint']}\n({r['model']})", justify="right")
     fmt = lambda v: "n/a" if v is None else f"{v:.3f}"  # noqa: E731
-    for key, label in (("prediction_f1", "prediction F1"), ("detection_f1", "detection F1"), ("env_f1", "env detection F1"),
+    for key, label in (("prediction_f1", "prediction F1"), ("detection_f1", "detection F1"),
+                       ("detection_f1_observed", "detection F1 (observed segments)"), ("env_f1", "env detection F1"),
                        ("prediction_f1_macro", "prediction F1 (macro)"), ("detection_f1_macro", "detection F1 (macro)")):
         t.add_row(label, *[fmt(r[key]) for r in results])
     for rel in results[0]["per_relation"]:

@@ -43,8 +43,20 @@ def test_train_then_eval_end_to_end(tiny_table, tmp_path):
     assert 0.0 <= metrics["prediction_f1"] <= 1.0 and set(metrics["per_relation"]) >= {"left", "boundary"}
     model, meta = load_checkpoint(out / "last")
     assert meta["data"][0]["seed"] == 21 and meta["model"]["model"] == "erdt" and meta["epoch"] == 3
-    again = evaluate(model, load_sequences([tiny_table]))
-    assert set(again) >= {"prediction_f1", "detection_f1", "env_f1", "per_relation"}
+    data = load_sequences([tiny_table])
+    again = evaluate(model, data)
+    assert set(again) >= {"prediction_f1", "detection_f1", "env_f1", "per_relation", "detection_f1_observed"}
+    seen = (data.points.abs().sum((-1, -2)) > 0) | ~data.mask[:, None]  # (S, T+1, N)
+    if bool(seen.all()):  # every segment observed: both detection scores agree
+        assert again["observed_pair_fraction"] == 1.0 and again["detection_f1_observed"] == pytest.approx(again["detection_f1"])
+    # a segment the camera saw nothing of in one observation drops out of the observed score
+    n = int(data.mask[0].sum())
+    data.points[0, 0, 1] = 0.0
+    blind = evaluate(model, data)
+    total = sum(int(data.mask[s].sum()) * (int(data.mask[s].sum()) - 1) * data.points.shape[1] for s in range(len(data)))
+    missing = int((~((data.points.abs().sum((-1, -2)) > 0) | ~data.mask[:, None])).sum())
+    assert missing >= 1 and blind["observed_pair_fraction"] < 1.0
+    assert blind["observed_pair_fraction"] <= 1.0 - 2 * (n - 1) / total + 1e-9  # both ordered pairs of that segment left out
 
 
 def test_training_is_deterministic_and_resumes(tiny_table, tmp_path):

@@ -182,6 +182,8 @@ def evaluate(model: LatentModel, data: SequenceData, batch_size: int = 32, devic
     device = torch.device(device)
     pred = F1Accumulator(data.relation_names)
     det = F1Accumulator(data.relation_names)
+    det_seen = F1Accumulator(data.relation_names)  # only segments with points in that observation
+    pairs_all = pairs_seen = 0
     env = [0, 0, 0]
     has_env = True
     for start in range(0, len(data), batch_size):
@@ -191,7 +193,12 @@ def evaluate(model: LatentModel, data: SequenceData, batch_size: int = 32, devic
         ids = torch.arange(n, device=device).expand(b * t1, n)
         lat = model.encode(pts, mask, ids)
         rel = batch["relations"].reshape(b * t1, n, n, -1)
-        det.add(model.relation_logits(lat).cpu(), rel.cpu(), pair_mask(mask).cpu())
+        rl = model.relation_logits(lat).cpu()
+        det.add(rl, rel.cpu(), pair_mask(mask).cpu())
+        seen = mask & (pts.abs().sum((-1, -2)) > 0)  # (B*T1, N): a segment the camera saw nothing of has all-zero points
+        det_seen.add(rl, rel.cpu(), pair_mask(seen).cpu())
+        pairs_all += int(pair_mask(mask).sum())
+        pairs_seen += int(pair_mask(seen).sum())
         mv = model.movable_logits(lat)
         if mv is None:
             has_env = False
@@ -208,7 +215,8 @@ def evaluate(model: LatentModel, data: SequenceData, batch_size: int = 32, devic
         pred.add(model.relation_logits(nxt).cpu(), rel[sb * t1 + ss + 1].cpu(), pair_mask(batch["mask"][sb]).cpu())
     pp, dd = pred.per_relation(), det.per_relation()
     return {
-        "prediction_f1": pred.micro(), "detection_f1": det.micro(),
+        "prediction_f1": pred.micro(), "detection_f1": det.micro(), "detection_f1_observed": det_seen.micro(),
+        "observed_pair_fraction": pairs_seen / max(pairs_all, 1),
         "prediction_f1_macro": pred.macro(), "detection_f1_macro": det.macro(),
         "env_f1": f1(*env) if has_env else None,
         "per_relation": {r: {"prediction": pp[r], "detection": dd[r]} for r in data.relation_names},
