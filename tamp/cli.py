@@ -259,7 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
     for name, doc in BENCHMARKS.items():
         bp = bsub.add_parser(name, help=doc)
         bp.add_argument("--quick", action="store_true", help="small counts, a few minutes (a smoke test, not a result)")
-        bp.add_argument("--out", type=Path, default=None, help=f"output folder (default: runs/bench/{name})")
+        bp.add_argument("--out", type=Path, default=None, help=f"output folder (default: runs/bench/{name}, or runs/bench/{name}-quick)")
         module(name).add_arguments(bp)
         bp.set_defaults(func=cmd_bench)
 
@@ -711,8 +711,8 @@ def cmd_ground(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from tamp.bench import module
 
-    if args.out is None:
-        args.out = Path("runs") / "bench" / args.bench_command
+    if args.out is None:  # quick runs never land on (or reuse) a full-mode report
+        args.out = Path("runs") / "bench" / (args.bench_command + ("-quick" if args.quick else ""))
     md = module(args.bench_command).run(args)
     print(f"wrote {md} and {md.with_suffix('.png')}")
     return 0

@@ -59,9 +59,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=2, help="data-generation workers")
 
 
-def _trained(run: Path, epochs: int) -> bool:
+def _trained(run: Path, cfg) -> bool:
+    """True when ``run`` already holds ``cfg`` trained to its last epoch; a run of other settings is an error."""
+    saved = run / "train_config.json"
+    if saved.exists():
+        from tamp.training.train import TrainConfig
+
+        old = TrainConfig(**json.loads(saved.read_text()))
+        if old.comparable() != cfg.comparable():
+            diff = sorted(k for k, v in old.comparable().items() if cfg.comparable()[k] != v)
+            raise ValueError(f"{run}: holds a run with other settings ({', '.join(diff)}); use another --out")
     state = run / "last" / "train_state.json"
-    return state.exists() and json.loads(state.read_text()).get("next_epoch", 0) > epochs
+    return state.exists() and json.loads(state.read_text()).get("next_epoch", 0) > cfg.epochs
 
 
 def run(args: argparse.Namespace) -> Path:
@@ -84,7 +93,7 @@ def run(args: argparse.Namespace) -> Path:
         cfg = TrainConfig(data=[str(train_dir)], model=model_name, epochs=epochs, **recipe, **extra)
         run_dir = out / "runs" / row
         t0 = time.perf_counter()
-        if not _trained(run_dir, epochs):
+        if not _trained(run_dir, cfg):
             say(f"f1: training {row} ({epochs} epochs) into {run_dir}")
             train(cfg, run_dir, resume=(run_dir / "train_config.json").exists())
         state = json.loads((run_dir / "last" / "train_state.json").read_text())
