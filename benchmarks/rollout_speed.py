@@ -9,11 +9,10 @@ one call (dynamics, then the relation decoder), median of ``--repeats`` runs.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import torch
 
+from tamp.bench.speed import rollout_times
 from tamp.models import build_model, model_config
 from tamp.training.checkpoint import load_checkpoint
 
@@ -33,32 +32,10 @@ def main() -> None:
         model, _ = load_checkpoint(args.checkpoint)
     else:
         model = build_model(model_config(args.model, skills={"push": 5, "pick_place": 5})).eval()
-    n, b = args.segments, args.batch
-    skills = list(model.config.skills)
-    width = max(model.config.skills.values())
-    with torch.inference_mode():
-        pts = torch.randn(1, n, model.config.points, 3) * 0.03 + torch.randn(1, n, 1, 3) * 0.3
-        lat = model.encode(pts, torch.ones(1, n, dtype=torch.bool), torch.arange(n)[None])
-        big = {k: v.expand(b, *v.shape[1:]).contiguous() for k, v in lat.items()}
-        skill = torch.arange(b) % len(skills)
-        target = torch.arange(b) % n
-        action = torch.rand(b, width) * 2 - 1
-        goal_pairs = torch.tensor([[1, 0], [2, 0], [1, 2]])  # a 3-literal goal's pairs
-        times = {"dynamics": [], "+ goal pairs": [], "+ all pairs": []}
-        for _ in range(args.repeats + 3):
-            t0 = time.perf_counter()
-            nxt = model.step(big, skill, target, action)
-            t1 = time.perf_counter()
-            model.relation_logits(nxt, goal_pairs)
-            t2 = time.perf_counter()
-            model.relation_logits(nxt)
-            t3 = time.perf_counter()
-            times["dynamics"].append(t1 - t0)
-            times["+ goal pairs"].append(t2 - t0)
-            times["+ all pairs"].append(t1 - t0 + t3 - t2)
-    print(f"{model.config.model}: {b} one-step rollouts of a {n}-segment scene, {torch.get_num_threads()} threads")
+    times = rollout_times(model, args.segments, args.batch, args.repeats)
+    print(f"{model.config.model}: {args.batch} one-step rollouts of a {args.segments}-segment scene, {torch.get_num_threads()} threads")
     for k, v in times.items():
-        print(f"  {k:20s} median {1000 * statistics.median(v[3:]):7.1f} ms")
+        print(f"  {k:20s} median {1000 * v:7.1f} ms")
 
 
 if __name__ == "__main__":

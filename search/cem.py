@@ -100,6 +100,7 @@ class LatentRollout:
     def __init__(self, model: LatentModel, grounding: Grounding, frame: tuple[np.ndarray, np.ndarray], batched: bool = True) -> None:
         self.model, self.grounding, self.frame, self.batched = model, grounding, frame, batched
         self.dynamics_calls = 0
+        self._base: tuple[Latent, Latent] | None = None  # (state, state repeated M times) of the latest batched rollout
 
     def compile(self, atoms: list) -> CompiledGoal:
         return self.grounding.compile(atoms)
@@ -124,8 +125,9 @@ class LatentRollout:
         target = torch.tensor(np.repeat([t for _, t in pairs], n), dtype=torch.long)  # (M,)
         act = torch.from_numpy(action)
         if self.batched:
-            base = latent_index(state, torch.zeros(len(pairs) * n, dtype=torch.long))  # (M, ...)
-            nxt = self.model.step(base, skill_idx, target, act)  # one batched rollout of all candidates
+            if self._base is None or self._base[0] is not state or next(iter(self._base[1].values())).shape[0] != len(target):  # CEM's iterations share it
+                self._base = (state, latent_index(state, torch.zeros(len(target), dtype=torch.long)))  # (M, ...)
+            nxt = self.model.step(self._base[1], skill_idx, target, act)  # one batched rollout of all candidates
             self.dynamics_calls += 1
             return nxt, self.grounding.probabilities(nxt, goal)
         outs = []

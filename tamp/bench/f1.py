@@ -83,6 +83,11 @@ def run(args: argparse.Namespace) -> Path:
     epochs = args.epochs or epochs
     out = Path(args.out)
     rep = Report(out, "f1", "Relation F1 of every model row (table domain, one recipe)", args.quick)
+    from tamp.data.generate import load_manifest
+
+    for given in (args.train, args.test):  # a wrong path fails before anything is generated or trained
+        if given is not None:
+            load_manifest(Path(given))
     train_dir = args.train or ensure_dataset(out / "data" / "train", n_train, 100, workers=args.workers, domain="table", steps=3)
     test_dir = args.test or ensure_dataset(out / "data" / "test", n_test, 9100, workers=args.workers, domain="table", steps=3,
                                            carry_out_of_view=False)

@@ -48,6 +48,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    choices=["steps", "objects", "literals", "prune", "reach", "models"])
 
 
+def _compare_runs(compare: list[str]) -> tuple[dict[str, str], str]:
+    """``--compare`` as {row: checkpoint} and a phrase saying where they come from."""
+    if all("=" in c for c in compare):
+        runs = {c.split("=", 1)[0]: c.split("=", 1)[1] for c in compare}
+        return runs, ", ".join(f"{k}: `{v}`" for k, v in runs.items())
+    if len(compare) == 1:
+        return {r: str(Path(compare[0]) / "runs" / r / "best") for r in COMPARE_ROWS}, \
+            f"trained with the f1 benchmark's recipe in `{compare[0]}`"
+    raise ValueError(f"--compare {' '.join(compare)}: give one f1 output folder or NAME=CHECKPOINT pairs")
+
+
 def _median(v: list[float]) -> float:
     return float(statistics.median(v)) if v else float("nan")
 
@@ -87,6 +98,7 @@ def run(args: argparse.Namespace) -> Path:
 
     m = MODES["quick" if args.quick else "full"]
     rep = Report(args.out, "planning", "Planning success, executed in simulation and judged by ground truth", args.quick)
+    compare = _compare_runs(args.compare)  # bad --compare fails before any work
     planners = {d: Planner(load_checkpoint(f"erdt-{d}")[0]) for d in m["domains"]}
     base = {"samples": args.samples}
     results: dict[str, Any] = {}
@@ -174,17 +186,9 @@ def run(args: argparse.Namespace) -> Path:
         ax[4].set(ylabel="success", title="arm, closed loop (1 step)")
 
     if "models" in args.sections:
-        from tamp.training.checkpoint import load_checkpoint as load
-
-        if all("=" in c for c in args.compare):
-            runs = {c.split("=", 1)[0]: c.split("=", 1)[1] for c in args.compare}
-            where = ", ".join(f"{k}: `{v}`" for k, v in runs.items())
-        elif len(args.compare) == 1:
-            runs = {r: str(Path(args.compare[0]) / "runs" / r / "best") for r in COMPARE_ROWS}
-            where = f"trained with the f1 benchmark's recipe in `{args.compare[0]}`"
-        else:
-            raise ValueError(f"--compare {' '.join(args.compare)}: give one f1 output folder or NAME=CHECKPOINT pairs")
         from tamp.training.checkpoint import CheckpointError, resolve_checkpoint
+
+        runs, where = compare
 
         missing = []
         for r, path in runs.items():
@@ -200,7 +204,7 @@ def run(args: argparse.Namespace) -> Path:
         else:
             rows = []
             for r, path in runs.items():
-                pl = Planner(load(path)[0])
+                pl = Planner(load_checkpoint(path)[0])
                 for s in (1, 2):
                     sm = _summary(_sweep(pl, "table", s, args.seed + 9000, m["compare"], dict(base)))
                     rows.append({"model": r, "steps": s, **sm})

@@ -62,7 +62,6 @@ class Report:
         self.t0 = time.perf_counter()
         self.command = "tamp bench " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if len(sys.argv) > 1 and sys.argv[1] == "bench" \
             else " ".join(shlex.quote(a) for a in sys.argv)
-        self.out.mkdir(parents=True, exist_ok=True)
 
     def add(self, heading: str, text: str) -> None:
         self.sections.append(f"## {heading}\n\n{text.strip()}\n")
@@ -74,6 +73,7 @@ class Report:
         return "\n".join(head) + "\n" + "\n".join(self.sections)
 
     def save(self, fig=None) -> Path:
+        self.out.mkdir(parents=True, exist_ok=True)  # only now: a run that fails early leaves no empty folder
         md = self.out / f"{self.name}.md"
         atomic_write_bytes(md, self.markdown().encode())
         atomic_write_json(self.out / f"{self.name}.json", {"command": self.command, "quick": self.quick, "hardware": hardware(), **self.data})

@@ -173,27 +173,40 @@ iteration on all candidates, or once per candidate.
     return rep.save(fig)
 
 
-def _throughput(model, m: dict[str, Any]) -> dict[str, Any]:
+def rollout_times(model, segments: int = 6, batch: int = 1024, repeats: int = 10) -> dict[str, float]:
+    """Median seconds of ``batch`` one-step rollouts of one ``segments``-segment scene (3 warm-up runs first):
+    the dynamics alone, plus decoding a 3-literal goal's pairs, plus decoding every pair."""
     import torch
 
-    from tamp.data.episode import GenerationConfig
-    from tamp.data.generate import generate
-    from tamp.training.train import TrainConfig, train
-
-    n, b = 6, 1024
+    n, b = segments, batch
     width = max(model.config.skills.values())
-    times = []
+    times: dict[str, list[float]] = {"dynamics": [], "+ goal pairs": [], "+ all pairs": []}
     with torch.inference_mode():
         pts = torch.randn(1, n, model.config.points, 3) * 0.03 + torch.randn(1, n, 1, 3) * 0.3
         lat = model.encode(pts, torch.ones(1, n, dtype=torch.bool), torch.arange(n)[None])
         big = {k: v.expand(b, *v.shape[1:]).contiguous() for k, v in lat.items()}
         skill, target, action = torch.arange(b) % len(model.config.skills), torch.arange(b) % n, torch.rand(b, width) * 2 - 1
-        goal_pairs = torch.tensor([[1, 0], [2, 0], [1, 2]])
-        for _ in range(13):
+        goal_pairs = torch.tensor([[1, 0], [2, 0], [1, 2]])  # a 3-literal goal's pairs
+        for _ in range(repeats + 3):
             t0 = time.perf_counter()
-            model.relation_logits(model.step(big, skill, target, action), goal_pairs)
-            times.append(time.perf_counter() - t0)
-    out: dict[str, Any] = {"rollout_ms": 1000 * statistics.median(times[3:]), "gen_tps": {}}
+            nxt = model.step(big, skill, target, action)
+            t1 = time.perf_counter()
+            model.relation_logits(nxt, goal_pairs)
+            t2 = time.perf_counter()
+            model.relation_logits(nxt)
+            t3 = time.perf_counter()
+            times["dynamics"].append(t1 - t0)
+            times["+ goal pairs"].append(t2 - t0)
+            times["+ all pairs"].append(t1 - t0 + t3 - t2)
+    return {k: statistics.median(v[3:]) for k, v in times.items()}
+
+
+def _throughput(model, m: dict[str, Any]) -> dict[str, Any]:
+    from tamp.data.episode import GenerationConfig
+    from tamp.data.generate import generate
+    from tamp.training.train import TrainConfig, train
+
+    out: dict[str, Any] = {"rollout_ms": 1000 * rollout_times(model)["+ goal pairs"], "gen_tps": {}}
     with tempfile.TemporaryDirectory() as tmp:
         for w in (1, 2):
             t0 = time.perf_counter()
@@ -202,7 +215,6 @@ def _throughput(model, m: dict[str, Any]) -> dict[str, Any]:
             out["gen_tps"][w] = man["totals"]["transitions"] / (time.perf_counter() - t0)
         data = Path(tmp) / "g2"
         run = Path(tmp) / "run"
-        t0 = time.perf_counter()
         train(TrainConfig(data=[str(data)], model="erdt", epochs=1, batch_size=16, lr=1e-3, seed=0, val_fraction=0.0), run)
         rows = (run / "metrics.csv").read_text().splitlines()
         header, last = rows[0].split(","), rows[-1].split(",")
