@@ -2,7 +2,7 @@
 
     python benchmarks/planning.py [--domains table shelf] [--trials 20] [--steps 1 3] [--seed 70000]
                                   [--checkpoint NAME] [--samples 200] [--no-prune] [--json OUT]
-                                  [--robot [--no-reach] [--max-replans 2]]
+                                  [--robot [--no-reach] [--max-replans 2] [--arm-goals]]
 
 Trials are drawn so that every goal is achievable: a seeded scene of the
 domain's family (test seeds, never used for training) is run through ``steps``
@@ -20,6 +20,10 @@ planned with IK + OMPL before each step, verified after it, replanned on
 failure); trials whose goal involves an object outside the arm's documented
 workspace (``tamp.motion.placement``) are skipped and counted. ``--no-reach``
 plans without reachability (the ablation): execution then finds out.
+``--arm-goals`` draws the goals from random skills the arm itself can carry
+out (``tamp.bench.trials.ArmActionFilter``: each drawn action checked with IK +
+OMPL paths, redrawn when it fails), so that every goal is one the arm can
+achieve, not only the floating gripper.
 """
 
 from __future__ import annotations
@@ -51,6 +55,7 @@ def main() -> None:
     ap.add_argument("--robot", action="store_true", help="execute with the Panda, closed loop")
     ap.add_argument("--no-reach", action="store_true", help="with --robot: plan without reachability checks")
     ap.add_argument("--max-replans", type=int, default=2)
+    ap.add_argument("--arm-goals", action="store_true", help="with --robot: only goals the arm's own motions can achieve")
     ap.add_argument("--verbose", action="store_true", help="with --robot: print each executed step and replan")
     args = ap.parse_args()
     rows, results = [], []
@@ -60,7 +65,7 @@ def main() -> None:
         for steps in args.steps:
             done: list[dict] = []
             skipped = 0
-            for t in trials(domain, steps, args.seed, literals=args.literals, max_episodes=10 * args.trials):
+            for t in trials(domain, steps, args.seed, literals=args.literals, max_episodes=10 * args.trials, arm=args.arm_goals):
                 if len(done) >= args.trials:
                     break
                 pc = PlanConfig(seed=t.index, timeout=args.timeout, max_depth=max(3, steps), prune=not args.no_prune,

@@ -62,14 +62,18 @@ class Skill(ABC):
         return (np.array([q.low for q in self.params]), np.array([q.high for q in self.params]))
 
     def validate(self, theta: np.ndarray) -> np.ndarray:
-        """Check shape, finiteness and bounds; returns theta as float64 (P,)."""
+        """Check shape, finiteness and bounds; returns theta as float64 (P,), clipped to the bounds.
+
+        Values up to 1e-6 outside a bound pass (parameters stored as float32
+        round past their bounds by ~1e-8)."""
         theta = np.asarray(theta, dtype=np.float64)
         if theta.shape != (self.dim,):
             raise ValueError(f"skill {self.name}: expected {self.dim} parameters {[q.name for q in self.params]}, got shape {theta.shape}")
         for q, v in zip(self.params, theta):
-            if not np.isfinite(v) or v < q.low - 1e-9 or v > q.high + 1e-9:
+            if not np.isfinite(v) or v < q.low - 1e-6 or v > q.high + 1e-6:
                 raise ValueError(f"skill {self.name}: parameter {q.name}={v} outside [{q.low}, {q.high}] {q.unit}")
-        return theta
+        low, high = self.bounds()
+        return np.clip(theta, low, high)
 
     def check_target(self, world: World, target: int) -> None:
         """Raise ValueError unless ``target`` indexes a movable segment of ``world``."""

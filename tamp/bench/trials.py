@@ -81,23 +81,35 @@ def sample_goal(rec, rng: np.random.Generator, n_literals: int, fill: bool = Fal
 
 
 def trials(domain: str, steps: int, seed: int, literals: int = 0, objects: tuple[int, int] | None = None,
-           fill: bool = False, max_episodes: int = 200, generation: dict | None = None) -> Iterator[Trial]:
-    """Achievable trials in seed order, from at most ``max_episodes`` episodes; take as many as needed."""
+           fill: bool = False, max_episodes: int = 200, generation: dict | None = None,
+           arm: bool = False) -> Iterator[Trial]:
+    """Achievable trials in seed order, from at most ``max_episodes`` episodes; take as many as needed.
+
+    ``arm``: every random skill that makes a goal is one the Panda can carry
+    out (``ArmActionFilter``), so the goals are achievable by the arm, not
+    only by the floating gripper the data were made with (a separate stream:
+    other goals than without).
+    """
     from tamp.data.episode import GenerationConfig, run_episode
 
     cfg = GenerationConfig(domain=domain, steps=steps, carry_out_of_view=False, objects=objects, **(generation or {}))
     stream = seed + 1000 * steps
     episode = 0
-    while episode < max_episodes:
-        rec = run_episode(cfg, stream, episode).record
-        episode += 1
-        if rec is None:
-            continue
-        rng = np.random.default_rng([stream, episode])
-        goal = sample_goal(rec, rng, literals or steps, fill=fill)
-        if not goal or (literals and len(goal) < literals):
-            continue
-        yield Trial(domain, steps, episode, episode - 1, goal, rec)
+    filt = ArmActionFilter(seed) if arm else None
+    try:
+        while episode < max_episodes:
+            rec = run_episode(cfg, stream, episode, action_filter=filt).record
+            episode += 1
+            if rec is None:
+                continue
+            rng = np.random.default_rng([stream, episode])
+            goal = sample_goal(rec, rng, literals or steps, fill=fill)
+            if not goal or (literals and len(goal) < literals):
+                continue
+            yield Trial(domain, steps, episode, episode - 1, goal, rec)
+    finally:
+        if filt is not None:
+            filt.close()
 
 
 @functools.lru_cache(maxsize=None)
@@ -115,6 +127,41 @@ def problem_for(trial: Trial, typed: bool = True):
     objects = {n: (("movable" if m else "fixture") if typed else "segment") for n, m in zip(trial.record.names, trial.record.movable)}
     return Problem(trial.name, Path(f"<trial {trial.domain} steps={trial.steps} episode={trial.episode}>"), dom, objects,
                    [Literal(a, 0) for a in trial.goal])
+
+
+class ArmActionFilter:
+    """``run_episode``'s action filter for goals the Panda can achieve.
+
+    A drawn action passes when the arm, standing where ``robot_base`` puts it,
+    can carry out that exact candidate: IK for every key pose and OMPL paths
+    between them, against what the camera sees (``Reachability.check``). Close
+    it when done.
+    """
+
+    def __init__(self, seed: int = 0) -> None:
+        self.seed = seed
+        self._world = None
+        self._reach = None
+
+    def __call__(self, world, skill, target: int, theta: np.ndarray) -> bool:
+        from tamp.motion.placement import robot_base
+        from tamp.motion.reach import MotionContext, Reachability
+        from tamp.observation import perceive
+
+        if world is not self._world:
+            self.close()
+            spec = world.spec
+            self._reach = Reachability(robot_base(spec), MotionContext.from_spec(spec),
+                                       [b for b in spec.bodies if not b.movable], seed=self.seed)
+            self._world = world
+        geometry = perceive(world).geometry()
+        geometry.movable = world.movable
+        return self._reach.check(skill, geometry, target, np.asarray(theta, float), paths=True).ok
+
+    def close(self) -> None:
+        if self._reach is not None:
+            self._reach.close()
+        self._world = self._reach = None
 
 
 def run_trial(trial: Trial, planner, config, robot: bool = False, reach: bool = True, max_replans: int = 2,

@@ -199,14 +199,22 @@ def _observe(world: World, cfg: GenerationConfig, prev: tuple[Observation, np.nd
     return obs, poses
 
 
-def run_episode(cfg: GenerationConfig, seed: int, index: int) -> EpisodeResult:
-    """Generate episode ``index`` of a run with ``seed``; retries rejected attempts."""
+ACTION_DRAWS = 30  # with an action filter: draws per step before the attempt is rejected
+
+
+def run_episode(cfg: GenerationConfig, seed: int, index: int, action_filter=None) -> EpisodeResult:
+    """Generate episode ``index`` of a run with ``seed``; retries rejected attempts.
+
+    ``action_filter(world, skill, target, theta) -> bool`` (optional) turns
+    down drawn actions; each step redraws skill, target and parameters up to
+    ``ACTION_DRAWS`` times (benchmarks use it for goals an arm can achieve).
+    """
     rejected: Counter = Counter()
     skills = [get_skill(s) for s in cfg.skills]
     for attempt in range(cfg.max_attempts):
         rng = episode_rng(seed, index, attempt)
         try:
-            record = _attempt(cfg, rng, skills, seed, index, attempt)
+            record = _attempt(cfg, rng, skills, seed, index, attempt, action_filter)
             return EpisodeResult(record, rejected)
         except EpisodeRejected as exc:
             rejected[exc.reason] += 1
@@ -216,7 +224,8 @@ def run_episode(cfg: GenerationConfig, seed: int, index: int) -> EpisodeResult:
     return EpisodeResult(None, rejected)
 
 
-def _attempt(cfg: GenerationConfig, rng: np.random.Generator, skills: list, seed: int, index: int, attempt: int) -> EpisodeRecord:
+def _attempt(cfg: GenerationConfig, rng: np.random.Generator, skills: list, seed: int, index: int, attempt: int,
+             action_filter=None) -> EpisodeRecord:
     world = reset_world(cfg, rng)
     try:
         obs, poses = _observe(world, cfg, None)
@@ -228,9 +237,14 @@ def _attempt(cfg: GenerationConfig, rng: np.random.Generator, skills: list, seed
         movable = np.nonzero(world.movable)[0]
         actions = []
         for _ in range(cfg.steps):
-            skill = skills[int(rng.integers(len(skills)))]
-            target = int(movable[int(rng.integers(len(movable)))])
-            theta = skill.sample(world, target, rng)
+            for _draw in range(ACTION_DRAWS if action_filter is not None else 1):
+                skill = skills[int(rng.integers(len(skills)))]
+                target = int(movable[int(rng.integers(len(movable)))])
+                theta = skill.sample(world, target, rng)
+                if action_filter is None or action_filter(world, skill, target, theta):
+                    break
+            else:
+                raise EpisodeRejected("no_accepted_action")
             outcome = skill.execute(world, target, theta)
             if not world.settle():
                 raise EpisodeRejected("not_settled")

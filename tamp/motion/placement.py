@@ -4,9 +4,15 @@
   camera sees it) or a side edge (+y, -y), abreast of the objects' centroid,
   facing across the table, the base 5 cm below the top; of the three, the one
   with the most objects inside the workspace (the far edge on a tie);
-* shelf: 45 cm in front of the open side and 10 cm to the side away from the
-  camera, facing the shelf centre, the base at the middle of the board tops'
-  heights (on a pedestal).
+* shelf: in front of the open side, facing the shelf centre, the base at the
+  middle of the board tops' heights (on a pedestal). The arm stands between
+  the shelf and the camera's side of the room, so where along the front it
+  stands decides what it hides and what it reaches: of 30, 40 or 50 cm out
+  and -40 to +40 cm to the side (both stow poses each), the place with the
+  fewest objects either hidden from the camera or more than 80 cm from the
+  shoulder, then with the most spots on the boards within 80 cm, then the one
+  that hides the least (rays from the camera to points on every object and
+  board, tested against the arm in its stow pose alone).
 
 The stow pose folds the arm down to the side away from the camera.
 
@@ -23,8 +29,10 @@ from tamp.motion.panda import RobotBase
 
 WORKSPACE_RADIAL = (0.25, 0.75)  # m from the base axis
 WORKSPACE_HEIGHT = (-0.15, 0.6)  # m below / above the base
-SHELF_STANDOFF = 0.45  # m in front of a shelf's open side
-SHELF_LATERAL = 0.1  # m to the side away from the camera
+SHELF_STANDOFFS = (0.45,)  # m in front of a shelf's open side
+SHELF_LATERALS = (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3)  # m along the front, from the shelf's centre
+HIDDEN_FRACTION = 1.0 / 3.0  # an object counts as hidden when the arm covers this share of its points
+SHELF_OBJECT_REACH = 0.8  # m from the shoulder: an object (or a spot on a board) the arm counts as reachable
 SHELF_BELOW_MID = 0.0  # m the base stands below the middle of the board tops
 
 
@@ -71,16 +79,7 @@ def _base(spec) -> RobotBase:
     fixtures = [b for b in spec.bodies if not b.movable]
     table = next((b for b in fixtures if b.kind == "table"), None)
     if spec.approach == "front":
-        f = np.asarray(spec.front, float)
-        plane = np.asarray(spec.front_origin, float) + spec.front_offset * f
-        lateral = np.array([-f[1], f[0]])
-        side = -np.sign((np.asarray(spec.camera.eye[:2]) - plane) @ lateral) or 1.0
-        xy = plane + SHELF_STANDOFF * f + SHELF_LATERAL * side * lateral
-        tops = spec.meta.get("board_tops") or [b.position[2] + b.size[2] / 2 for b in fixtures if b.kind == "shelf_board"]
-        mid = float(np.mean(tops)) if tops else 0.4
-        z = max(0.0, mid - SHELF_BELOW_MID)
-        aim = np.asarray(spec.front_origin, float) - xy
-        yaw = float(np.arctan2(aim[1], aim[0]))
+        return _shelf_base(spec, fixtures)
     elif table is not None:
         from tamp.geometry import inside_depth, quat_to_matrix
 
@@ -114,9 +113,110 @@ def _base(spec) -> RobotBase:
             if best is None or n > best[0]:
                 best = (n, cand)
         return best[1]
+    return RobotBase()
+
+
+def _shelf_base(spec, fixtures) -> RobotBase:
+    """The least occluding of the candidate places in front of the shelf (see the module docstring)."""
+    from tamp.motion.panda import STOW
+
+    f = np.asarray(spec.front, float)
+    plane = np.asarray(spec.front_origin, float) + spec.front_offset * f
+    lateral = np.array([-f[1], f[0]])
+    tops = spec.meta.get("board_tops") or [b.position[2] + b.size[2] / 2 for b in fixtures if b.kind == "shelf_board"]
+    z = max(0.0, float(np.mean(tops)) - SHELF_BELOW_MID) if tops else 0.4
+    objs = np.array([b.position for b in spec.bodies if b.movable], float).reshape(-1, 3)
+    away = -np.sign((np.asarray(spec.camera.eye[:2]) - plane) @ lateral) or 1.0  # the side away from the camera
+    stows = []
+    for s in (1.0, -1.0):
+        q = STOW.copy()
+        q[0] = s * abs(STOW[0])
+        stows.append(q)
+    cands = []
+    for standoff in SHELF_STANDOFFS:
+        for side in SHELF_LATERALS:
+            xy = plane + standoff * f + side * lateral
+            aim = np.asarray(spec.front_origin, float) - xy
+            cands.append(RobotBase((float(xy[0]), float(xy[1]), z), float(np.arctan2(aim[1], aim[0]))))
+    hidden = arm_occlusion(spec, cands, stows)  # (C, bodies) share of each body's points the arm covers
+    movable = np.array([b.movable for b in spec.bodies])
+    boards = [b for b in fixtures if b.kind == "shelf_board"]
+    spots = np.vstack([_body_points(b) for b in boards]) if boards else np.zeros((0, 3))
+    best = None
+    for k, cand in enumerate(cands):
+        shoulder = cand.shoulder()
+        n_hidden = int((hidden[k, movable] >= HIDDEN_FRACTION).sum())
+        n_far = int((np.linalg.norm(objs - shoulder, axis=1) > SHELF_OBJECT_REACH).sum())
+        n_spots = int((np.linalg.norm(spots - shoulder, axis=1) < SHELF_OBJECT_REACH).sum())
+        cover = float(hidden[k, movable].sum() + 0.25 * hidden[k, ~movable].sum())
+        side = SHELF_LATERALS[k % len(SHELF_LATERALS)]
+        key = (-(n_hidden + n_far), -abs(side - 0.1 * away), -cover)
+        if best is None or key > best[0]:
+            best = (key, cand)
+    return best[1]
+
+
+def _body_points(body) -> np.ndarray:
+    """(P, 3) points on a body: its shrunk box corners, face centres and centre (boards: a grid on the top)."""
+    from tamp.geometry import quat_to_matrix
+
+    half = 0.5 * np.asarray(body.size, float)
+    rot = quat_to_matrix(np.asarray(body.orientation, float))
+    if body.kind == "shelf_board":
+        u = np.linspace(-0.85, 0.85, 5)
+        gx, gy = np.meshgrid(u, u)
+        local = np.stack([gx.ravel() * half[0], gy.ravel() * half[1], np.full(gx.size, half[2])], 1)
     else:
-        return RobotBase()
-    return RobotBase((float(xy[0]), float(xy[1]), float(z)), yaw)
+        signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
+        faces = np.vstack([np.eye(3), -np.eye(3)])
+        local = np.vstack([0.8 * signs, 0.9 * faces, np.zeros((1, 3))]) * half
+    return local @ rot.T + np.asarray(body.position, float)
+
+
+def arm_occlusion(spec, bases: list[RobotBase], stows: list[np.ndarray]) -> np.ndarray:
+    """(len(bases), len(spec.bodies)): the share of each body's sample points the arm hides from the camera.
+
+    For each base the better of ``stows`` (joint angles) counts. Only the arm
+    and its pedestal are in the ray test, so what the scene hides of itself is
+    the same for every base and left out. Frames are skipped (always 0).
+    """
+    import pybullet as p
+
+    from tamp.motion.panda import ARM_JOINTS, urdf_path
+
+    eye = np.asarray(spec.camera.eye, float)
+    pts = [(_body_points(b) if b.kind != "shelf_frame" else np.zeros((0, 3))) for b in spec.bodies]
+    owner = np.concatenate([np.full(len(q), i) for i, q in enumerate(pts)])
+    ends = np.vstack(pts)
+    out = np.zeros((len(bases), len(spec.bodies)))
+    if not len(ends):
+        return out
+    c = p.connect(p.DIRECT)
+    try:
+        body = p.loadURDF(urdf_path(), useFixedBase=True, physicsClientId=c)
+        idx = {p.getJointInfo(body, j, physicsClientId=c)[1].decode(): j for j in range(p.getNumJoints(body, physicsClientId=c))}
+        joints = [idx[n] for n in ARM_JOINTS]
+        h = max(bases[0].position[2], 0.01)
+        col = p.createCollisionShape(p.GEOM_CYLINDER, radius=0.09, height=h, physicsClientId=c)
+        ped = p.createMultiBody(0.0, col, -1, [0, 0, h / 2], physicsClientId=c)
+        counts = np.bincount(owner, minlength=len(spec.bodies)).astype(float)
+        for k, base in enumerate(bases):
+            p.resetBasePositionAndOrientation(body, list(base.position), p.getQuaternionFromEuler([0, 0, base.yaw]), physicsClientId=c)
+            p.resetBasePositionAndOrientation(ped, [base.position[0], base.position[1], base.position[2] / 2], [0, 0, 0, 1], physicsClientId=c)
+            best = None
+            for q in stows:
+                for j, v in zip(joints, q):
+                    p.resetJointState(body, j, float(v), physicsClientId=c)
+                p.performCollisionDetection(physicsClientId=c)
+                hits = p.rayTestBatch([eye.tolist()] * len(ends), ends.tolist(), physicsClientId=c)
+                blocked = np.array([hit[0] >= 0 for hit in hits])
+                share = np.bincount(owner[blocked], minlength=len(spec.bodies)) / np.maximum(counts, 1)
+                if best is None or share.sum() < best.sum():
+                    best = share
+            out[k] = best
+    finally:
+        p.disconnect(c)
+    return out
 
 
 def in_workspace(base: RobotBase, points: np.ndarray) -> np.ndarray:
