@@ -175,3 +175,24 @@ def test_f1_refuses_a_run_trained_with_other_settings(quick_benches):
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert r.returncode == 1 and "holds a run with other settings (data)" in lines[-1], r.stderr
     assert (folder / "f1.md").read_text() == before  # the earlier report is untouched
+
+
+def test_arm_goals_come_from_actions_the_arm_can_carry_out(monkeypatch):
+    """With arm=True every recorded step passed the arm's IK + path check in the scene it was drawn in."""
+    from tamp.bench.trials import ArmActionFilter, trials
+
+    calls = []
+    real_call = ArmActionFilter.__call__
+
+    def spy(self, world, skill, target, theta):
+        ok = real_call(self, world, skill, target, theta)
+        calls.append((skill.name, int(target), np.asarray(theta, float).copy(), ok))
+        return ok
+
+    monkeypatch.setattr(ArmActionFilter, "__call__", spy)
+    t = next(trials("table", 1, 70000, max_episodes=5, arm=True))
+    accepted = [c for c in calls if c[3]]
+    assert accepted, "no action passed the arm's check"
+    name, target, theta, _ = accepted[-1]
+    assert t.record.action_skill == [name] and int(t.record.action_target[0]) == target
+    np.testing.assert_allclose(t.record.action_params[0, : len(theta)], theta, rtol=1e-5, atol=1e-6)

@@ -4,15 +4,15 @@
   camera sees it) or a side edge (+y, -y), abreast of the objects' centroid,
   facing across the table, the base 5 cm below the top; of the three, the one
   with the most objects inside the workspace (the far edge on a tie);
-* shelf: in front of the open side, facing the shelf centre, the base at the
-  middle of the board tops' heights (on a pedestal). The arm stands between
-  the shelf and the camera's side of the room, so where along the front it
-  stands decides what it hides and what it reaches: of 30, 40 or 50 cm out
-  and -40 to +40 cm to the side (both stow poses each), the place with the
-  fewest objects either hidden from the camera or more than 80 cm from the
-  shoulder, then with the most spots on the boards within 80 cm, then the one
-  that hides the least (rays from the camera to points on every object and
-  board, tested against the arm in its stow pose alone).
+* shelf: 45 cm in front of the open side, facing the shelf centre, the base
+  at the middle of the board tops' heights (on a pedestal). The arm stands on
+  the camera's side of the shelf, so where along the front it stands decides
+  what it hides: of ``SHELF_LATERALS`` (both stow poses each), the place with
+  the fewest objects either hidden from the camera (``arm_occlusion``: rays
+  from the camera to points on every object and board, tested against the
+  stowed arm alone) or more than ``SHELF_OBJECT_REACH`` from the shoulder,
+  then the one nearest 10 cm to the side away from the camera, then the one
+  that hides least.
 
 The stow pose folds the arm down to the side away from the camera.
 
@@ -32,7 +32,7 @@ WORKSPACE_HEIGHT = (-0.15, 0.6)  # m below / above the base
 SHELF_STANDOFFS = (0.45,)  # m in front of a shelf's open side
 SHELF_LATERALS = (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3)  # m along the front, from the shelf's centre
 HIDDEN_FRACTION = 1.0 / 3.0  # an object counts as hidden when the arm covers this share of its points
-SHELF_OBJECT_REACH = 0.8  # m from the shoulder: an object (or a spot on a board) the arm counts as reachable
+SHELF_OBJECT_REACH = 0.8  # m from the shoulder: an object the arm counts as reachable
 SHELF_BELOW_MID = 0.0  # m the base stands below the middle of the board tops
 
 
@@ -140,14 +140,11 @@ def _shelf_base(spec, fixtures) -> RobotBase:
             cands.append(RobotBase((float(xy[0]), float(xy[1]), z), float(np.arctan2(aim[1], aim[0]))))
     hidden = arm_occlusion(spec, cands, stows)  # (C, bodies) share of each body's points the arm covers
     movable = np.array([b.movable for b in spec.bodies])
-    boards = [b for b in fixtures if b.kind == "shelf_board"]
-    spots = np.vstack([_body_points(b) for b in boards]) if boards else np.zeros((0, 3))
     best = None
     for k, cand in enumerate(cands):
         shoulder = cand.shoulder()
         n_hidden = int((hidden[k, movable] >= HIDDEN_FRACTION).sum())
         n_far = int((np.linalg.norm(objs - shoulder, axis=1) > SHELF_OBJECT_REACH).sum())
-        n_spots = int((np.linalg.norm(spots - shoulder, axis=1) < SHELF_OBJECT_REACH).sum())
         cover = float(hidden[k, movable].sum() + 0.25 * hidden[k, ~movable].sum())
         side = SHELF_LATERALS[k % len(SHELF_LATERALS)]
         key = (-(n_hidden + n_far), -abs(side - 0.1 * away), -cover)
