@@ -58,6 +58,8 @@ def main() -> None:
     ap.add_argument("--arm-goals", action="store_true", help="with --robot: only goals the arm's own motions can achieve")
     ap.add_argument("--verbose", action="store_true", help="with --robot: print each executed step and replan")
     args = ap.parse_args()
+    if (args.no_reach or args.arm_goals) and not args.robot:
+        ap.error("--no-reach and --arm-goals need --robot")
     rows, results = [], []
     for domain in args.domains:
         model, _ = load_checkpoint(args.checkpoint or f"erdt-{domain}")

@@ -142,6 +142,7 @@ class ArmActionFilter:
         self.seed = seed
         self._world = None
         self._reach = None
+        self._seen = None  # (poses bytes, geometry): redraws within a step see the same scene; render it once
 
     def __call__(self, world, skill, target: int, theta: np.ndarray) -> bool:
         from tamp.motion.placement import robot_base
@@ -154,14 +155,18 @@ class ArmActionFilter:
             self._reach = Reachability(robot_base(spec), MotionContext.from_spec(spec),
                                        [b for b in spec.bodies if not b.movable], seed=self.seed)
             self._world = world
-        geometry = perceive(world).geometry()
-        geometry.movable = world.movable
+        poses = world.poses().tobytes()
+        if self._seen is None or self._seen[0] != poses:
+            geometry = perceive(world).geometry()
+            geometry.movable = world.movable
+            self._seen = (poses, geometry)
+        geometry = self._seen[1]
         return self._reach.check(skill, geometry, target, np.asarray(theta, float), paths=True).ok
 
     def close(self) -> None:
         if self._reach is not None:
             self._reach.close()
-        self._world = self._reach = None
+        self._world = self._reach = self._seen = None
 
 
 def run_trial(trial: Trial, planner, config, robot: bool = False, reach: bool = True, max_replans: int = 2,

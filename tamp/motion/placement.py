@@ -29,7 +29,7 @@ from tamp.motion.panda import RobotBase
 
 WORKSPACE_RADIAL = (0.25, 0.75)  # m from the base axis
 WORKSPACE_HEIGHT = (-0.15, 0.6)  # m below / above the base
-SHELF_STANDOFFS = (0.45,)  # m in front of a shelf's open side
+SHELF_STANDOFF = 0.45  # m in front of a shelf's open side
 SHELF_LATERALS = (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3)  # m along the front, from the shelf's centre
 HIDDEN_FRACTION = 1.0 / 3.0  # an object counts as hidden when the arm covers this share of its points
 SHELF_OBJECT_REACH = 0.8  # m from the shoulder: an object the arm counts as reachable
@@ -44,7 +44,7 @@ def robot_base(spec) -> RobotBase:
 def _with_home(base: RobotBase, spec) -> RobotBase:
     """Of the stow pose folded to the left or the right (or upright, pointing back), the collision-free one farthest from the camera."""
     from tamp.motion.collision import CollisionScene
-    from tamp.motion.panda import READY, STOW
+    from tamp.motion.panda import READY
 
     eye = np.asarray(spec.camera.eye, float)
     scene = CollisionScene(base, [b for b in spec.bodies if not b.movable])
@@ -54,11 +54,7 @@ def _with_home(base: RobotBase, spec) -> RobotBase:
             c = np.array([b.position for b in mov], float)
             half = np.array([0.5 * max(b.size) for b in mov], float)[:, None]
             scene.set_boxes(c - half, c + half, list(range(len(mov))))
-        cands = []
-        for s in (1.0, -1.0):
-            q = STOW.copy()
-            q[0] = s * abs(STOW[0])
-            cands.append(q)
+        cands = _stow_poses()
         back = READY.copy()
         back[0] = np.pi * 0.9
         cands.append(back)
@@ -116,10 +112,20 @@ def _base(spec) -> RobotBase:
     return RobotBase()
 
 
-def _shelf_base(spec, fixtures) -> RobotBase:
-    """The least occluding of the candidate places in front of the shelf (see the module docstring)."""
+def _stow_poses() -> list[np.ndarray]:
+    """The stow pose folded to the base's left and mirrored to its right."""
     from tamp.motion.panda import STOW
 
+    out = []
+    for s in (1.0, -1.0):
+        q = STOW.copy()
+        q[0] = s * abs(STOW[0])
+        out.append(q)
+    return out
+
+
+def _shelf_base(spec, fixtures) -> RobotBase:
+    """The least occluding of the candidate places in front of the shelf (see the module docstring)."""
     f = np.asarray(spec.front, float)
     plane = np.asarray(spec.front_origin, float) + spec.front_offset * f
     lateral = np.array([-f[1], f[0]])
@@ -127,26 +133,18 @@ def _shelf_base(spec, fixtures) -> RobotBase:
     z = max(0.0, float(np.mean(tops)) - SHELF_BELOW_MID) if tops else 0.4
     objs = np.array([b.position for b in spec.bodies if b.movable], float).reshape(-1, 3)
     away = -np.sign((np.asarray(spec.camera.eye[:2]) - plane) @ lateral) or 1.0  # the side away from the camera
-    stows = []
-    for s in (1.0, -1.0):
-        q = STOW.copy()
-        q[0] = s * abs(STOW[0])
-        stows.append(q)
     cands = []
-    for standoff in SHELF_STANDOFFS:
-        for side in SHELF_LATERALS:
-            xy = plane + standoff * f + side * lateral
-            aim = np.asarray(spec.front_origin, float) - xy
-            cands.append(RobotBase((float(xy[0]), float(xy[1]), z), float(np.arctan2(aim[1], aim[0]))))
-    hidden = arm_occlusion(spec, cands, stows)  # (C, bodies) share of each body's points the arm covers
+    for side in SHELF_LATERALS:
+        xy = plane + SHELF_STANDOFF * f + side * lateral
+        aim = np.asarray(spec.front_origin, float) - xy
+        cands.append(RobotBase((float(xy[0]), float(xy[1]), z), float(np.arctan2(aim[1], aim[0]))))
+    hidden = arm_occlusion(spec, cands, _stow_poses())  # (C, bodies) share of each body's points the arm covers
     movable = np.array([b.movable for b in spec.bodies])
     best = None
-    for k, cand in enumerate(cands):
-        shoulder = cand.shoulder()
+    for k, (side, cand) in enumerate(zip(SHELF_LATERALS, cands)):
         n_hidden = int((hidden[k, movable] >= HIDDEN_FRACTION).sum())
-        n_far = int((np.linalg.norm(objs - shoulder, axis=1) > SHELF_OBJECT_REACH).sum())
+        n_far = int((np.linalg.norm(objs - cand.shoulder(), axis=1) > SHELF_OBJECT_REACH).sum())
         cover = float(hidden[k, movable].sum() + 0.25 * hidden[k, ~movable].sum())
-        side = SHELF_LATERALS[k % len(SHELF_LATERALS)]
         key = (-(n_hidden + n_far), -abs(side - 0.1 * away), -cover)
         if best is None or key > best[0]:
             best = (key, cand)
@@ -173,7 +171,8 @@ def _body_points(body) -> np.ndarray:
 def arm_occlusion(spec, bases: list[RobotBase], stows: list[np.ndarray]) -> np.ndarray:
     """(len(bases), len(spec.bodies)): the share of each body's sample points the arm hides from the camera.
 
-    For each base the better of ``stows`` (joint angles) counts. Only the arm
+    The bases share one height (the pedestal's). For each base the better of
+    ``stows`` (joint angles) counts. Only the arm
     and its pedestal are in the ray test, so what the scene hides of itself is
     the same for every base and left out. Frames are skipped (always 0).
     """
