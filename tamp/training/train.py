@@ -6,7 +6,9 @@ Losses for a batch of sequences Z_0..Z_T with actions A_0..A_{T-1}, summed:
   on X_t = E(E_p(Z_t)) for every observed t;
 * latent consistency: mean squared error between the rollout
   delta(...delta(X_t, A_t)..., A_{t+j-1}) and X_{t+j}, for every start t and
-  horizon j (weight ``latent_weight``; off for the ablation);
+  horizon j (weight ``latent_weight``; off for the ablation), over the
+  segments the camera saw at t+j (in ``--no-carry`` data a hidden segment's
+  encoding says only that it is hidden, so it is no target for the rollout);
 * prediction: relation and movable BCE decoded from every rolled-out latent;
 * pose (``pose_loss``): squared error of the pose head (view-frame position
   and 6D rotation) on observed and rolled-out latents.
@@ -102,9 +104,15 @@ def _flat(batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, int, int]:
     return batch["points"].reshape(b * t1, n, *batch["points"].shape[3:]), mask, b, t1
 
 
+def observed(points: Tensor, mask: Tensor) -> Tensor:
+    """(B, N) real segments the camera saw: a segment it saw nothing of has all-zero points (B, N, K, 3)."""
+    return mask & (points.abs().sum((-1, -2)) > 0)
+
+
 def compute_losses(model: LatentModel, batch: dict[str, Tensor], ids: Tensor, latent_weight: float, pose_weight: float) -> dict[str, Tensor]:
     """Loss terms of one batch (see the module docstring); ``total`` is their weighted sum."""
     pts, mask, b, t1 = _flat(batch)
+    seen = observed(pts, mask)  # (B*T1, N)
     t = t1 - 1
     n = mask.shape[1]
     flat_ids = ids[:, None].expand(b, t1, n).reshape(b * t1, n)
@@ -134,7 +142,8 @@ def compute_losses(model: LatentModel, batch: dict[str, Tensor], ids: Tensor, la
         cur = model.step(cur, batch["skill"][cur_b, a], batch["target"][cur_b, a], batch["action"][cur_b, a])
         goal = cur_b * t1 + cur_s + j
         m = batch["mask"][cur_b]
-        lat_terms.append(model.latent_sq_error(cur, latent_index(lat, goal), m).mean())
+        # no consistency target for a segment the camera did not see (--no-carry data): its encoding says "hidden", not where it is
+        lat_terms.append(model.latent_sq_error(cur, latent_index(lat, goal), seen[goal]).mean())
         r, e, p = decode_terms(cur, goal, m)
         pred_terms.append(r)
         env_terms.append(e)
@@ -195,7 +204,7 @@ def evaluate(model: LatentModel, data: SequenceData, batch_size: int = 32, devic
         rel = batch["relations"].reshape(b * t1, n, n, -1)
         rl = model.relation_logits(lat).cpu()
         det.add(rl, rel.cpu(), pair_mask(mask).cpu())
-        seen = mask & (pts.abs().sum((-1, -2)) > 0)  # (B*T1, N): a segment the camera saw nothing of has all-zero points
+        seen = observed(pts, mask)  # (B*T1, N)
         det_seen.add(rl, rel.cpu(), pair_mask(seen).cpu())
         pairs_all += int(pair_mask(mask).sum())
         pairs_seen += int(pair_mask(seen).sum())
