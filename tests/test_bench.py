@@ -129,6 +129,7 @@ def test_bench_quick_writes_table_plot_and_json(quick_benches, name):
         assert all(x["trials"] == 2 for x in data["by_steps"])
         assert {x["model"] for x in data["models"]} == {"erdt", "ergnn", "erdt-mlp-dyn"}  # compared from the f1 runs
         assert {x["reach"] for x in data["reachability"]} == {True, False}
+        assert {x["goals"] for x in data["reachability"]} == {"gripper", "arm"}
     elif name == "generalisation":
         from tamp.bench.generalisation import VARIATIONS
 

@@ -9,8 +9,9 @@ achievable, test seeds):
    2-step episode, filled up with relations the plan must keep);
 4. with and without pruning of segments the movable head calls immobile
    (success and planning time, the paper's pruning figure);
-5. with and without reachability in planning, the Franka Panda executing
-   closed loop (``--no-reach`` ablation: how many steps fail at execution);
+5. the Franka Panda executing closed loop: with and without reachability in
+   planning (``--no-reach`` ablation: how many steps fail at execution), and
+   on goals made by skills the arm can carry out (1 and 3 steps);
 6. model against model: ``erdt`` against ``ergnn`` and ``erdt-mlp-dyn``, all
    trained with the f1 benchmark's recipe (``--compare``).
 
@@ -31,10 +32,11 @@ from tamp.bench.report import Report, figure, md_table, pct
 
 MODES = {
     "quick": dict(trials=2, steps=(1, 2), objects=(2, 4), per_objects=1, literals=(1, 4), per_literals=1, prune=2, robot=1,
-                  compare=1, domains=("table", "shelf")),
+                  arm_steps=(1,), compare=1, domains=("table", "shelf")),
     "full": dict(trials=20, steps=(1, 2, 3), objects=(2, 3, 4, 5, 6, 7), per_objects=10, literals=(1, 2, 4, 8, 12, 17),
-                 per_literals=10, prune=20, robot=20, compare=20, domains=("table", "shelf")),
+                 per_literals=10, prune=20, robot=20, arm_steps=(1, 3), compare=20, domains=("table", "shelf")),
 }
+GOAL_SOURCES = {"gripper": "floating-gripper skills", "arm": "arm-achievable skills"}
 COMPARE_ROWS = ("erdt", "ergnn", "erdt-mlp-dyn")
 
 
@@ -168,22 +170,33 @@ def run(args: argparse.Namespace) -> Path:
 
     if "reach" in args.sections:
         rows = []
+        # (goals, steps, reachability): goals from the data's floating-gripper skills, with and without
+        # reachability, then goals from skills the arm itself can carry out (``trials(arm=True)``)
+        variants = [("gripper", 1, True), ("gripper", 1, False)] + [("arm", s, True) for s in m["arm_steps"]]
         for d in m["domains"][: 1 if args.quick else None]:
-            for reach in (True, False):
-                sm = _summary(_sweep(planners[d], d, 1, args.seed, m["robot"], dict(base), robot=True, reach=reach))
-                rows.append({"domain": d, "reach": reach, **sm})
-                say(f"planning: {d} arm reach={reach}: {pct(sm['success'])}")
+            for goals, steps, reach in variants:
+                sm = _summary(_sweep(planners[d], d, steps, args.seed, m["robot"], dict(base), robot=True, reach=reach,
+                                     arm=goals == "arm"))
+                rows.append({"domain": d, "goals": goals, "steps": steps, "reach": reach, **sm})
+                say(f"planning: {d} arm, {goals} goals, {steps}-step, reach={reach}: {pct(sm['success'])}")
         results["reachability"] = rows
-        rep.add("With and without reachability in planning (Franka Panda, closed loop, 1-step goals)", md_table(
-            ["domain", "reachability in planning", "trials", "success", "median planning s", "steps unreachable at execution", "replans"],
-            [[r["domain"], "on" if r["reach"] else "off (--no-reach)", r["trials"], pct(r["success"]), r["median_time_s"],
-              r["unreachable_at_execution"], r["replans"]] for r in rows])
-            + "\n\nTrials whose goal involves an object outside the arm's documented workspace are replaced by the next trial.")
-        ax[4].bar(range(len(rows)), [r["success"] for r in rows], color=["tab:green" if r["reach"] else "tab:gray" for r in rows])
+        rep.add("The Franka Panda executing closed loop: with and without reachability in planning, and goals the arm can "
+                "achieve", md_table(
+            ["domain", "goals from", "steps", "reachability in planning", "trials", "success", "median planning s",
+             "steps unreachable at execution", "replans"],
+            [[r["domain"], GOAL_SOURCES[r["goals"]], r["steps"], "on" if r["reach"] else "off (--no-reach)", r["trials"],
+              pct(r["success"]), r["median_time_s"], r["unreachable_at_execution"], r["replans"]] for r in rows])
+            + "\n\nTrials whose goal involves an object outside the arm's documented workspace are replaced by the next trial. "
+            "Goals from floating-gripper skills come from random actions of the gripper the data were made with, many of which "
+            "no Panda can perform (objects wider than its hand, hand poses inside a board); arm-achievable goals come from "
+            "random actions that passed the same IK and path checks as planning.")
+        ax[4].bar(range(len(rows)), [r["success"] for r in rows], color=[
+            "tab:gray" if not r["reach"] else ("tab:green" if r["goals"] == "gripper" else "tab:olive") for r in rows])
         for k, r in enumerate(rows):
-            ax[4].text(k, 0.03, f"{r['unreachable_at_execution']} unreach.", ha="center", fontsize=7, color="white")
-        ax[4].set_xticks(range(len(rows)), [f"{r['domain']}\n{'reach' if r['reach'] else '--no-reach'}" for r in rows], fontsize=8)
-        ax[4].set(ylabel="success", title="arm, closed loop (1 step)")
+            ax[4].text(k, 0.03, f"{r['unreachable_at_execution']} unr.", ha="center", fontsize=6, color="white", rotation=90)
+        ax[4].set_xticks(range(len(rows)), [f"{r['domain'][:2]} {r['goals'][:3]}\n{r['steps']}s{'' if r['reach'] else ' nr'}"
+                                            for r in rows], fontsize=6)
+        ax[4].set(ylabel="success", title="arm, closed loop")
 
     if "models" in args.sections:
         from tamp.training.checkpoint import CheckpointError, resolve_checkpoint

@@ -177,6 +177,11 @@ def _summary(root: Path) -> list[str]:
     if pl and pl.get("by_steps"):
         out.append("Planning success, fast executors: " + ", ".join(f"{r['domain']} {r['steps']}-step {pct(r['success'])}" for r in pl["by_steps"])
                    + " (planning).")
+    if pl and pl.get("reachability"):
+        arm = [r for r in pl["reachability"] if r.get("goals") == "arm"]
+        if arm:
+            out.append("Franka Panda closed loop, arm-achievable goals: " + ", ".join(
+                f"{r['domain']} {r['steps']}-step {pct(r['success'])}" for r in arm) + " (planning).")
     f1 = load("f1")
     if f1:
         best = max(f1["rows"], key=lambda r: r["prediction_f1"])
