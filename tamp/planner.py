@@ -305,6 +305,7 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
         replan_log.append({"after_step": executed, "reason": reason, "status": current.status,
                            "plan": [{"skill": s.skill, "object": perceived.names[s.target]} for s in current.result.steps]})
         steps = list(current.result.steps) if current.result.solved else []
+        say(f"replan: {current.status}, {len(steps)} step(s)")
         return current.result.solved
 
     while steps:
