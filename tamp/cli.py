@@ -245,7 +245,11 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--no-reach", action="store_true", help="skip the arm's reachability checks (IK + OMPL) inside CEM (ablation)")
     pl.add_argument("--reach-mode", choices=("reject", "penalise"), default="reject",
                     help="unreachable candidates are rejected, or penalised and kept as a last resort")
-    pl.add_argument("--path-budget", type=float, default=1.0, help="seconds of motion planning per candidate (all its paths)")
+    pl.add_argument("--path-checks", type=int, default=None,
+                    help="collision checks of motion planning per candidate, all its paths (default: "
+                         "tamp.motion.reach.PATH_CHECKS, 6000); the same seed gives the same verdicts on any machine load")
+    pl.add_argument("--path-budget", type=float, default=5.0,
+                    help="wall-clock seconds of motion planning per candidate, the safety net behind --path-checks")
     pl.add_argument("--robot", action="store_true", help="execute with the Franka Panda, closed loop (implies --execute)")
     pl.add_argument("--max-replans", type=int, default=2, help="with --robot: replans after a failed step")
     pl.add_argument("--record", default=None, metavar="DIR", help="with --robot: write before.png, after.png and execution.gif here")
@@ -561,6 +565,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
         raise UsageError(f"--max-replans must be >= 0, got {args.max_replans}")
     if args.path_budget <= 0:
         raise UsageError(f"--path-budget must be positive (seconds), got {args.path_budget}")
+    if args.path_checks is not None and args.path_checks < 1:
+        raise UsageError(f"--path-checks must be at least 1, got {args.path_checks}")
     if args.robot and not args.execute:
         args.execute = True  # --robot means: execute with the arm
     if args.record is not None and not args.robot:
@@ -583,7 +589,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
             spec = world.spec
             checker = Reachability(robot_base(spec), MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable],
-                                   path_budget_s=args.path_budget, seed=args.seed)
+                                   path_budget_s=args.path_budget, path_checks=args.path_checks, seed=args.seed)
         reach = None if args.no_reach else checker
         out = planner.plan(problem, perceived, cfg, reach)
         if args.robot:

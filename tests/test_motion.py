@@ -90,6 +90,17 @@ def test_motion_planning_timeout_is_reported(wall):
     assert not r.ok and r.status == "timeout"
 
 
+def test_rrtconnect_check_budget_is_deterministic_and_bounded(wall):
+    scene, a, b = wall
+    one = plan_free(scene, a, b, budget_s=30.0, seed=3, max_checks=20000)
+    two = plan_free(scene, a, b, budget_s=30.0, seed=3, max_checks=20000)
+    assert one.ok and two.ok and one.checks == two.checks  # the same seed, the same search, whatever the clock says
+    assert len(one.path) == len(two.path) and all(np.allclose(x, y) for x, y in zip(one.path, two.path))
+    short = plan_free(scene, a, b, budget_s=30.0, seed=3, max_checks=40)
+    assert not short.ok and short.status == "no_path"  # the check budget, not the clock, ended it
+    assert short.checks < 40 + 200  # an RRT step may overrun the budget by one extension's checks
+
+
 def test_linear_move_tracks_a_straight_line(wall):
     scene, a, _ = wall
     goal = tool_pose([0.55, -0.2, 0.05], [0, 0, -1], [1, 0, 0])

@@ -2,8 +2,11 @@
 
 OMPL (PyPI ``ompl`` 2.x) plans in the 7-D box of the joint limits with
 ``CollisionScene.valid`` as its state validity checker. The straight segment
-is tried first (most free motions need no tree); a time budget bounds every
-call, and a time-out is reported as such, never waited out.
+is tried first (most free motions need no tree). A call's budget is counted
+in collision checks (``max_checks``), so that the same seed finds the same
+path however busy the machine is; a wall-clock limit (``budget_s``) is the
+safety net, and a call that reaches it is reported as a time-out, never
+waited out.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import numpy as np
 from tamp.motion.collision import CollisionScene, Held
 
 RESOLUTION = 0.04  # rad: largest joint step between validity checks along an edge
+SIMPLIFY_CHECKS = 500  # collision checks the path simplifier may spend after a path is found
 
 
 @dataclass
@@ -49,10 +53,17 @@ def plan_free(
     ignore: set[int] = frozenset(),
     held: Held | None = None,
     seed: int = 0,
+    max_checks: int | None = None,
 ) -> PathResult:
-    """Collision-free joint path from ``q0`` to ``q1`` (7,) within ``budget_s`` seconds."""
+    """Collision-free joint path from ``q0`` to ``q1`` (7,) within ``max_checks`` collision checks and ``budget_s`` seconds.
+
+    Status ``no_path``: none found within the checks (or the straight segment
+    failed and ``max_checks`` is spent); ``timeout``: the wall clock ran out first.
+    """
     t0 = time.perf_counter()
     c0 = scene.checks
+    deadline = t0 + budget_s
+    limit = c0 + (max_checks if max_checks is not None else 1 << 62)
     check = lambda q: scene.valid(q, ignore, held)  # noqa: E731
     done = lambda path, status: PathResult(path, status, time.perf_counter() - t0, scene.checks - c0)  # noqa: E731
     q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
@@ -83,13 +94,15 @@ def plan_free(
         start[k], goal[k] = float(q0[k]), float(q1[k])
     ss.setStartAndGoalStates(start, goal)
     ss.setPlanner(og.RRTConnect(si))
-    remaining = budget_s - (time.perf_counter() - t0)
-    if remaining <= 0:
+    if time.perf_counter() >= deadline:
         return done(None, "timeout")
-    ss.solve(remaining)
+    if scene.checks >= limit:
+        return done(None, "no_path")
+    ss.solve(ob.PlannerTerminationCondition(lambda: scene.checks >= limit or time.perf_counter() >= deadline))
     if not ss.haveExactSolutionPath():
-        return done(None, "timeout" if time.perf_counter() - t0 >= budget_s * 0.95 else "no_path")
-    ss.simplifySolution(min(0.2, max(0.01, budget_s - (time.perf_counter() - t0))))
+        return done(None, "no_path" if scene.checks >= limit else "timeout")
+    stop = scene.checks + SIMPLIFY_CHECKS
+    ss.simplifySolution(ob.PlannerTerminationCondition(lambda: scene.checks >= stop or time.perf_counter() >= deadline))
     sol = ss.getSolutionPath()
     path = [np.array([sol.getState(i)[k] for k in range(7)]) for i in range(sol.getStateCount())]
     return done(path, "ok")

@@ -13,7 +13,10 @@ checked cheap-first:
 2. ``check(..., paths=False)``: a collision-free IK solution for every key pose;
 3. ``check(..., paths=True)`` (only the candidates CEM would return): the
    whole motion from the stow pose and back, free segments by RRTConnect,
-   linear ones by IK tracking, within a time budget.
+   linear ones by IK tracking, within a budget of collision checks
+   (``path_checks``: the same verdict for the same seed on a busy machine as
+   on an idle one) and a wall-clock limit (``path_budget_s``, the safety net;
+   reaching it is reported as ``timeout``).
 
 Verdicts are cached per plan (keyed by the geometry, skill, target and the
 parameters rounded to 1 mm / 0.01 rad).
@@ -33,6 +36,7 @@ from tamp.motion.paths import plan_free, plan_linear
 
 
 REACH_MARGIN = 0.02  # m: the prefilter keeps reach points this far inside the reach sphere
+PATH_CHECKS = 6000  # collision checks for one candidate's whole motion (about a second on one core)
 
 
 @dataclass(frozen=True)
@@ -99,14 +103,16 @@ class Reachability:
         base: RobotBase,
         context: MotionContext = MotionContext(),
         fixtures: list | None = None,
-        path_budget_s: float = 1.0,
+        path_budget_s: float = 5.0,
         seed: int = 0,
         home: np.ndarray | None = None,
+        path_checks: int | None = None,
     ) -> None:
         self.base = base
         self.context = context
         self.scene = CollisionScene(base, list(fixtures or []))
         self.path_budget_s = path_budget_s
+        self.path_checks = PATH_CHECKS if path_checks is None else int(path_checks)
         self.rng = np.random.default_rng(seed)
         self.seed = seed
         self.home = np.asarray(base.home if home is None else home, float)
@@ -195,21 +201,23 @@ class Reachability:
         self.scene.set_geometry(geometry)  # the IK pass left held boxes at the placement
         movables, riders, centre = _scene_sets(geometry, target)
         deadline = t0 + (self.path_budget_s if budget_s is None else budget_s)
+        check_limit = self.scene.checks + self.path_checks
         segments: list[dict[str, Any]] = []
         q = self.home
         held = None
         for w in [*wps, Waypoint("home", np.eye(4), "free", "none")]:
             ignore = _ignore(w.ignore, target, riders, movables)
             hold = held if w.carrying else None
-            left = deadline - time.perf_counter()
-            if left <= 0:
-                return Verdict(False, "path", w.name, "timeout", [float(x) for x in w.pose[:3, 3]], time_s=time.perf_counter() - t0)
+            left, checks = deadline - time.perf_counter(), check_limit - self.scene.checks
+            if left <= 0 or checks <= 0:
+                return Verdict(False, "path", w.name, "timeout" if left <= 0 else "no_path", [float(x) for x in w.pose[:3, 3]],
+                               time_s=time.perf_counter() - t0)
             if w.name == "home":
-                r = plan_free(self.scene, q, self.home, left, ignore | set(riders), None, self.seed)
+                r = plan_free(self.scene, q, self.home, left, ignore | set(riders), None, self.seed, checks)
             elif w.motion == "linear":
                 r = plan_linear(self.scene, q, w.pose, ignore=ignore, held=hold)
             else:
-                r = plan_free(self.scene, q, configs[w.name], left, ignore, hold, self.seed)
+                r = plan_free(self.scene, q, configs[w.name], left, ignore, hold, self.seed, checks)
             if not r.ok:
                 return Verdict(False, "path", w.name, r.status, [float(x) for x in w.pose[:3, 3]], time_s=time.perf_counter() - t0)
             segments.append({"to": w.name, "path": r.path, "gripper": w.gripper, "carrying": w.carrying, "motion": w.motion})
