@@ -189,6 +189,54 @@ def test_closed_loop_plan_with_the_arm(tmp_path):
     assert "leaked" not in r.stdout + r.stderr
 
 
+def test_the_arm_carries_a_grasped_object_where_the_motion_plan_puts_it(monkeypatch):
+    """The grasp constraint keeps the object where it was in the hand: at the pre-place pose the object hangs
+    10 cm above its planned release point, and after release it rests where the plan put it."""
+    from tamp.motion.execute import PandaArm
+    from tamp.motion.placement import robot_base
+    from tamp.observation import perceive
+    from tamp.scenefile import load_scene
+    from tamp.skills.registry import get_skill
+    from tamp.world.sim import World
+
+    spec = load_scene(ROOT / "domains" / "table" / "scenes" / "three_blocks.yaml")
+    world = World(spec)
+    base = robot_base(spec)
+    arm = PandaArm(world, base)
+    world.settle()
+    reach = Reachability(base, MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable], path_budget_s=30.0)
+    try:
+        k = world.index("block_1")
+        geometry = perceive(world).geometry()
+        geometry.movable = world.movable
+        start = world.poses()[k, :3].copy()
+        theta = np.array([start[0] - 0.05, start[1] - 0.12, start[2] + 0.005, 0.0])
+        verdict = reach.check(get_skill("pick_place"), geometry, k, theta, paths=True)
+        assert verdict.ok, verdict
+        body = world.segments[k].body_id
+        seen, follow = {}, arm.follow
+
+        def tracked(path, speed=None):
+            err = follow(path) if speed is None else follow(path, speed)
+            seen[len(seen)] = world.poses()[k, :3].copy()
+            return err
+
+        monkeypatch.setattr(arm, "follow", tracked)
+        assert arm.run(verdict, body)["ok"]
+        names = [sg["to"] for sg in verdict.segments]
+        hanging = seen[names.index("pre_place")]
+        perceived_c = 0.5 * (geometry.lo[k] + geometry.hi[k])
+        planned = theta[:3] + (start - perceived_c)  # the true centre goes where the perceived one is planned to go
+        assert np.abs(hanging[:2] - planned[:2]).max() < 0.01
+        assert hanging[2] == pytest.approx(planned[2] + 0.10, abs=0.01)
+        world.settle()
+        assert np.abs(world.poses()[k, :2] - planned[:2]).max() < 0.015
+        assert world.poses()[k, 2] == pytest.approx(start[2], abs=0.01)  # back on the table top, upright
+    finally:
+        reach.close()
+        world.close()
+
+
 def test_closed_loop_replans_after_a_failed_step(monkeypatch):
     """A grasp that slips (forced here) is caught by verification and the planner replans from the new observation."""
     from tamp.motion.execute import PandaArm

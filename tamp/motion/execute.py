@@ -106,7 +106,7 @@ class PandaArm:
         if not set(self.fingers) <= touching:
             return False
         hs = p.getLinkState(self.body, self.hand, physicsClientId=c)
-        hp, ho = hs[4], hs[5]
+        hp, ho = hs[0], hs[1]  # the hand's centre-of-mass frame: a constraint's parent frame is relative to it, not to the URDF link frame
         bp, bo = p.getBasePositionAndOrientation(grasp, physicsClientId=c)
         ip, io = p.invertTransform(hp, ho)
         rp, ro = p.multiplyTransforms(ip, io, bp, bo)
