@@ -10,6 +10,9 @@ with remaining literals ``R`` tries subgoals ``S ∪ T`` for subsets ``T`` of
 ``T = R``, since nothing else can finish in time), each with one batched CEM
 over every (skill, segment) pair. A subgoal whose best candidate does not make
 every literal of ``S ∪ T`` exceed the threshold fails and is marked visited;
+a literal that no step aimed at (at the root: every literal) counts as holding
+only above the stricter ``hold_threshold``, so that a goal believed to hold
+with probability 0.6 is planned for rather than declared done;
 CEM results are cached per (node, subgoal), so deepening the limit reuses all
 earlier work. The search stops at the first node that satisfies the whole goal,
 at the depth limit, or at the time limit (returning the best partial plan).
@@ -31,6 +34,7 @@ from tamp.search.cem import Candidate, CEMConfig, Operator, ReachConfig, cem
 class SearchConfig:
     max_depth: int = 3
     threshold: float = 0.5
+    hold_threshold: float = 0.8  # a literal holds in the observed (root) state only above this
     max_subsets: int = 32  # subgoal subsets tried per node and depth
     timeout: float = 60.0
     cem: CEMConfig = field(default_factory=CEMConfig)
@@ -171,4 +175,6 @@ class SubgoalSearch:
         return finish("no_plan", best[0])
 
     def _held(self, probs: np.ndarray) -> frozenset:
-        return frozenset(int(i) for i in np.nonzero(probs > self.config.threshold)[0])
+        """Literals that hold without a step aiming at them: above the hold threshold."""
+        t = max(self.config.hold_threshold, self.config.threshold)
+        return frozenset(int(i) for i in np.nonzero(probs > t)[0])

@@ -238,6 +238,8 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--iterations", type=_positive("--iterations"), default=2, help="CEM iterations")
     pl.add_argument("--elites", type=_positive("--elites"), default=3, help="CEM elites per (skill, segment)")
     pl.add_argument("--threshold", type=float, default=0.5, help="a literal holds when its probability exceeds this")
+    pl.add_argument("--hold-threshold", type=float, default=0.8,
+                    help="a literal no step aimed at (e.g. one the scene is believed to satisfy already) holds only above this")
     pl.add_argument("--no-prune", action="store_true", help="keep segments the movable head calls immobile (ablation)")
     pl.add_argument("--execute", action="store_true", help="run the plan in simulation and judge it by ground truth")
     pl.add_argument("--json", type=Path, default=None, help="write the plan and its probabilities here")
@@ -559,6 +561,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     if not (0.0 < args.threshold < 1.0):
         raise UsageError(f"--threshold must lie in (0, 1), got {args.threshold}")
+    if not (0.0 < args.hold_threshold < 1.0):
+        raise UsageError(f"--hold-threshold must lie in (0, 1), got {args.hold_threshold}")
     if args.timeout <= 0:
         raise UsageError(f"--timeout must be positive, got {args.timeout}")
     if args.max_replans < 0:
@@ -580,6 +584,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     try:
         planner = Planner(model)
         cfg = PlanConfig(seed=args.seed, timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
+                         hold_threshold=args.hold_threshold,
                          prune=not args.no_prune, cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites),
                          reach_mode=args.reach_mode)
         checker = None  # the arm's reachability: inside planning unless --no-reach, and for the motions of --robot

@@ -35,6 +35,7 @@ class PlanConfig:
     timeout: float = 60.0
     max_depth: int = 3
     threshold: float = 0.5
+    hold_threshold: float = 0.8  # a literal no step aimed at (e.g. one believed to hold already) holds only above this
     prune: bool = True  # drop segments the movable head calls immobile
     cem: CEMConfig = field(default_factory=CEMConfig)
     reach_mode: str = "reject"  # with a Reachability checker: "reject" or "penalise" unreachable candidates
@@ -179,7 +180,7 @@ class Planner:
         rollout = simulator if simulator is not None else LatentRollout(self.model, grounding, perceived.frame(), batched=config.batched)
         search = SubgoalSearch(
             rollout, pairs,
-            SearchConfig(max_depth=config.max_depth, threshold=config.threshold, timeout=config.timeout, cem=config.cem, reach=rc),
+            SearchConfig(max_depth=config.max_depth, threshold=config.threshold, hold_threshold=config.hold_threshold, timeout=config.timeout, cem=config.cem, reach=rc),
             seed=config.seed,
         )
         geometry = perceived.geometry()

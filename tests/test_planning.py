@@ -134,6 +134,19 @@ def test_goal_that_holds_gives_an_empty_plan():
     assert res.solved and res.steps == [] and res.cem_calls == 0
 
 
+def test_a_goal_believed_to_hold_only_weakly_is_planned_for():
+    per, _ = line_scene([0.0, -0.01, 0.1])  # left(s1, s2) with probability sigmoid(0.6) = 0.65 at the root
+    model = LineModel()
+    lat = model.encode(torch.from_numpy(per.network_points())[None], None, None)
+    goal = [atom("left", "s1", "s2")]
+    search, _ = searcher(model, per.names, SearchConfig(hold_threshold=0.5))
+    assert search.plan(lat, goal, per.geometry()).steps == []  # the plain threshold: believed, nothing to do
+    search, _ = searcher(model, per.names)
+    res = search.plan(lat, goal, per.geometry())
+    assert 0.5 < res.initial_probs[0] < 0.8
+    assert res.solved and len(res.steps) == 1 and res.steps[0].probs[0] > 0.9  # one step makes it sure
+
+
 def test_unreachable_goal_reports_no_plan_with_best_partial():
     per, _ = line_scene([0.0, 0.5, -0.5])
     model = LineModel(immobile=(0,))
