@@ -213,6 +213,18 @@ class PickPlace(Skill):
         return SkillOutcome(True, info={"touched_down": bool(touched), "carried": sorted(int(k) for k in carried)})
 
     # ------------------------------------------------------------------ arm motion (tamp.motion)
+    def feasible(self, geometry, target: int, theta: np.ndarray, context) -> np.ndarray:
+        """(n,) bool, the same for every candidate: the hand can close across some side of the target's observed footprint.
+
+        Checked in the prefilter, so that CEM spends its elites on other
+        segments and skills (a push) when the object is too wide to pick.
+        """
+        from tamp.geometry import min_area_rect
+        from tamp.motion.panda import MAX_GRASP_WIDTH
+
+        _, side_u, side_w = min_area_rect(geometry.top_outline(target))
+        return np.full(len(np.atleast_2d(theta)), min(side_u, side_w) < MAX_GRASP_WIDTH)
+
     def reach_points(self, geometry, target: int, theta: np.ndarray, context) -> np.ndarray:
         """(n, 2, 3): the object's centre and its goal, which the tool must both reach."""
         c = 0.5 * (geometry.lo[target] + geometry.hi[target])

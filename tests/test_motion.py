@@ -139,6 +139,10 @@ def test_reachability_accepts_a_near_candidate_and_rejects_a_far_one():
         wide = _block_geometry(0.5, 0.0, size=(0.09, 0.09, 0.05))
         v = reach.check(pp, wide, 1, near, paths=False)
         assert not v.ok and "exceeds" in v.reason
+        # ... and already in the prefilter, so CEM spends no elites on it, with the same reason when explained
+        assert not reach.prefilter(pp, wide, 1, near[None])[0]
+        v = reach.explain_prefilter(pp, wide, 1, near)
+        assert v.stage == "prefilter" and v.failed_pose == "grasp" and "exceeds" in v.reason
     finally:
         reach.close()
 
