@@ -120,9 +120,10 @@ budget `erdt`, `ergnn` and `erdt-mlp-dyn` end within 0.002 of each other (`check
 recipe (`--epochs`) is the way to a converged comparison. Some rows' training times include time shared with
 other runs on the same two cores.""",
     "planning": """Goals come from random skill sequences in seeded test scenes, so every goal is achievable; success is read from
-the simulator's ground truth after execution, never from the model. The model-against-model rows use checkpoints
-trained with the shipped `erdt-table`'s data and recipe; `checkpoints/erdt-table/MODEL_CARD.md` has the commands
-(`tamp train ... --model ergnn` and `--model erdt-mlp-dyn` into `runs/ergnn-table` and `runs/mlpdyn-table`).""",
+the simulator's ground truth after execution, never from the model. In the model-against-model rows, `ergnn` and
+`erdt-mlp-dyn` were trained with the earlier table recipe (6,000 carried transitions, 30 epochs; into `runs/ergnn-table`
+and `runs/mlpdyn-table`), while the shipped `erdt-table` has three times the data, a third of it `--no-carry`; its model
+card has both recipes and the F1 of all three.""",
     "generalisation": """Each variation changes one thing against the training distribution and uses the shipped checkpoints
 unchanged. The shelf model was trained on two-board shelves only; four and six boards add fixtures and lower the headroom.""",
     "speed": """The physics planner is privileged (it simulates the true scene) and still fails some plans at execution: it
