@@ -193,22 +193,27 @@ def test_closed_loop_plan_with_the_arm(tmp_path):
     assert "leaked" not in r.stdout + r.stderr
 
 
-def test_the_arm_carries_a_grasped_object_where_the_motion_plan_puts_it(monkeypatch):
-    """The grasp constraint keeps the object where it was in the hand: at the pre-place pose the object hangs
-    10 cm above its planned release point, and after release it rests where the plan put it."""
+def _world_with_arm(spec):
+    """The scene in simulation with the Panda where ``robot_base`` puts it, settled, and a reachability checker for it."""
     from tamp.motion.execute import PandaArm
     from tamp.motion.placement import robot_base
-    from tamp.observation import perceive
-    from tamp.scenefile import load_scene
-    from tamp.skills.registry import get_skill
     from tamp.world.sim import World
 
-    spec = load_scene(ROOT / "domains" / "table" / "scenes" / "three_blocks.yaml")
     world = World(spec)
     base = robot_base(spec)
     arm = PandaArm(world, base)
     world.settle()
-    reach = Reachability(base, MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable], path_budget_s=30.0)
+    return world, arm, Reachability(base, MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable], path_budget_s=30.0)
+
+
+def test_the_arm_carries_a_grasped_object_where_the_motion_plan_puts_it(monkeypatch):
+    """The grasp constraint keeps the object where it was in the hand: at the pre-place pose the object hangs
+    10 cm above its planned release point, and after release it rests where the plan put it."""
+    from tamp.observation import perceive
+    from tamp.scenefile import load_scene
+    from tamp.skills.registry import get_skill
+
+    world, arm, reach = _world_with_arm(load_scene(ROOT / "domains" / "table" / "scenes" / "three_blocks.yaml"))
     try:
         k = world.index("block_1")
         geometry = perceive(world).geometry()
@@ -243,24 +248,16 @@ def test_the_arm_carries_a_grasped_object_where_the_motion_plan_puts_it(monkeypa
 
 def test_closed_loop_replans_after_a_failed_step(monkeypatch):
     """A grasp that slips (forced here) is caught by verification and the planner replans from the new observation."""
-    from tamp.motion.execute import PandaArm
-    from tamp.motion.placement import robot_base
     from tamp.observation import perceive
     from tamp.planner import PlanConfig, Planner, execute_with_robot
     from tamp.problem import read_problem
     from tamp.scenefile import load_scene
     from tamp.search.cem import CEMConfig
     from tamp.training.checkpoint import load_checkpoint, resolve_checkpoint
-    from tamp.world.sim import World
 
     problem = read_problem(SHELF / "problems" / "to_top_board.pddl")
     model, _ = load_checkpoint(resolve_checkpoint("erdt-shelf"))
-    spec = load_scene(problem.scene)
-    world = World(spec)
-    base = robot_base(spec)
-    arm = PandaArm(world, base)
-    world.settle()
-    reach = Reachability(base, MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable], path_budget_s=5.0)
+    world, arm, reach = _world_with_arm(load_scene(problem.scene))
     try:
         planner = Planner(model)
         cfg = PlanConfig(cem=CEMConfig(samples=100))
