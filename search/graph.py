@@ -34,7 +34,7 @@ from tamp.search.cem import Candidate, CEMConfig, Operator, ReachConfig, cem
 class SearchConfig:
     max_depth: int = 3
     threshold: float = 0.5
-    hold_threshold: float = 0.8  # a literal holds in the observed (root) state only above this
+    hold_threshold: float = 0.8  # a literal no step aimed at (every literal at the observed root) holds only above this
     max_subsets: int = 32  # subgoal subsets tried per node and depth
     timeout: float = 60.0
     cem: CEMConfig = field(default_factory=CEMConfig)

@@ -36,7 +36,7 @@ from tamp.motion.paths import plan_free, plan_linear
 
 
 REACH_MARGIN = 0.02  # m: the prefilter keeps reach points this far inside the reach sphere
-PATH_CHECKS = 6000  # collision checks for one candidate's whole motion (about a second on one core)
+PATH_CHECKS = 6000  # collision checks for one candidate's whole motion (one check: about 0.1 ms of CPU)
 
 
 @dataclass(frozen=True)
