@@ -250,8 +250,9 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--path-checks", type=int, default=None,
                     help="collision checks of motion planning per candidate, all its paths (default: "
                          "tamp.motion.reach.PATH_CHECKS, 6000); the same seed gives the same verdicts on any machine load")
-    pl.add_argument("--path-budget", type=float, default=5.0,
-                    help="wall-clock seconds of motion planning per candidate, the safety net behind --path-checks")
+    pl.add_argument("--path-budget", type=float, default=None,
+                    help="wall-clock seconds of motion planning per candidate, the safety net behind --path-checks "
+                         "(default: tamp.motion.reach.PATH_BUDGET_S, 5)")
     pl.add_argument("--robot", action="store_true", help="execute with the Franka Panda, closed loop (implies --execute)")
     pl.add_argument("--max-replans", type=int, default=2, help="with --robot: replans after a failed step")
     pl.add_argument("--record", default=None, metavar="DIR", help="with --robot: write before.png, after.png and execution.gif here")
@@ -567,7 +568,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         raise UsageError(f"--timeout must be positive, got {args.timeout}")
     if args.max_replans < 0:
         raise UsageError(f"--max-replans must be >= 0, got {args.max_replans}")
-    if args.path_budget <= 0:
+    if args.path_budget is not None and args.path_budget <= 0:
         raise UsageError(f"--path-budget must be positive (seconds), got {args.path_budget}")
     if args.path_checks is not None and args.path_checks < 1:
         raise UsageError(f"--path-checks must be at least 1, got {args.path_checks}")

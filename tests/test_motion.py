@@ -309,7 +309,8 @@ def test_scene_file_robot_key(tmp_path):
 
 def test_bad_motion_flags_fail_with_one_line():
     for flags, word in ((["--path-budget", "0"], "--path-budget"), (["--robot", "--max-replans", "-1"], "--max-replans"),
-                        (["--record", "x"], "--record")):
+                        (["--record", "x"], "--record"), (["--path-checks", "0"], "--path-checks"),
+                        (["--hold-threshold", "1.5"], "--hold-threshold")):
         r = tamp("plan", SHELF / "problems" / "left.pddl", *flags)
         assert r.returncode == 1 and word in r.stderr, (flags, r.stdout, r.stderr)
         assert len(r.stderr.strip().splitlines()) == 1

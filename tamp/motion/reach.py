@@ -37,6 +37,7 @@ from tamp.motion.paths import plan_free, plan_linear
 
 REACH_MARGIN = 0.02  # m: the prefilter keeps reach points this far inside the reach sphere
 PATH_CHECKS = 6000  # collision checks for one candidate's whole motion (one check: about 0.1 ms of CPU)
+PATH_BUDGET_S = 5.0  # s of wall clock for one candidate's whole motion: the safety net behind PATH_CHECKS
 
 
 @dataclass(frozen=True)
@@ -103,7 +104,7 @@ class Reachability:
         base: RobotBase,
         context: MotionContext = MotionContext(),
         fixtures: list | None = None,
-        path_budget_s: float = 5.0,
+        path_budget_s: float | None = None,
         seed: int = 0,
         home: np.ndarray | None = None,
         path_checks: int | None = None,
@@ -111,7 +112,7 @@ class Reachability:
         self.base = base
         self.context = context
         self.scene = CollisionScene(base, list(fixtures or []))
-        self.path_budget_s = path_budget_s
+        self.path_budget_s = PATH_BUDGET_S if path_budget_s is None else float(path_budget_s)
         self.path_checks = PATH_CHECKS if path_checks is None else int(path_checks)
         self.rng = np.random.default_rng(seed)
         self.seed = seed
