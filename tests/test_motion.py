@@ -57,6 +57,22 @@ def test_ik_recovers_known_poses():
     assert t[2, 2] == pytest.approx(-1.0, abs=1e-3) and 0.2 < t[0, 3] < 0.4 and abs(t[1, 3]) < 1e-3
 
 
+def test_posture_seeds_reach_the_way_the_target_does():
+    """IK seeds from the posture library: for a horizontal reach they are horizontal reaches nearby, whatever the base."""
+    base = RobotBase((0.3, -0.2, 0.1), 2.5)
+    kin = PandaKinematics(base)
+    fwd = np.array([np.cos(base.yaw), np.sin(base.yaw), 0.0])
+    side = np.array([-fwd[1], fwd[0], 0.0])
+    for target in (tool_pose(np.asarray(base.position) + 0.55 * fwd + [0, 0, 0.2], fwd, side),
+                   tool_pose(np.asarray(base.position) + 0.5 * fwd + 0.2 * side + [0, 0, 0.05], [0, 0, -1], fwd)):
+        seeds = kin.posture_seeds(target, k=3)
+        assert len(seeds) == 3
+        for q in seeds:
+            assert float(kin.fk(q)[:3, 2] @ target[:3, 2]) > np.cos(np.deg2rad(35))  # the tool points the same way
+        assert np.linalg.norm(kin.fk(seeds[0])[:3, 3] - target[:3, 3]) < 0.2  # the nearest is near
+        assert kin.ik(target, seeds=seeds, max_iter=300).ok
+
+
 def test_ik_fails_out_of_reach():
     kin = PandaKinematics()
     r = kin.ik(tool_pose([1.6, 0.0, 0.3], [0, 0, -1], [0, 1, 0]), rng=np.random.default_rng(0))

@@ -180,13 +180,13 @@ class CollisionScene:
 
     def solve(self, pose: np.ndarray, seeds: list[np.ndarray], rng: np.random.Generator, restarts: int = 6,
               ignore: set[int] = frozenset(), held: Held | None = None):
-        """A collision-free IK solution for the tool pose (4, 4): each seed, then random restarts.
+        """A collision-free IK solution for the tool pose (4, 4): each seed, the nearest postures of the library, then random restarts.
 
         Returns (q or None, reason) with reason "" | "ik" (no solution within the
         joint limits) | "collision: <what>" (every solution collides).
         """
         hit: list[str] = []
-        starts = list(seeds) + [rng.uniform(self.kin.lower, self.kin.upper) for _ in range(restarts)]
+        starts = list(seeds) + self.kin.posture_seeds(pose) + [rng.uniform(self.kin.lower, self.kin.upper) for _ in range(restarts)]
         for s in starts:
             r = self.kin.ik(pose, seeds=[s])
             if not r.ok:
@@ -194,11 +194,11 @@ class CollisionScene:
             if self.valid(r.q, ignore, held):
                 return r.q, ""
             if not hit:
-                hit = self.collisions(r.q) or ["held object"]
+                hit = self.collisions(r.q, ignore=ignore) or ["held object"]
         return None, ("collision: " + ", ".join(hit)) if hit else "ik"
 
-    def collisions(self, q: np.ndarray, names: list[str] | None = None) -> list[str]:
-        """What the arm at ``q`` touches (for messages): 'self', 'fixture', 'floor' or segment names."""
+    def collisions(self, q: np.ndarray, names: list[str] | None = None, ignore: set[int] = frozenset()) -> list[str]:
+        """What the arm at ``q`` touches (for messages): 'self', 'fixture', 'floor' or segment names, less the ``ignore``d segments."""
         c = self.client
         self.set_q(q)
         p.performCollisionDetection(physicsClientId=c)
@@ -211,7 +211,8 @@ class CollisionScene:
                 if tuple(sorted((pt[3], pt[4]))) in self.self_pairs:
                     out.add("self")
             elif pt[2] in inv:
-                out.add(names[inv[pt[2]]] if names else f"segment {inv[pt[2]]}")
+                if inv[pt[2]] not in ignore:
+                    out.add(names[inv[pt[2]]] if names else f"segment {inv[pt[2]]}")
             elif pt[2] == self.floor:
                 out.add("floor")
             else:

@@ -161,6 +161,47 @@ class PandaKinematics:
                 best = (ep, er, total)
         return IKResult(None, best[0], best[1], total)
 
+    def posture_seeds(self, target: np.ndarray, k: int = 3) -> list[np.ndarray]:
+        """The ``k`` postures (``posture_library``) whose tool poses lie nearest ``target`` (4, 4, world): IK seeds.
+
+        Nearness: metres of tool position plus 0.2 m per radian between the
+        tool orientations. A posture reaching the right way round starts DLS
+        in the right branch (elbow up, wrist clear), where the ready pose or a
+        random draw often converges to one that collides.
+        """
+        goal = self.T_base_world @ np.asarray(target, float)
+        lib = posture_library()
+        d = [np.linalg.norm(t[:3, 3] - goal[:3, 3]) + 0.2 * _angle(t[:3, :3], goal[:3, :3]) for t, _ in lib]
+        return [lib[i][1] for i in np.argsort(d)[:k]]
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    """Rotation angle (rad) between rotation matrices a and b (3, 3)."""
+    return float(np.arccos(np.clip((np.trace(a.T @ b) - 1.0) / 2.0, -1.0, 1.0)))
+
+
+# Tool poses in the base frame whose IK solutions seed IK elsewhere (PandaKinematics.posture_seeds):
+# the hand horizontal, reaching forward (into a shelf) at five heights and three bearings, and pointing down (a table).
+_POSTURE_POSITIONS = [(r * np.cos(b), r * np.sin(b), z) for r in (0.45, 0.65) for b in (-0.5, 0.0, 0.5) for z in (-0.1, 0.1, 0.3, 0.5)]
+
+
+@functools.lru_cache(maxsize=1)
+def posture_library() -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """(tool pose in the base frame (4, 4), joint angles (7,)) pairs, solved once per process from the ready pose (seeded)."""
+    kin = PandaKinematics(RobotBase())
+    rng = np.random.default_rng(0)
+    out = []
+    for x, y, z in _POSTURE_POSITIONS:
+        bearing = np.array([x, y, 0.0]) / np.hypot(x, y)
+        side = np.array([-bearing[1], bearing[0], 0.0])
+        wanted = [tool_pose(np.array([x, y, z]), bearing, s * side) for s in (1.0, -1.0)]  # horizontal, either way up
+        wanted += [tool_pose(np.array([x, y, z]), np.array([0.0, 0.0, -1.0]), s * side) for s in (1.0, -1.0)]  # pointing down
+        for t in wanted:
+            r = kin.ik(t, seeds=[READY], rng=rng, restarts=8)
+            if r.ok:
+                out.append((kin.fk(r.q), r.q))
+    return tuple(out)
+
 
 def tool_pose(position: np.ndarray, approach: np.ndarray, closing: np.ndarray) -> np.ndarray:
     """(4, 4) tool pose at ``position`` with z along ``approach`` and y along ``closing`` (made orthogonal)."""
