@@ -290,7 +290,7 @@ class PickPlace(Skill):
                     lift = _moved(g, 0.015 * up)
                     wps = [
                         Waypoint("pre_grasp", _moved(g, -0.08 * a)),
-                        Waypoint("grasp", g, "linear", "target", gripper="close"),
+                        Waypoint("grasp", g, "linear", "target", touch="fingers", gripper="close"),
                         Waypoint("lift", lift, "linear", carrying=True),
                         Waypoint("withdraw", _moved(lift, fd(lift[:3, 3], 0.02 + 0.5 * depth)), "linear", carrying=True),
                         Waypoint("pre_place", _moved(pl, 0.015 * up + fd(place_p, 0.02 + 0.5 * depth)), "free", carrying=True),
@@ -301,7 +301,7 @@ class PickPlace(Skill):
                 else:
                     wps = [
                         Waypoint("pre_grasp", _moved(g, 0.10 * up)),
-                        Waypoint("grasp", g, "linear", "target", gripper="close"),
+                        Waypoint("grasp", g, "linear", "target", touch="fingers", gripper="close"),
                         Waypoint("lift", _moved(g, 0.10 * up), "linear", carrying=True),
                         Waypoint("pre_place", _moved(pl, 0.10 * up), "free", carrying=True),
                         Waypoint("place", pl, "linear", carrying=True, gripper="open"),

@@ -176,7 +176,7 @@ class Push(Skill):
             e0 = _moved(s0, end - start)
             out.append([
                 Waypoint("pre_push", _moved(s0, pre), gripper="shut"),
-                Waypoint("push_start", s0, "linear", "target"),
+                Waypoint("push_start", s0, "linear", "target", touch="fingers"),
                 Waypoint("push_end", e0, "linear", "target"),
                 Waypoint("retreat", _moved(e0, back), "linear", "target"),
             ])

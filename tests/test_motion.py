@@ -89,6 +89,24 @@ def test_collision_scene_sees_self_collision_and_obstacles(wall):
     assert scene.valid(mid, ignore={0}) or "self" in scene.collisions(mid)
 
 
+def test_only_the_fingers_may_touch_the_target_before_it_moves():
+    """A grasp or a push start may put the fingers against the target, never the hand or the wrist inside it."""
+    scene = CollisionScene(RobotBase())
+    try:
+        scene.set_boxes(np.array([[0.45, -0.03, 0.0]]), np.array([[0.55, 0.03, 0.10]]), [0])  # a 10 x 6 x 10 cm block
+        rng = np.random.default_rng(0)
+        fingers_in, why = scene.solve(tool_pose([0.5, 0.0, 0.08], [0, 0, -1], [0, 1, 0]), [READY], rng, ignore={0}, fingers_only=True)
+        assert fingers_in is not None, why  # fingertips 2 cm into the block's top, the hand above it
+        hand_in = tool_pose([0.5, 0.0, 0.03], [0, 0, -1], [0, 1, 0])  # the hand itself 2 cm into the block
+        q, why = scene.solve(hand_in, [READY], rng, ignore={0})
+        assert q is not None, why  # the old rule: anything may touch an ignored box
+        assert not scene.valid(q, ignore={0}, fingers_only=True)
+        q2, why2 = scene.solve(hand_in, [READY], rng, ignore={0}, fingers_only=True)
+        assert q2 is None and why2.startswith("collision")
+    finally:
+        scene.close()
+
+
 def test_rrtconnect_finds_a_path_around_an_obstacle(wall):
     scene, a, b = wall
     check = scene.valid

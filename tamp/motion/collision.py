@@ -79,6 +79,7 @@ class CollisionScene:
         # link pairs that can collide (as the Panda's usual SRDF has it): base, link1, link2 against link5..link7, the hand and fingers
         far = [idx["panda_joint5"], idx["panda_joint6"], idx["panda_joint7"], *hand]
         self.self_pairs = {tuple(sorted((a, b))) for a in (-1, idx["panda_joint1"], idx["panda_joint2"]) for b in far}
+        self.finger_links = set(hand[1:])  # link indices of the two fingers
         self.boxes: dict[int, int] = {}  # segment index -> box body
         self.box_half: dict[int, np.ndarray] = {}
         self.box_pose: dict[int, np.ndarray] = {}  # segment index -> (4, 4) world pose of its box
@@ -140,11 +141,12 @@ class CollisionScene:
         for j, v in zip(self.arm, q):
             p.resetJointState(self.robot, j, float(v), physicsClientId=self.client)
 
-    def valid(self, q: np.ndarray, ignore: set[int] = frozenset(), held: Held | None = None) -> bool:
+    def valid(self, q: np.ndarray, ignore: set[int] = frozenset(), held: Held | None = None, fingers_only: bool = False) -> bool:
         """True when ``q`` is within limits and free of self- and scene collisions.
 
-        ``ignore``: segment indices (their boxes) the arm may touch; held segments
-        move with the tool and are checked against everything else.
+        ``ignore``: segment indices (their boxes) the arm may touch (with
+        ``fingers_only``, only the fingers may); held segments move with
+        the tool and are checked against everything else.
         """
         c = self.client
         self.checks += 1
@@ -170,7 +172,9 @@ class CollisionScene:
                 a, b = sorted((pt[3], pt[4]))
                 if (a, b) in self.self_pairs:
                     return False
-            elif other not in skip and other not in held_ids:
+            elif other in held_ids:
+                continue
+            elif other not in skip or (fingers_only and pt[3] not in self.finger_links):
                 return False
         for hid in held_ids:
             for pt in p.getContactPoints(bodyA=hid, physicsClientId=c):
@@ -179,7 +183,7 @@ class CollisionScene:
         return True
 
     def solve(self, pose: np.ndarray, seeds: list[np.ndarray], rng: np.random.Generator, restarts: int = 6,
-              ignore: set[int] = frozenset(), held: Held | None = None):
+              ignore: set[int] = frozenset(), held: Held | None = None, fingers_only: bool = False):
         """A collision-free IK solution for the tool pose (4, 4): each seed, the nearest postures of the library, then random restarts.
 
         Returns (q or None, reason) with reason "" | "ik" (no solution within the
@@ -191,10 +195,10 @@ class CollisionScene:
             r = self.kin.ik(pose, seeds=[s])
             if not r.ok:
                 continue
-            if self.valid(r.q, ignore, held):
+            if self.valid(r.q, ignore, held, fingers_only):
                 return r.q, ""
             if not hit:
-                hit = self.collisions(r.q, ignore=ignore) or ["held object"]
+                hit = self.collisions(r.q, ignore=set() if fingers_only else ignore) or ["held object"]
         return None, ("collision: " + ", ".join(hit)) if hit else "ik"
 
     def collisions(self, q: np.ndarray, names: list[str] | None = None, ignore: set[int] = frozenset()) -> list[str]:

@@ -115,6 +115,7 @@ def plan_linear(
     step: float = 0.01,
     ignore: set[int] = frozenset(),
     held: Held | None = None,
+    fingers_only: bool = False,
 ) -> PathResult:
     """Joint path moving the tool in a straight line (position lerp, fixed rotation) to ``target`` (4, 4).
 
@@ -134,7 +135,7 @@ def plan_linear(
         pose = target.copy()
         pose[:3, 3] = start[:3, 3] + d * (k / n)
         r = kin.ik(pose, seeds=[q], max_iter=40)
-        if not r.ok or np.abs(r.q - q).max() > 0.3 or not scene.valid(r.q, ignore, held):
+        if not r.ok or np.abs(r.q - q).max() > 0.3 or not scene.valid(r.q, ignore, held, fingers_only):
             return PathResult(None, "no_path", time.perf_counter() - t0, scene.checks - c0)
         q = r.q
         path.append(q)

@@ -68,6 +68,7 @@ class Waypoint:
     pose: np.ndarray  # (4, 4) world
     motion: str = "free"  # "free" (OMPL) or "linear" (straight line)
     ignore: str = "none"  # what the arm may touch on the way: "none", "target", "movables"
+    touch: str = "arm"  # which links may touch it: "arm" (any) or "fingers" (the fingers only: the target has not moved yet)
     carrying: bool = False  # the target (and what rests on it) moves with the tool on the way here
     gripper: str = ""  # on arrival: "close" (grasp the target), "open" (release), "" nothing
 
@@ -190,7 +191,7 @@ class Reachability:
         for w in wps:
             ignore = _ignore(w.ignore, target, riders, movables)
             hold = held if w.carrying else None
-            q, why = self.scene.solve(w.pose, [q_prev, READY], self.rng, restarts=4, ignore=ignore, held=hold)
+            q, why = self.scene.solve(w.pose, [q_prev, READY], self.rng, restarts=4, ignore=ignore, held=hold, fingers_only=w.touch == "fingers")
             if q is None:
                 return Verdict(False, "ik", w.name, why, [float(x) for x in w.pose[:3, 3]], time_s=time.perf_counter() - t0), configs
             configs[w.name] = q
@@ -219,7 +220,7 @@ class Reachability:
             if w.name == "home":
                 r = plan_free(self.scene, q, self.home, left, ignore | set(riders), None, self.seed, checks)
             elif w.motion == "linear":
-                r = plan_linear(self.scene, q, w.pose, ignore=ignore, held=hold)
+                r = plan_linear(self.scene, q, w.pose, ignore=ignore, held=hold, fingers_only=w.touch == "fingers")
             else:
                 r = plan_free(self.scene, q, configs[w.name], left, ignore, hold, self.seed, checks)
             if not r.ok:
