@@ -26,6 +26,7 @@ from tamp.world.sim import World
 
 PADDLE = (0.01, 0.025, 0.015)  # half extents (m)
 CLEARANCE = 0.015  # m between paddle and face at the start
+FINGER_REACH = 0.03  # m the Panda's closed fingers may reach past a target's front face with the hand still clear of it
 SPEED = 0.2  # m/s
 
 
@@ -163,21 +164,31 @@ class Push(Skill):
         u = (end - start) / max(1e-9, float(np.linalg.norm(end - start)))
         v = np.array([-u[1], u[0], 0.0])
         up = np.array([0.0, 0.0, 1.0])
+        lines = [(start, end)]
+        if context.approach == "front":
+            # A push across the open side: the fingers reach FINGER_REACH past the target's front face, the hand stays
+            # in front of it. When the line runs deeper, the same stroke nearer the front face is the fallback.
+            a = -np.array([*context.front, 0.0])
+            front_face = float(np.min(geometry.top_outline(target) @ a[:2]))
+            excess = float(start @ a) - front_face - FINGER_REACH
+            if -0.35 < float(u @ a) < 0.7 and excess > 0.0:  # across, not out of the shelf (see ``feasible``)
+                lines.append((start - excess * a, end - excess * a))
         out = []
-        for sign in (1.0, -1.0):
-            if context.approach == "front":
-                f = np.array([*context.front, 0.0])
-                s0 = tool_pose(start, -f, sign * np.array([-f[1], f[0], 0.0]))  # fingers side by side, hand flat
-                fd = lambda p: f * max(0.05, context.outside(p, 0.06))  # noqa: E731
-                pre, back = fd(start), fd(end)
-            else:
-                s0 = tool_pose(start, -up, sign * v)
-                pre, back = 0.10 * up, 0.10 * up
-            e0 = _moved(s0, end - start)
-            out.append([
-                Waypoint("pre_push", _moved(s0, pre), gripper="shut"),
-                Waypoint("push_start", s0, "linear", "target", touch="fingers"),
-                Waypoint("push_end", e0, "linear", "target"),
-                Waypoint("retreat", _moved(e0, back), "linear", "target"),
-            ])
+        for s_pt, e_pt in lines:
+            for sign in (1.0, -1.0):
+                if context.approach == "front":
+                    f = np.array([*context.front, 0.0])
+                    s0 = tool_pose(s_pt, -f, sign * np.array([-f[1], f[0], 0.0]))  # fingers side by side, hand flat
+                    fd = lambda p: f * max(0.05, context.outside(p, 0.06))  # noqa: E731
+                    pre, back = fd(s_pt), fd(e_pt)
+                else:
+                    s0 = tool_pose(s_pt, -up, sign * v)
+                    pre, back = 0.10 * up, 0.10 * up
+                e0 = _moved(s0, e_pt - s_pt)
+                out.append([
+                    Waypoint("pre_push", _moved(s0, pre), gripper="shut"),
+                    Waypoint("push_start", s0, "linear", "target", touch="fingers"),
+                    Waypoint("push_end", e0, "linear", "target"),
+                    Waypoint("retreat", _moved(e0, back), "linear", "target"),
+                ])
         return out
