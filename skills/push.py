@@ -27,6 +27,7 @@ from tamp.world.sim import World
 PADDLE = (0.01, 0.025, 0.015)  # half extents (m)
 CLEARANCE = 0.015  # m between paddle and face at the start
 FINGER_REACH = 0.03  # m the Panda's closed fingers may reach past a target's front face with the hand still clear of it
+HAND_STEP_BACK = 0.025  # m: the Panda hand reaches this much further towards the target than its closed fingertips
 SPEED = 0.2  # m/s
 
 
@@ -173,6 +174,9 @@ class Push(Skill):
             excess = float(start @ a) - front_face - FINGER_REACH
             if -0.35 < float(u @ a) < 0.7 and excess > 0.0:  # across, not out of the shelf (see ``feasible``)
                 lines.append((start - excess * a, end - excess * a))
+        # The hand is thicker than the closed fingers: where it would meet the target's edge on the way to the start,
+        # the same stroke started HAND_STEP_BACK further back (the push ends at the same place).
+        lines += [(s_pt - HAND_STEP_BACK * u, e_pt) for s_pt, e_pt in lines]
         out = []
         for s_pt, e_pt in lines:
             for sign in (1.0, -1.0):
