@@ -10,11 +10,13 @@ every movable object whose centre lies inside the documented workspace gets
 those whose reach points (``reach_points``: the object and the goal, or the
 push line) all lie inside the workspace. Each key pose is solved by IK
 (collision-free, joint limits), and each candidate's whole motion by
-``Reachability.check(paths=True)``. Candidates the gripper cannot hold (every
-side wider than the opening) are counted apart: they are the skill's limit,
-not the arm's. ``--isolated`` leaves the other movable objects out of the
-collision scene (the fixtures stay): the arm's reach in the workspace, without
-the clutter that blocks some grasps.
+``Reachability.check(paths=True)``. Candidates the skill's own rule turns down
+before any IK, as CEM's prefilter does (``Skill.feasible``: a pick of an object
+wider than the hand opens on every side, a push out of a shelf from behind),
+are counted apart: they are the skill's limit, not the arm's. ``--isolated``
+leaves the other movable objects out of the collision scene (the fixtures
+stay): the arm's reach in the workspace, without the clutter that blocks some
+grasps.
 """
 
 from __future__ import annotations
@@ -50,6 +52,7 @@ def main() -> None:
         motions = Counter()
         fails = Counter()
         ungraspable = 0
+        turned_down = Counter()
         t0 = time.perf_counter()
         scenes = 0
         attempt = 0
@@ -80,7 +83,11 @@ def main() -> None:
                         sk = get_skill(name)
                         th = sk.repair(g, t, sk.propose(g, t, rng, 20 * args.per_object))
                         inside = in_workspace(base, sk.reach_points(g, t, th, reach.context)).all(axis=1)
-                        for theta in th[inside][: args.per_object]:
+                        th = th[inside][: args.per_object]
+                        # the skill's own rule (CEM's prefilter) turns some down before any IK: counted apart
+                        rule = sk.feasible(g, t, th, reach.context) if hasattr(sk, "feasible") else np.ones(len(th), bool)
+                        turned_down[name] += int((~rule).sum())
+                        for theta in th[rule]:
                             alts = sk.key_poses(g, t, theta, reach.context)
                             if isinstance(alts, str):
                                 ungraspable += 1
@@ -104,9 +111,10 @@ def main() -> None:
             rows.append({
                 "domain": domain, "skill": name, "key_poses": poses_n[name],
                 "ik_rate": poses_ok[name] / max(1, poses_n[name]),
-                "candidates": n_m, "motion_rate": motions[(name, True)] / max(1, n_m),
+                "candidates": n_m, "motion_rate": motions[(name, True)] / max(1, n_m), "turned_down_by_rule": turned_down[name],
             })
-        print(f"{domain}{' (isolated)' if args.isolated else ''}: {scenes} scenes in {el:.0f} s; {ungraspable} pick candidates too wide for the gripper (not counted)")
+        print(f"{domain}{' (isolated)' if args.isolated else ''}: {scenes} scenes in {el:.0f} s; {ungraspable + turned_down['pick_place']} pick candidates too wide for the gripper, "
+              f"{turned_down['push']} pushes the skill's rule turns down (out of a shelf from behind), neither counted")
         for (name, stage, pose, reason), k in fails.most_common(6):
             print(f"  {k:4d} x {name} {stage} at {pose}: {reason}")
     print()
