@@ -158,9 +158,9 @@ class Push(Skill):
         from tamp.skills.pick_place import _moved
 
         start, end = self.contact_line(geometry, target, theta)
-        if context.approach == "front":  # a horizontal hand is 6.4 cm thick: push high enough that it clears the board
+        if context.approach == "front":  # a horizontal hand is 6.4 cm thick and the wrist behind it wider: 5 cm up clears the board
             lo, hi = geometry.lo[target, 2], geometry.hi[target, 2]
-            z = min(max(start[2], lo + 0.04), max(hi - 0.005, lo + 0.02))
+            z = min(max(start[2], lo + 0.05), max(hi - 0.005, lo + 0.02))
             start, end = start + [0.0, 0.0, z - start[2]], end + [0.0, 0.0, z - end[2]]
         u = (end - start) / max(1e-9, float(np.linalg.norm(end - start)))
         v = np.array([-u[1], u[0], 0.0])
