@@ -42,7 +42,7 @@ def test_plan_from_a_recorded_observation_matches_the_simulated_one(tiny_checkpo
     a, b = tmp_path / "a.json", tmp_path / "b.json"
     r = tamp("plan", SHELF / "stack.pddl", "--checkpoint", tiny_checkpoint, "--save-observation", obs, "--json", a, "--no-reach", *FAST)
     assert r.returncode in (0, 2), r.stderr
-    r = tamp("plan", SHELF / "stack.pddl", "--checkpoint", tiny_checkpoint, "--observation", obs, "--json", b, *FAST)
+    r = tamp("plan", SHELF / "stack.pddl", "--checkpoint", tiny_checkpoint, "--observation", obs, "--json", b, "--no-reach", *FAST)
     assert r.returncode in (0, 2), r.stderr
     ra, rb = json.loads(a.read_text()), json.loads(b.read_text())
     assert ra["p_goal_initial"] == pytest.approx(rb["p_goal_initial"], abs=1e-5)
