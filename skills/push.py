@@ -26,7 +26,6 @@ from tamp.world.sim import World
 
 PADDLE = (0.01, 0.025, 0.015)  # half extents (m)
 CLEARANCE = 0.015  # m between paddle and face at the start
-FINGER_REACH = 0.03  # m the Panda's closed fingers may reach past a target's front face with the hand still clear of it
 HAND_STEP_BACK = 0.025  # m: the Panda hand reaches this much further towards the target than its closed fingertips
 SPEED = 0.2  # m/s
 
@@ -166,14 +165,9 @@ class Push(Skill):
         v = np.array([-u[1], u[0], 0.0])
         up = np.array([0.0, 0.0, 1.0])
         lines = [(start, end)]
-        if context.approach == "front":
-            # A push across the open side: the fingers reach FINGER_REACH past the target's front face, the hand stays
-            # in front of it. When the line runs deeper, the same stroke nearer the front face is the fallback.
-            a = -np.array([*context.front, 0.0])
-            front_face = float(np.min(geometry.top_outline(target) @ a[:2]))
-            excess = float(start @ a) - front_face - FINGER_REACH
-            if -0.35 < float(u @ a) < 0.7 and excess > 0.0:  # across, not out of the shelf (see ``feasible``)
-                lines.append((start - excess * a, end - excess * a))
+        # (A stroke moved nearer a shelf's front face, where the hand would stay clear of the target, was tried as a
+        # fallback: it passed more reachability checks but pushed the target elsewhere than the model had predicted, and
+        # planning success with floating-gripper goals fell from 65% to 55%; so a push keeps the line the model chose.)
         # The hand is thicker than the closed fingers: where it would meet the target's edge on the way to the start,
         # the same stroke started HAND_STEP_BACK further back (the push ends at the same place).
         lines += [(s_pt - HAND_STEP_BACK * u, e_pt) for s_pt, e_pt in lines]

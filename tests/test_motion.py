@@ -153,24 +153,21 @@ def _block_geometry(x: float, y: float, size=(0.05, 0.05, 0.06)) -> Geometry:
     return Geometry(["table", "block"], lo, hi, movable=np.array([False, True]))
 
 
-def test_a_push_across_a_shelf_falls_back_to_a_stroke_the_hand_stays_clear_of():
-    from tamp.skills.push import FINGER_REACH, HAND_STEP_BACK
+def test_a_push_falls_back_to_the_same_stroke_started_further_back():
+    from tamp.skills.push import HAND_STEP_BACK
     from tamp.skills.registry import get_skill
 
     push = get_skill("push")
     ctx = MotionContext("front", front=(-1.0, 0.0), front_plane=(0.5, 0.0))  # the open side faces -x: the hand points +x
-    geo = _block_geometry(0.65, 0.0, size=(0.12, 0.05, 0.08))  # 12 cm deep: its front face at x = 0.59
-    across = push.key_poses(geo, 1, np.array([0.5, 0.0, np.pi / 2, 0.1]), ctx)
-    # the stroke through the centre, the one nearer the front face, then both started further back; each with the hand either way up
-    assert len(across) == 8
-    start = [dict((w.name, w.pose[:3, 3]) for w in alt)["push_start"] for alt in across]
-    stroke = [dict((w.name, w.pose[:3, 3]) for w in alt)["push_end"] - s for alt, s in zip(across, start)]
-    assert start[0][0] == pytest.approx(0.65) and start[2][0] == pytest.approx(0.59 + FINGER_REACH)
-    assert start[2][1:] == pytest.approx(start[0][1:]) and stroke[2] == pytest.approx(stroke[0])
-    assert start[4] == pytest.approx(start[0] - [0.0, HAND_STEP_BACK, 0.0])  # pushing along +y, started further back
-    assert start[4] + stroke[4] == pytest.approx(start[0] + stroke[0])  # ... to the same end
-    for direction in (0.0, np.pi):  # straight in (the hand is in front anyway), straight out (no fallback)
-        assert len(push.key_poses(geo, 1, np.array([0.5, 0.0, direction, 0.1]), ctx)) == 4
+    geo = _block_geometry(0.65, 0.0, size=(0.12, 0.05, 0.08))
+    for direction in (np.pi / 2, 0.0):  # across the shelf, straight in
+        alts = push.key_poses(geo, 1, np.array([0.5, 0.0, direction, 0.1]), ctx)
+        assert len(alts) == 4  # the model's stroke, then the same started further back; each with the hand either way up
+        start = [dict((w.name, w.pose[:3, 3]) for w in alt)["push_start"] for alt in alts]
+        end = [dict((w.name, w.pose[:3, 3]) for w in alt)["push_end"] for alt in alts]
+        u = np.array([np.cos(direction), np.sin(direction), 0.0])
+        assert start[2] == pytest.approx(start[0] - HAND_STEP_BACK * u) and end[2] == pytest.approx(end[0])
+        assert start[0][2] == pytest.approx(0.4 + 0.05)  # in a shelf the contact is at least 5 cm above the bottom
 
 
 def test_reachability_accepts_a_near_candidate_and_rejects_a_far_one():
