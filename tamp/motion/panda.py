@@ -181,7 +181,7 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
 
 
 # Tool poses in the base frame whose IK solutions seed IK elsewhere (PandaKinematics.posture_seeds):
-# the hand horizontal, reaching forward (into a shelf) at five heights and three bearings, and pointing down (a table).
+# the hand horizontal, reaching forward (into a shelf) at four heights, three bearings and two distances, and pointing down (a table).
 _POSTURE_POSITIONS = [(r * np.cos(b), r * np.sin(b), z) for r in (0.45, 0.65) for b in (-0.5, 0.0, 0.5) for z in (-0.1, 0.1, 0.3, 0.5)]
 
 
