@@ -164,13 +164,10 @@ class Push(Skill):
         u = (end - start) / max(1e-9, float(np.linalg.norm(end - start)))
         v = np.array([-u[1], u[0], 0.0])
         up = np.array([0.0, 0.0, 1.0])
-        lines = [(start, end)]
-        # (A stroke moved nearer a shelf's front face, where the hand would stay clear of the target, was tried as a
-        # fallback: it passed more reachability checks but pushed the target elsewhere than the model had predicted, and
-        # planning success with floating-gripper goals fell from 65% to 55%; so a push keeps the line the model chose.)
         # The hand is thicker than the closed fingers: where it would meet the target's edge on the way to the start,
-        # the same stroke started HAND_STEP_BACK further back (the push ends at the same place).
-        lines += [(s_pt - HAND_STEP_BACK * u, e_pt) for s_pt, e_pt in lines]
+        # the same stroke started HAND_STEP_BACK further back (ending at the same place) is the fallback. The line
+        # itself stays the one the model chose (docs/motion.md: a moved line pushed objects elsewhere than predicted).
+        lines = [(start, end), (start - HAND_STEP_BACK * u, end)]
         out = []
         for s_pt, e_pt in lines:
             for sign in (1.0, -1.0):

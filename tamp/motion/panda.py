@@ -170,14 +170,10 @@ class PandaKinematics:
         random draw often converges to one that collides.
         """
         goal = self.T_base_world @ np.asarray(target, float)
-        lib = posture_library()
-        d = [np.linalg.norm(t[:3, 3] - goal[:3, 3]) + 0.2 * _angle(t[:3, :3], goal[:3, :3]) for t, _ in lib]
-        return [lib[i][1] for i in np.argsort(d)[:k]]
-
-
-def _angle(a: np.ndarray, b: np.ndarray) -> float:
-    """Rotation angle (rad) between rotation matrices a and b (3, 3)."""
-    return float(np.arccos(np.clip((np.trace(a.T @ b) - 1.0) / 2.0, -1.0, 1.0)))
+        poses, qs = posture_library()  # (P, 4, 4), (P, 7)
+        cos = (np.einsum("pij,ij->p", poses[:, :3, :3], goal[:3, :3]) - 1.0) / 2.0  # (P,) cosine of each rotation angle
+        d = np.linalg.norm(poses[:, :3, 3] - goal[:3, 3], axis=1) + 0.2 * np.arccos(np.clip(cos, -1.0, 1.0))
+        return list(qs[np.argsort(d)[:k]])
 
 
 # Tool poses in the base frame whose IK solutions seed IK elsewhere (PandaKinematics.posture_seeds):
@@ -186,8 +182,8 @@ _POSTURE_POSITIONS = [(r * np.cos(b), r * np.sin(b), z) for r in (0.45, 0.65) fo
 
 
 @functools.lru_cache(maxsize=1)
-def posture_library() -> tuple[tuple[np.ndarray, np.ndarray], ...]:
-    """(tool pose in the base frame (4, 4), joint angles (7,)) pairs, solved once per process from the ready pose (seeded)."""
+def posture_library() -> tuple[np.ndarray, np.ndarray]:
+    """Tool poses in the base frame (P, 4, 4) and their joint angles (P, 7), solved once per process from the ready pose (seeded)."""
     kin = PandaKinematics(RobotBase())
     rng = np.random.default_rng(0)
     out = []
@@ -200,7 +196,7 @@ def posture_library() -> tuple[tuple[np.ndarray, np.ndarray], ...]:
             r = kin.ik(t, seeds=[READY], rng=rng, restarts=8)
             if r.ok:
                 out.append((kin.fk(r.q), r.q))
-    return tuple(out)
+    return np.stack([t for t, _ in out]), np.stack([q for _, q in out])
 
 
 def tool_pose(position: np.ndarray, approach: np.ndarray, closing: np.ndarray) -> np.ndarray:
