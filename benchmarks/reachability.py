@@ -12,7 +12,9 @@ push line) all lie inside the workspace. Each key pose is solved by IK
 (collision-free, joint limits), and each candidate's whole motion by
 ``Reachability.check(paths=True)``. Candidates the skill's own rule turns down
 before any IK, as CEM's prefilter does (``Skill.feasible``: a pick of an object
-wider than the hand opens on every side, a push out of a shelf from behind),
+wider than the hand opens on every side, or one under a shelf's board with no
+grasp through the open side that serves both the grasp and the release; a push
+out of a shelf from behind),
 are counted apart: they are the skill's limit, not the arm's. ``--isolated``
 leaves the other movable objects out of the collision scene (the fixtures
 stay): the arm's reach in the workspace, without the clutter that blocks some
@@ -113,8 +115,9 @@ def main() -> None:
                 "ik_rate": poses_ok[name] / max(1, poses_n[name]),
                 "candidates": n_m, "motion_rate": motions[(name, True)] / max(1, n_m), "turned_down_by_rule": turned_down[name],
             })
-        print(f"{domain}{' (isolated)' if args.isolated else ''}: {scenes} scenes in {el:.0f} s; {ungraspable + turned_down['pick_place']} pick candidates too wide for the gripper, "
-              f"{turned_down['push']} pushes the skill's rule turns down (out of a shelf from behind), neither counted")
+        print(f"{domain}{' (isolated)' if args.isolated else ''}: {scenes} scenes in {el:.0f} s; not counted, as the skills' rules turn them down: "
+              f"{ungraspable + turned_down['pick_place']} picks (too wide for the gripper, or under a board with no grasp through the open side "
+              f"at both the grasp and the release), {turned_down['push']} pushes (out of a shelf from behind)")
         for (name, stage, pose, reason), k in fails.most_common(6):
             print(f"  {k:4d} x {name} {stage} at {pose}: {reason}")
     print()

@@ -32,6 +32,8 @@ GRASP_DEPTH = 0.03  # m: the fingertips reach at most this far past the face the
 EDGE_MARGIN = 0.02  # m: a placement's centre stays this far inside a surface's observed outline
 SPEED = 0.4  # m/s
 SURFACE_KINDS = ("table", "shelf_board")
+FRONT_CONE = np.deg2rad(50.0)  # a front grasp is square to a face of the object within this of straight into the shelf
+OVERHEAD = 0.25  # m: a fixed surface closer than this above an object (or its goal) rules out a grasp from above
 
 
 class PickPlace(Skill):
@@ -214,16 +216,65 @@ class PickPlace(Skill):
 
     # ------------------------------------------------------------------ arm motion (tamp.motion)
     def feasible(self, geometry, target: int, theta: np.ndarray, context) -> np.ndarray:
-        """(n,) bool, the same for every candidate: the hand can close across some side of the target's observed footprint.
+        """(n,) bool, vectorised: the hand can hold the target some way that both its grasp and its release allow.
 
-        Checked in the prefilter, so that CEM spends its elites on other
-        segments and skills (a push) when the object is too wide to pick.
+        Everywhere the hand must close across a side of the observed footprint
+        narrower than it opens. In a shelf, a grasp or a release under a board
+        (a fixed surface less than ``OVERHEAD`` above the object's top, there or
+        at the goal) cannot come from above: it needs a front grasp (the tool
+        horizontal, square to a face within ``FRONT_CONE`` of straight in), and
+        at the release that grasp turned by the yaw change must still point
+        within ``FRONT_CONE`` of straight in. Checked in the prefilter, so that
+        CEM spends its elites on other yaws, segments and skills (a push).
         """
-        from tamp.geometry import min_area_rect
+        theta = np.atleast_2d(np.asarray(theta, float))
+        n = len(theta)
+        grasps = self.grasp_options(geometry, target, context)
+        if not grasps:
+            return np.zeros(n, bool)
+        has_top = any(mode == "top" for mode, _ in grasps)
+        if context.approach != "front":
+            return np.full(n, has_top)
+        half_h = 0.5 * float(geometry.hi[target, 2] - geometry.lo[target, 2])
+        c = 0.5 * (geometry.lo[target] + geometry.hi[target])
+        covered_here = bool(_covered(geometry, target, c[None, :2], np.array([geometry.hi[target, 2]]))[0])
+        covered_goal = _covered(geometry, target, theta[:, :2], theta[:, 2] + half_h)  # (n,)
+        ok = np.zeros(n, bool)
+        if has_top and not covered_here:
+            ok |= ~covered_goal
+        h0, _, _ = _footprint(geometry, target)
+        for mode, e in grasps:
+            if mode == "front":
+                ok |= ~covered_goal | _points_in_at_release(e, theta[:, 3] - h0, context)
+        return ok
+
+    def why_infeasible(self, geometry, target: int, theta: np.ndarray, context) -> str:
+        """The reason ``feasible`` turns the candidate down, in words."""
+        if not self.grasp_options(geometry, target, context):
+            _, su, sw = _footprint(geometry, target)
+            from tamp.motion.panda import MAX_GRASP_WIDTH
+
+            return (f"{geometry.names[target]} footprint {su:.3f} x {sw:.3f} m: every side the fingers could close on "
+                    f"{'from the open side ' if context.approach == 'front' else ''}exceeds {MAX_GRASP_WIDTH} m")
+        return (f"{geometry.names[target]}: under a board (at the object or at the goal) the hand must come in through the "
+                f"open side, and no grasp from there is square to the object within {np.rad2deg(FRONT_CONE):.0f} deg of "
+                f"straight in at both the grasp and the release (yaw {float(np.atleast_2d(theta)[0, 3]):.2f} rad)")
+
+    def grasp_options(self, geometry, target: int, context) -> list[tuple[str, np.ndarray]]:
+        """(mode, approach direction (3,)) of every grasp the hand can close: "front" ones in a shelf, then "top" ones."""
         from tamp.motion.panda import MAX_GRASP_WIDTH
 
-        _, side_u, side_w = min_area_rect(geometry.top_outline(target))
-        return np.full(len(np.atleast_2d(theta)), min(side_u, side_w) < MAX_GRASP_WIDTH)
+        h0, side_u, side_w = _footprint(geometry, target)
+        e1, e2 = np.array([np.cos(h0), np.sin(h0), 0.0]), np.array([-np.sin(h0), np.cos(h0), 0.0])
+        out = []
+        if context.approach == "front":
+            f = np.array([*context.front, 0.0])
+            for e, side_across in ((e1, side_w), (-e1, side_w), (e2, side_u), (-e2, side_u)):
+                if float(e @ -f) >= np.cos(FRONT_CONE) and side_across < MAX_GRASP_WIDTH:
+                    out.append(("front", e))
+        if min(side_u, side_w) < MAX_GRASP_WIDTH:
+            out.append(("top", np.array([0.0, 0.0, -1.0])))
+        return out
 
     def reach_points(self, geometry, target: int, theta: np.ndarray, context) -> np.ndarray:
         """(n, 2, 3): the object's centre and its goal, which the tool must both reach."""
@@ -264,7 +315,7 @@ class PickPlace(Skill):
         if context.approach == "front":
             f = np.array([*context.front, 0.0])
             for e, side_along, side_across in ((e1, side_u, side_w), (-e1, side_u, side_w), (e2, side_w, side_u), (-e2, side_w, side_u)):
-                if float(e @ -f) < np.cos(np.deg2rad(50.0)):
+                if float(e @ -f) < np.cos(FRONT_CONE):
                     continue  # enter through the open side, square to one of the object's faces
                 p = c - e * (0.5 * side_along) + e * min(0.5 * side_along, GRASP_DEPTH)
                 p[2] = min(max(c[2], lo[2] + 0.05), hi[2] - 0.01)  # the hand's lower edge clears the board
@@ -275,9 +326,13 @@ class PickPlace(Skill):
         p[2] = hi[2] - min(0.5 * size[2], GRASP_DEPTH)
         top = [("top", -up, e1, side_u, p, size[2]), ("top", -up, e2, side_w, p, size[2])]  # across the footprint's sides
         grasps += sorted([gr for gr in top if gr[3] < MAX_GRASP_WIDTH], key=lambda gr: gr[3])
+        if context.approach == "front":  # under a board: no grasp from above, and a front grasp must still point in at the release
+            covered_here = bool(_covered(geometry, target, c[None, :2], hi[None, 2])[0])
+            covered_goal = bool(_covered(geometry, target, goal[None, :2], np.array([z + 0.5 * size[2]]))[0])
+            grasps = [gr for gr in grasps if (gr[0] == "top" and not (covered_here or covered_goal))
+                      or (gr[0] == "front" and (not covered_goal or bool(_points_in_at_release(gr[1], np.array([yaw - h0]), context)[0])))]
         if not grasps:
-            return (f"{geometry.names[target]} footprint {side_u:.3f} x {side_w:.3f} m: every side the fingers could close on "
-                    f"{'from the open side ' if context.approach == 'front' else ''}exceeds {MAX_GRASP_WIDTH} m")
+            return self.why_infeasible(geometry, target, theta, context)
         out = []
         for mode, a, closing, _, grasp_p, depth in grasps:
             place_p = goal + rz @ (grasp_p - c)
@@ -309,6 +364,39 @@ class PickPlace(Skill):
                     ]
                 out.append(wps)
         return out
+
+
+def _footprint(geometry, target: int) -> tuple[float, float, float]:
+    """(heading, side_u, side_w) of the minimum-area rectangle of the target's observed footprint."""
+    from tamp.geometry import min_area_rect
+
+    return min_area_rect(geometry.top_outline(target))
+
+
+def _points_in_at_release(e: np.ndarray, turn: np.ndarray, context) -> np.ndarray:
+    """(n,) bool: the front grasp's approach ``e`` (3,), turned by the yaw change ``turn`` (n,) taken modulo pi (as
+    ``key_poses`` turns the grasp), still points within ``FRONT_CONE`` of straight into the shelf."""
+    d = (np.asarray(turn, float) + np.pi / 2) % np.pi - np.pi / 2
+    turned = np.stack([np.cos(d) * e[0] - np.sin(d) * e[1], np.sin(d) * e[0] + np.cos(d) * e[1]], axis=1)
+    return turned @ -np.asarray(context.front, float) >= np.cos(FRONT_CONE)
+
+
+def _covered(geometry, target: int, xy: np.ndarray, top: np.ndarray) -> np.ndarray:
+    """(n,) bool: a fixed, board-like segment (under 10 cm thick) lies over ``xy`` (n, 2), less than ``OVERHEAD`` above ``top`` (n,)."""
+    from tamp.geometry import inside_depth
+
+    mov = geometry.movable_mask()
+    out = np.zeros(len(xy), bool)
+    for k in range(len(geometry.names)):
+        if mov[k] or k == target or geometry.hi[k, 2] - geometry.lo[k, 2] > 0.10:
+            continue
+        outline = geometry.top_outline(k)
+        if len(outline) < 3:
+            continue
+        over = inside_depth(xy, outline) >= 0.0
+        gap = geometry.lo[k, 2] - top
+        out |= over & (gap > -0.01) & (gap < OVERHEAD)
+    return out
 
 
 def _moved(pose: np.ndarray, d: np.ndarray) -> np.ndarray:

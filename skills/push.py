@@ -27,6 +27,7 @@ from tamp.world.sim import World
 PADDLE = (0.01, 0.025, 0.015)  # half extents (m)
 CLEARANCE = 0.015  # m between paddle and face at the start
 HAND_STEP_BACK = 0.025  # m: the Panda hand reaches this much further towards the target than its closed fingertips
+FRONT_POKE_MAX = np.deg2rad(60.0)  # in a shelf the hand points along the push, turned at most this far from straight in
 SPEED = 0.2  # m/s
 
 
@@ -168,22 +169,38 @@ class Push(Skill):
         # the same stroke started HAND_STEP_BACK further back (ending at the same place) is the fallback. The line
         # itself stays the one the model chose (docs/motion.md: a moved line pushed objects elsewhere than predicted).
         lines = [(start, end), (start - HAND_STEP_BACK * u, end)]
+        if context.approach == "front":
+            # Through the open side, the hand flat (fingers side by side, horizontal). It points along the push,
+            # turned at most FRONT_POKE_MAX from straight in, so that the fingertips lead the stroke and the hand,
+            # 20 cm across, stays behind the face they push (pointing straight in, a sideways push puts half the
+            # hand inside the target); pointing straight in is the fallback.
+            f = np.array([*context.front, 0.0])
+            inward = np.arctan2(-f[1], -f[0])
+            turn = (np.arctan2(u[1], u[0]) - inward + np.pi) % (2 * np.pi) - np.pi
+            heads = []
+            for lim in (FRONT_POKE_MAX, 0.5 * FRONT_POKE_MAX, 0.0):
+                h = inward + float(np.clip(turn, -lim, lim))
+                if all(abs(h - k) > np.deg2rad(10.0) for k in heads):
+                    heads.append(h)
+            aims = [np.array([np.cos(h), np.sin(h), 0.0]) for h in heads]
+        else:
+            aims = [-up]
         out = []
-        for s_pt, e_pt in lines:
-            for sign in (1.0, -1.0):
-                if context.approach == "front":
-                    f = np.array([*context.front, 0.0])
-                    s0 = tool_pose(s_pt, -f, sign * np.array([-f[1], f[0], 0.0]))  # fingers side by side, hand flat
-                    fd = lambda p: f * max(0.05, context.outside(p, 0.06))  # noqa: E731
-                    pre, back = fd(s_pt), fd(e_pt)
-                else:
-                    s0 = tool_pose(s_pt, -up, sign * v)
-                    pre, back = 0.10 * up, 0.10 * up
-                e0 = _moved(s0, e_pt - s_pt)
-                out.append([
-                    Waypoint("pre_push", _moved(s0, pre), gripper="shut"),
-                    Waypoint("push_start", s0, "linear", "target", touch="fingers"),
-                    Waypoint("push_end", e0, "linear", "target"),
-                    Waypoint("retreat", _moved(e0, back), "linear", "target"),
-                ])
+        for a in aims:
+            for s_pt, e_pt in lines:
+                for sign in (1.0, -1.0):
+                    if context.approach == "front":
+                        s0 = tool_pose(s_pt, a, sign * np.array([-a[1], a[0], 0.0]))
+                        fd = lambda p: f * max(0.05, context.outside(p, 0.06))  # noqa: E731
+                        pre, back = fd(s_pt), fd(e_pt)
+                    else:
+                        s0 = tool_pose(s_pt, a, sign * v)
+                        pre, back = 0.10 * up, 0.10 * up
+                    e0 = _moved(s0, e_pt - s_pt)
+                    out.append([
+                        Waypoint("pre_push", _moved(s0, pre), gripper="shut"),
+                        Waypoint("push_start", s0, "linear", "target", touch="fingers"),
+                        Waypoint("push_end", e0, "linear", "target"),
+                        Waypoint("retreat", _moved(e0, back), "linear", "target"),
+                    ])
         return out

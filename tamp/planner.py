@@ -343,7 +343,9 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
                      learned={g: float(p) for g, p in zip(goal_str, probs)}, truth=truth, verified=bool(ok_learned and run["ok"]))
         report.append(entry)
         say(f"step {executed} {s.skill}({name}): {'ok' if run['ok'] else run['reason'] + ' ' + str({k: v for k, v in run.items() if k not in ('ok', 'reason')})}; subgoal "
-            f"{'holds' if ok_learned else 'does NOT hold'} (learned), goal literals true: {sum(truth.values())}/{len(truth)}")
+            f"{'holds' if ok_learned else 'does NOT hold'} (learned; goal literals planned "
+            f"{', '.join(f'{p:.2f}' for p in s.probs)}, observed {', '.join(f'{p:.2f}' for p in probs)}), "
+            f"goal literals true: {sum(truth.values())}/{len(truth)}")
         if all(probs > config.threshold):
             break
         if not (ok_learned and run["ok"]):

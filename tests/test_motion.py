@@ -162,12 +162,35 @@ def test_a_push_falls_back_to_the_same_stroke_started_further_back():
     geo = _block_geometry(0.65, 0.0, size=(0.12, 0.05, 0.08))
     for direction in (np.pi / 2, 0.0):  # across the shelf, straight in
         alts = push.key_poses(geo, 1, np.array([0.5, 0.0, direction, 0.1]), ctx)
-        assert len(alts) == 4  # the model's stroke, then the same started further back; each with the hand either way up
+        # per way of pointing the hand: the model's stroke, then the same started further back; each with the hand either way up
+        assert len(alts) % 4 == 0
         start = [dict((w.name, w.pose[:3, 3]) for w in alt)["push_start"] for alt in alts]
         end = [dict((w.name, w.pose[:3, 3]) for w in alt)["push_end"] for alt in alts]
         u = np.array([np.cos(direction), np.sin(direction), 0.0])
         assert start[2] == pytest.approx(start[0] - HAND_STEP_BACK * u) and end[2] == pytest.approx(end[0])
         assert start[0][2] == pytest.approx(0.4 + 0.05)  # in a shelf the contact is at least 5 cm above the bottom
+
+
+def test_a_sideways_push_in_a_shelf_leads_with_the_fingertips():
+    """Pointing straight in, a sideways push would put half the 20 cm hand inside the target; the hand turns towards the push."""
+    from tamp.skills.push import FRONT_POKE_MAX
+    from tamp.skills.registry import get_skill
+
+    push = get_skill("push")
+    ctx = MotionContext("front", front=(-1.0, 0.0), front_plane=(0.5, 0.0))  # straight in is +x
+    geo = _block_geometry(0.65, 0.0, size=(0.12, 0.05, 0.08))
+    alts = push.key_poses(geo, 1, np.array([0.5, 0.0, np.pi / 2, 0.1]), ctx)  # push towards +y
+    aims = [dict((w.name, w.pose) for w in alt)["push_start"][:3, 2] for alt in alts]
+    heads = sorted({round(float(np.degrees(np.arctan2(a[1], a[0]))), 1) for a in aims}, reverse=True)
+    assert heads == pytest.approx([np.degrees(FRONT_POKE_MAX), np.degrees(FRONT_POKE_MAX) / 2, 0.0])  # the first turned the most
+    assert all(abs(a[2]) < 1e-9 for a in aims)  # the hand stays horizontal
+    # the hand's far edge (10 cm from the fingertips across the approach, the hand's body from 4.5 cm behind them)
+    # crosses the target's face (y = -0.025) pointing straight in, and stays behind it turned towards the push
+    def edge_y(alt):
+        t = dict((w.name, w.pose) for w in alt)["push_start"]
+        return max(float((t[:3, 3] + s * 0.10 * t[:3, 1] - 0.045 * t[:3, 2])[1]) for s in (1.0, -1.0))
+
+    assert edge_y(alts[0]) < -0.025 < edge_y(alts[-1])
 
 
 def test_reachability_accepts_a_near_candidate_and_rejects_a_far_one():
@@ -389,3 +412,36 @@ def test_shelf_base_keeps_the_stowed_arm_out_of_the_cameras_way():
     chosen = arm_occlusion(spec, [base], [np.asarray(base.home, float)])[0]
     movable = np.array([b.movable for b in spec.bodies])
     assert np.all(chosen[movable] < HIDDEN_FRACTION)
+
+
+def test_a_pick_under_a_board_needs_a_grasp_through_the_open_side():
+    """Under a shelf's board a pick cannot come from above: the rule turns down what only a top grasp could do."""
+    from tamp.geometry import min_area_rect
+    from tamp.skills.registry import get_skill
+
+    pick = get_skill("pick_place")
+    ctx = MotionContext("front", front=(-1.0, 0.0), front_plane=(0.5, 0.0))  # straight in is +x
+
+    def shelf(size, board_above: bool) -> Geometry:
+        s = np.asarray(size)
+        lo = [[0.5, -0.3, 0.38], [0.65 - s[0] / 2, -s[1] / 2, 0.40]]
+        hi = [[0.9, 0.3, 0.40], [0.65 + s[0] / 2, s[1] / 2, 0.40 + s[2]]]
+        if board_above:  # 14 cm above the block's top
+            lo.append([0.5, -0.3, 0.60])
+            hi.append([0.9, 0.3, 0.62])
+        names = ["board_0", "block", "board_1"][: len(lo)]
+        return Geometry(names, np.array(lo), np.array(hi), movable=np.array([False, True, False][: len(lo)]))
+
+    stay = np.array([[0.65, 0.0, 0.43, 0.0]])
+    # 9 cm across the opening: the fingers cannot close across it from the front, only from above
+    assert pick.feasible(shelf((0.05, 0.09, 0.06), board_above=False), 1, stay, ctx).all()
+    under = shelf((0.05, 0.09, 0.06), board_above=True)
+    assert not pick.feasible(under, 1, stay, ctx).any()
+    assert "under a board" in pick.key_poses(under, 1, stay[0], ctx)
+    # 6 cm across: a front grasp, which must still point into the shelf at the release
+    narrow = shelf((0.05, 0.06, 0.06), board_above=True)
+    h0 = min_area_rect(narrow.top_outline(1))[0]
+    turned = np.array([[0.65, 0.0, 0.43, h0], [0.65, 0.0, 0.43, h0 + np.pi / 2]])
+    assert pick.feasible(narrow, 1, turned, ctx).tolist() == [True, False]
+    alts = pick.key_poses(narrow, 1, turned[0], ctx)
+    assert alts and all(dict((w.name, w.pose) for w in alt)["grasp"][:3, 2] @ [1.0, 0.0, 0.0] > 0.6 for alt in alts)

@@ -137,8 +137,11 @@ class Reachability:
     def explain_prefilter(self, skill, geometry, target: int, theta: np.ndarray) -> Verdict:
         """The verdict for a candidate the prefilter rejected: which reach point lies how far out."""
         if hasattr(skill, "feasible") and not skill.feasible(geometry, target, np.asarray(theta, float)[None], self.context)[0]:
+            if hasattr(skill, "why_infeasible"):  # the skill's own reason (e.g. too wide to grasp)
+                why = skill.why_infeasible(geometry, target, np.asarray(theta, float), self.context)
+                return Verdict(False, "prefilter", "grasp", why, geometry_centre(geometry, target))
             why = skill.key_poses(geometry, target, np.asarray(theta, float), self.context) if hasattr(skill, "key_poses") else None
-            if isinstance(why, str):  # the skill's own reason (e.g. too wide to grasp)
+            if isinstance(why, str):
                 return Verdict(False, "prefilter", "grasp", why, geometry_centre(geometry, target))
             return Verdict(False, "prefilter", "approach", f"{skill.name} cannot be approached this way through the open side",
                            geometry_centre(geometry, target))
