@@ -34,6 +34,7 @@ from tamp.motion.execute import PandaArm
 from tamp.motion.placement import in_workspace, robot_base
 from tamp.motion.reach import MotionContext, Reachability
 from tamp.observation import perceive
+from tamp.skills.pick_place import covered_by_board
 from tamp.skills.registry import get_skill
 
 
@@ -81,6 +82,7 @@ def main() -> None:
                     if args.isolated:
                         g = per.geometry()
                         g.movable = np.arange(len(world.names)) == t
+                    under_board = bool(covered_by_board(g, t, 0.5 * (g.lo[t:t + 1, :2] + g.hi[t:t + 1, :2]), g.hi[t:t + 1, 2])[0])
                     for name in ("pick_place", "push"):
                         sk = get_skill(name)
                         th = sk.repair(g, t, sk.propose(g, t, rng, 20 * args.per_object))
@@ -102,6 +104,8 @@ def main() -> None:
                                 poses_ok[name] += 1 if k < failed_at else 0
                             v = reach.check(sk, g, t, theta, paths=True) if v_ik.ok else v_ik
                             motions[(name, v.ok)] += 1
+                            if spec.approach == "front":  # split by where the object stands: under a board, or with room above
+                                motions[(name, "under" if under_board else "open", v.ok)] += 1
                             if not v.ok:
                                 fails[(name, v.stage, v.failed_pose, v.reason.split(":")[0])] += 1
             finally:
@@ -120,6 +124,15 @@ def main() -> None:
               f"at both the grasp and the release), {turned_down['push']} pushes (out of a shelf from behind)")
         for (name, stage, pose, reason), k in fails.most_common(6):
             print(f"  {k:4d} x {name} {stage} at {pose}: {reason}")
+        if any(len(k) == 3 for k in motions):
+            for name in ("pick_place", "push"):
+                parts = []
+                for where, words in (("under", "objects under a board"), ("open", "objects with room above (on the top board)")):
+                    ok, bad = motions[(name, where, True)], motions[(name, where, False)]
+                    if ok + bad:
+                        parts.append(f"{words} {ok / (ok + bad):.1%} of {ok + bad}")
+                        rows[-2 if name == "pick_place" else -1][f"motion_rate_{where}"] = ok / (ok + bad)
+                print(f"  {name} whole motions: " + ", ".join(parts))
     print()
     print("| domain | skill | key poses | IK found | candidates | IK + paths found |")
     print("|---|---|---|---|---|---|")

@@ -237,8 +237,8 @@ class PickPlace(Skill):
             return np.full(n, has_top)
         half_h = 0.5 * float(geometry.hi[target, 2] - geometry.lo[target, 2])
         c = 0.5 * (geometry.lo[target] + geometry.hi[target])
-        covered_here = bool(_covered(geometry, target, c[None, :2], np.array([geometry.hi[target, 2]]))[0])
-        covered_goal = _covered(geometry, target, theta[:, :2], theta[:, 2] + half_h)  # (n,)
+        covered_here = bool(covered_by_board(geometry, target, c[None, :2], np.array([geometry.hi[target, 2]]))[0])
+        covered_goal = covered_by_board(geometry, target, theta[:, :2], theta[:, 2] + half_h)  # (n,)
         ok = np.zeros(n, bool)
         if has_top and not covered_here:
             ok |= ~covered_goal
@@ -327,8 +327,8 @@ class PickPlace(Skill):
         top = [("top", -up, e1, side_u, p, size[2]), ("top", -up, e2, side_w, p, size[2])]  # across the footprint's sides
         grasps += sorted([gr for gr in top if gr[3] < MAX_GRASP_WIDTH], key=lambda gr: gr[3])
         if context.approach == "front":  # under a board: no grasp from above, and a front grasp must still point in at the release
-            covered_here = bool(_covered(geometry, target, c[None, :2], hi[None, 2])[0])
-            covered_goal = bool(_covered(geometry, target, goal[None, :2], np.array([z + 0.5 * size[2]]))[0])
+            covered_here = bool(covered_by_board(geometry, target, c[None, :2], hi[None, 2])[0])
+            covered_goal = bool(covered_by_board(geometry, target, goal[None, :2], np.array([z + 0.5 * size[2]]))[0])
             grasps = [gr for gr in grasps if (gr[0] == "top" and not (covered_here or covered_goal))
                       or (gr[0] == "front" and (not covered_goal or bool(_points_in_at_release(gr[1], np.array([yaw - h0]), context)[0])))]
         if not grasps:
@@ -381,7 +381,7 @@ def _points_in_at_release(e: np.ndarray, turn: np.ndarray, context) -> np.ndarra
     return turned @ -np.asarray(context.front, float) >= np.cos(FRONT_CONE)
 
 
-def _covered(geometry, target: int, xy: np.ndarray, top: np.ndarray) -> np.ndarray:
+def covered_by_board(geometry, target: int, xy: np.ndarray, top: np.ndarray) -> np.ndarray:
     """(n,) bool: a fixed, board-like segment (under 10 cm thick) lies over ``xy`` (n, 2), less than ``OVERHEAD`` above ``top`` (n,)."""
     from tamp.geometry import inside_depth
 

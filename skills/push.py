@@ -149,7 +149,9 @@ class Push(Skill):
         """Tool poses for the Panda: the closed fingertips travel the push line.
 
         Top approach: tool pointing down, down onto the start, along the line,
-        up. Front approach (shelves): tool horizontal through the open side.
+        up. Front approach (shelves): tool horizontal through the open side,
+        pointing along the push as far as ``FRONT_POKE_MAX`` allows, then less
+        turned, then straight in.
         The fingers may touch the target on the stroke (that is the push); the
         rest of the arm must clear everything else.
         """
@@ -183,6 +185,7 @@ class Push(Skill):
                 if all(abs(h - k) > np.deg2rad(10.0) for k in heads):
                     heads.append(h)
             aims = [np.array([np.cos(h), np.sin(h), 0.0]) for h in heads]
+            fd = lambda p: f * max(0.05, context.outside(p, 0.06))  # noqa: E731  out past the front plane
         else:
             aims = [-up]
         out = []
@@ -191,7 +194,6 @@ class Push(Skill):
                 for sign in (1.0, -1.0):
                     if context.approach == "front":
                         s0 = tool_pose(s_pt, a, sign * np.array([-a[1], a[0], 0.0]))
-                        fd = lambda p: f * max(0.05, context.outside(p, 0.06))  # noqa: E731
                         pre, back = fd(s_pt), fd(e_pt)
                     else:
                         s0 = tool_pose(s_pt, a, sign * v)
