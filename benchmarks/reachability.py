@@ -119,20 +119,21 @@ def main() -> None:
                 "ik_rate": poses_ok[name] / max(1, poses_n[name]),
                 "candidates": n_m, "motion_rate": motions[(name, True)] / max(1, n_m), "turned_down_by_rule": turned_down[name],
             })
+            for where in ("under", "open"):  # a shelf's candidates split by where the object stands
+                n_w = motions[(name, where, True)] + motions[(name, where, False)]
+                if n_w:
+                    rows[-1][f"motion_rate_{where}"], rows[-1][f"candidates_{where}"] = motions[(name, where, True)] / n_w, n_w
         print(f"{domain}{' (isolated)' if args.isolated else ''}: {scenes} scenes in {el:.0f} s; not counted, as the skills' rules turn them down: "
               f"{ungraspable + turned_down['pick_place']} picks (too wide for the gripper, or under a board with no grasp through the open side "
               f"at both the grasp and the release), {turned_down['push']} pushes (out of a shelf from behind)")
         for (name, stage, pose, reason), k in fails.most_common(6):
             print(f"  {k:4d} x {name} {stage} at {pose}: {reason}")
-        if any(len(k) == 3 for k in motions):
-            for name in ("pick_place", "push"):
-                parts = []
-                for where, words in (("under", "objects under a board"), ("open", "objects with room above (on the top board)")):
-                    ok, bad = motions[(name, where, True)], motions[(name, where, False)]
-                    if ok + bad:
-                        parts.append(f"{words} {ok / (ok + bad):.1%} of {ok + bad}")
-                        rows[-2 if name == "pick_place" else -1][f"motion_rate_{where}"] = ok / (ok + bad)
-                print(f"  {name} whole motions: " + ", ".join(parts))
+        for r in rows[-2:]:
+            parts = [f"{words} {r[f'motion_rate_{where}']:.1%} of {r[f'candidates_{where}']}"
+                     for where, words in (("under", "objects under a board"), ("open", "objects with room above (on the top board)"))
+                     if f"candidates_{where}" in r]
+            if parts:
+                print(f"  {r['skill']} whole motions: " + ", ".join(parts))
     print()
     print("| domain | skill | key poses | IK found | candidates | IK + paths found |")
     print("|---|---|---|---|---|---|")

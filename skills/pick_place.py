@@ -228,24 +228,14 @@ class PickPlace(Skill):
         CEM spends its elites on other yaws, segments and skills (a push).
         """
         theta = np.atleast_2d(np.asarray(theta, float))
-        n = len(theta)
         grasps = self.grasp_options(geometry, target, context)
-        if not grasps:
-            return np.zeros(n, bool)
-        has_top = any(mode == "top" for mode, _ in grasps)
-        if context.approach != "front":
-            return np.full(n, has_top)
-        half_h = 0.5 * float(geometry.hi[target, 2] - geometry.lo[target, 2])
-        c = 0.5 * (geometry.lo[target] + geometry.hi[target])
-        covered_here = bool(covered_by_board(geometry, target, c[None, :2], np.array([geometry.hi[target, 2]]))[0])
-        covered_goal = covered_by_board(geometry, target, theta[:, :2], theta[:, 2] + half_h)  # (n,)
-        ok = np.zeros(n, bool)
-        if has_top and not covered_here:
-            ok |= ~covered_goal
-        h0, _, _ = _footprint(geometry, target)
+        if context.approach != "front" or not grasps:
+            return np.full(len(theta), any(mode == "top" for mode, _ in grasps))
+        here, there = _under_boards(geometry, target, theta)
+        turn = theta[:, 3] - _footprint(geometry, target)[0]
+        ok = np.zeros(len(theta), bool)
         for mode, e in grasps:
-            if mode == "front":
-                ok |= ~covered_goal | _points_in_at_release(e, theta[:, 3] - h0, context)
+            ok |= _holdable(mode, e, here, there, turn, context)
         return ok
 
     def why_infeasible(self, geometry, target: int, theta: np.ndarray, context) -> str:
@@ -265,13 +255,7 @@ class PickPlace(Skill):
         from tamp.motion.panda import MAX_GRASP_WIDTH
 
         h0, side_u, side_w = _footprint(geometry, target)
-        e1, e2 = np.array([np.cos(h0), np.sin(h0), 0.0]), np.array([-np.sin(h0), np.cos(h0), 0.0])
-        out = []
-        if context.approach == "front":
-            f = np.array([*context.front, 0.0])
-            for e, side_across in ((e1, side_w), (-e1, side_w), (e2, side_u), (-e2, side_u)):
-                if float(e @ -f) >= np.cos(FRONT_CONE) and side_across < MAX_GRASP_WIDTH:
-                    out.append(("front", e))
+        out = [("front", e) for e, _, _ in _front_faces(h0, side_u, side_w, context)]
         if min(side_u, side_w) < MAX_GRASP_WIDTH:
             out.append(("top", np.array([0.0, 0.0, -1.0])))
         return out
@@ -296,41 +280,34 @@ class PickPlace(Skill):
         is taken modulo pi (a box held either way round), from the heading of
         the observed footprint.
         """
-        from tamp.geometry import min_area_rect
         from tamp.motion.panda import MAX_GRASP_WIDTH, tool_pose
         from tamp.motion.reach import Waypoint
 
         lo, hi = geometry.lo[target], geometry.hi[target]
         c, size = 0.5 * (lo + hi), hi - lo
         x, y, z, yaw = np.asarray(theta, float)
-        h0, side_u, side_w = min_area_rect(geometry.top_outline(target))
+        h0, side_u, side_w = _footprint(geometry, target)
         e1, e2 = np.array([np.cos(h0), np.sin(h0), 0.0]), np.array([-np.sin(h0), np.cos(h0), 0.0])
-        across = lambda d: abs(float(d @ e1)) * side_u + abs(float(d @ e2)) * side_w  # noqa: E731  footprint width along d
         dyaw = (yaw - h0 + np.pi / 2) % np.pi - np.pi / 2
         cz, sz = np.cos(dyaw), np.sin(dyaw)
         rz = np.array([[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]])
         goal = np.array([x, y, z])
         up = np.array([0.0, 0.0, 1.0])
         grasps = []  # (approach, closing axis, width across the fingers, tool point, depth along the approach)
-        if context.approach == "front":
-            f = np.array([*context.front, 0.0])
-            for e, side_along, side_across in ((e1, side_u, side_w), (-e1, side_u, side_w), (e2, side_w, side_u), (-e2, side_w, side_u)):
-                if float(e @ -f) < np.cos(FRONT_CONE):
-                    continue  # enter through the open side, square to one of the object's faces
-                p = c - e * (0.5 * side_along) + e * min(0.5 * side_along, GRASP_DEPTH)
-                p[2] = min(max(c[2], lo[2] + 0.05), hi[2] - 0.01)  # the hand's lower edge clears the board
-                grasps.append(("front", e, np.array([-e[1], e[0], 0.0]), side_across, p, side_along))
-        grasps = sorted([gr for gr in grasps if gr[3] < MAX_GRASP_WIDTH], key=lambda gr: gr[3])
+        f = np.array([*context.front, 0.0])
+        for e, side_along, side_across in _front_faces(h0, side_u, side_w, context):  # through the open side, square to a face
+            p = c - e * (0.5 * side_along) + e * min(0.5 * side_along, GRASP_DEPTH)
+            p[2] = min(max(c[2], lo[2] + 0.05), hi[2] - 0.01)  # the hand's lower edge clears the board
+            grasps.append(("front", e, np.array([-e[1], e[0], 0.0]), side_across, p, side_along))
+        grasps.sort(key=lambda gr: gr[3])
         # from above: a table's objects, and in a shelf the ones with room overhead (IK's collision check decides)
         p = c.copy()
         p[2] = hi[2] - min(0.5 * size[2], GRASP_DEPTH)
         top = [("top", -up, e1, side_u, p, size[2]), ("top", -up, e2, side_w, p, size[2])]  # across the footprint's sides
         grasps += sorted([gr for gr in top if gr[3] < MAX_GRASP_WIDTH], key=lambda gr: gr[3])
-        if context.approach == "front":  # under a board: no grasp from above, and a front grasp must still point in at the release
-            covered_here = bool(covered_by_board(geometry, target, c[None, :2], hi[None, 2])[0])
-            covered_goal = bool(covered_by_board(geometry, target, goal[None, :2], np.array([z + 0.5 * size[2]]))[0])
-            grasps = [gr for gr in grasps if (gr[0] == "top" and not (covered_here or covered_goal))
-                      or (gr[0] == "front" and (not covered_goal or bool(_points_in_at_release(gr[1], np.array([yaw - h0]), context)[0])))]
+        if context.approach == "front":  # the grasps the prefilter's rule allows (feasible)
+            here, there = _under_boards(geometry, target, np.asarray(theta, float)[None])
+            grasps = [gr for gr in grasps if _holdable(gr[0], gr[1], here, there, np.array([yaw - h0]), context)[0]]
         if not grasps:
             return self.why_infeasible(geometry, target, theta, context)
         out = []
@@ -371,6 +348,36 @@ def _footprint(geometry, target: int) -> tuple[float, float, float]:
     from tamp.geometry import min_area_rect
 
     return min_area_rect(geometry.top_outline(target))
+
+
+def _front_faces(h0: float, side_u: float, side_w: float, context) -> list[tuple[np.ndarray, float, float]]:
+    """(approach (3,), side along it, side across it) for each face of the footprint rectangle (heading ``h0``) that
+    a front grasp can enter by: within ``FRONT_CONE`` of straight into the shelf, narrower across than the hand opens."""
+    from tamp.motion.panda import MAX_GRASP_WIDTH
+
+    if context.approach != "front":
+        return []
+    e1, e2 = np.array([np.cos(h0), np.sin(h0), 0.0]), np.array([-np.sin(h0), np.cos(h0), 0.0])
+    inward = -np.array([*context.front, 0.0])
+    faces = ((e1, side_u, side_w), (-e1, side_u, side_w), (e2, side_w, side_u), (-e2, side_w, side_u))
+    return [(e, along, across) for e, along, across in faces if float(e @ inward) >= np.cos(FRONT_CONE) and across < MAX_GRASP_WIDTH]
+
+
+def _under_boards(geometry, target: int, theta: np.ndarray) -> tuple[bool, np.ndarray]:
+    """(the target is under a board, (n,) its goal in each candidate (n, 4) is)."""
+    half_h = 0.5 * float(geometry.hi[target, 2] - geometry.lo[target, 2])
+    c = 0.5 * (geometry.lo[target] + geometry.hi[target])
+    here = bool(covered_by_board(geometry, target, c[None, :2], geometry.hi[target, 2:3])[0])
+    return here, covered_by_board(geometry, target, theta[:, :2], theta[:, 2] + half_h)
+
+
+def _holdable(mode: str, e: np.ndarray, here: bool, there: np.ndarray, turn: np.ndarray, context) -> np.ndarray:
+    """(n,) bool: a grasp (``mode`` "top" or "front", approach ``e``) serves both the grasp and the release in a shelf:
+    from above only with no board over the object or its goal; from the front, at a goal under a board, only if it
+    still points in there (``turn``: the yaw change, (n,))."""
+    if mode == "top":
+        return ~there & (not here)
+    return ~there | _points_in_at_release(e, turn, context)
 
 
 def _points_in_at_release(e: np.ndarray, turn: np.ndarray, context) -> np.ndarray:
