@@ -24,7 +24,7 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=40)
     ap.add_argument("--steps", type=int, default=2)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
-    ap.add_argument("--domains", nargs="+", default=["table", "shelf"])
+    ap.add_argument("--domains", nargs="+", default=["table", "shelf"], choices=["table", "shelf"])
     ap.add_argument("--seed", type=int, default=1000)
     args = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}")

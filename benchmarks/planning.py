@@ -42,7 +42,7 @@ from tamp.training.checkpoint import load_checkpoint
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--domains", nargs="+", default=["table", "shelf"])
+    ap.add_argument("--domains", nargs="+", default=["table", "shelf"], choices=["table", "shelf"])
     ap.add_argument("--trials", type=int, default=20)
     ap.add_argument("--steps", type=int, nargs="+", default=[1, 3])
     ap.add_argument("--literals", type=int, default=0, help="goal literals per trial (0: one per step)")

@@ -40,7 +40,7 @@ from tamp.skills.registry import get_skill
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--domains", nargs="+", default=["table", "shelf"])
+    ap.add_argument("--domains", nargs="+", default=["table", "shelf"], choices=["table", "shelf"])
     ap.add_argument("--scenes", type=int, default=20)
     ap.add_argument("--per-object", type=int, default=5)
     ap.add_argument("--seed", type=int, default=9100)
