@@ -107,6 +107,33 @@ def test_only_the_fingers_may_touch_the_target_before_it_moves():
         scene.close()
 
 
+def test_the_hand_probe_finds_what_the_arms_hand_touches(wall):
+    """``hand_hits`` (a pose's hand checked without IK) names exactly what the hand links of any arm configuration
+    reaching that pose touch, and turns such a pose down before IK."""
+    import pybullet as p
+
+    from tamp.motion.collision import CLEARANCE
+
+    scene, _, _ = wall
+    rng = np.random.default_rng(3)
+    hits = 0
+    for _ in range(400):
+        q = rng.uniform(scene.kin.lower, scene.kin.upper)
+        scene.set_q(q)
+        p.performCollisionDetection(physicsClientId=scene.client)
+        arm = {"segment 0" if pt[2] == scene.boxes[0] else "floor" if pt[2] == scene.floor else "fixture"
+               for pt in p.getContactPoints(bodyA=scene.robot, physicsClientId=scene.client)
+               if pt[3] in scene.hand_links and pt[8] < CLEARANCE and pt[2] != scene.robot}
+        assert set(scene.hand_hits(scene.kin.fk(q))) == arm, q
+        hits += bool(arm)
+    assert hits >= 20  # the draw puts the hand into the wall or the floor often enough to test something
+    inside = tool_pose([0.55, 0.0, 0.2], [0, 0, -1], [1, 0, 0])  # the hand inside the wall
+    assert scene.hand_hits(inside) == ["segment 0"] and scene.hand_hits(inside, ignore={0}) == []
+    q, why = scene.solve(inside, [READY], rng)
+    assert q is None and why == "collision: segment 0"
+    assert scene.valid(READY)  # the probe is parked again, out of the arm's checks
+
+
 def test_rrtconnect_finds_a_path_around_an_obstacle(wall):
     scene, a, b = wall
     check = scene.valid

@@ -15,9 +15,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet as p
 
-from tamp.motion.panda import ARM_JOINTS, FINGER_JOINTS, FINGER_OPEN, PandaKinematics, RobotBase, check_joint_tables, urdf_path
+from tamp.motion.panda import ARM_JOINTS, FINGER_JOINTS, FINGER_OPEN, READY, PandaKinematics, RobotBase, check_joint_tables, urdf_path
 
 CLEARANCE = 0.003  # m: a contact closer than this (or penetrating) is a collision
+PROBE_PARK = [0.0, 0.0, 100.0]  # m: where the hand probe waits between checks, out of reach of everything
 
 
 @dataclass
@@ -85,6 +86,23 @@ class CollisionScene:
         self.box_pose: dict[int, np.ndarray] = {}  # segment index -> (4, 4) world pose of its box
         self.floor = p.loadURDF("plane.urdf", physicsClientId=c) if self._world is None else self._world.floor
         self.checks = 0
+        # A second arm, the probe: its base is placed so that its tool lands on a pose asked about, and only its links
+        # that the tool pose alone places (link7, the hand, the fingers) are checked. A key pose whose hand meets the
+        # scene is turned down without IK; otherwise it is parked far away, out of every other check.
+        self.probe = p.loadURDF(urdf_path(), PROBE_PARK, [0.0, 0.0, 0.0, 1.0], useFixedBase=True, physicsClientId=c)
+        for j, v in zip(self.arm, READY):
+            p.resetJointState(self.probe, j, float(v), physicsClientId=c)
+        for n in FINGER_JOINTS:
+            p.resetJointState(self.probe, idx[n], FINGER_OPEN, physicsClientId=c)
+        self.hand_links = {idx["panda_joint7"], *hand}
+        for link in range(-1, p.getNumJoints(self.probe, physicsClientId=c)):  # out of every check until asked (see hand_hits)
+            p.setCollisionFilterGroupMask(self.probe, link, 0, 0, physicsClientId=c)
+        # the probe's base inertial frame (what resetBasePositionAndOrientation places) in its tool frame at READY
+        info = p.getDynamicsInfo(self.probe, -1, physicsClientId=c)
+        inertial = np.eye(4)
+        inertial[:3, :3] = np.array(p.getMatrixFromQuaternion(info[4])).reshape(3, 3)
+        inertial[:3, 3] = info[3]
+        self._tool_in_base = np.linalg.inv(self.kin.T_base_world @ self.kin.fk(READY)) @ inertial
 
     # ------------------------------------------------------------------ scene
     def set_boxes(self, lo: np.ndarray, hi: np.ndarray, indices: list[int], yaw: dict[int, tuple] | None = None) -> None:
@@ -138,8 +156,8 @@ class CollisionScene:
 
     # ------------------------------------------------------------------ checks
     def set_q(self, q: np.ndarray) -> None:
-        for j, v in zip(self.arm, q):
-            p.resetJointState(self.robot, j, float(v), physicsClientId=self.client)
+        # one call for the seven joints (a quarter of the time of seven resetJointState calls)
+        p.resetJointStatesMultiDof(self.robot, self.arm, [[float(v)] for v in q], physicsClientId=self.client)
 
     def valid(self, q: np.ndarray, ignore: set[int] = frozenset(), held: Held | None = None, fingers_only: bool = False) -> bool:
         """True when ``q`` is within limits and free of self- and scene collisions.
@@ -182,13 +200,47 @@ class CollisionScene:
                     return False
         return True
 
+    def hand_hits(self, pose: np.ndarray, ignore: set[int] = frozenset(), fingers_only: bool = False) -> list[str]:
+        """What the hand (link7, hand, fingers: placed by the tool pose alone) touches with the tool at ``pose`` (4, 4).
+
+        The same contacts ``valid`` would find on those links in any arm
+        configuration reaching ``pose`` (self-contacts aside), found without IK.
+        """
+        c = self.client
+        t = pose @ self._tool_in_base
+        p.resetBasePositionAndOrientation(self.probe, t[:3, 3].tolist(), _quat_from_matrix(t[:3, :3]), physicsClientId=c)
+        for link in self.hand_links:
+            p.setCollisionFilterGroupMask(self.probe, link, 1, -1, physicsClientId=c)
+        try:
+            p.performCollisionDetection(physicsClientId=c)
+            skip = {self.boxes[k] for k in ignore if k in self.boxes}
+            inv = {b: k for k, b in self.boxes.items()}
+            out = set()
+            for pt in p.getContactPoints(bodyA=self.probe, physicsClientId=c):
+                other = pt[2]
+                if pt[3] not in self.hand_links or pt[8] >= CLEARANCE or other == self.robot:
+                    continue
+                if other in skip and not (fingers_only and pt[3] not in self.finger_links):
+                    continue
+                out.add(f"segment {inv[other]}" if other in inv else "floor" if other == self.floor else "fixture")
+            return sorted(out)
+        finally:
+            for link in self.hand_links:
+                p.setCollisionFilterGroupMask(self.probe, link, 0, 0, physicsClientId=c)
+            p.resetBasePositionAndOrientation(self.probe, PROBE_PARK, [0.0, 0.0, 0.0, 1.0], physicsClientId=c)
+
     def solve(self, pose: np.ndarray, seeds: list[np.ndarray], rng: np.random.Generator, restarts: int = 6,
               ignore: set[int] = frozenset(), held: Held | None = None, fingers_only: bool = False):
         """A collision-free IK solution for the tool pose (4, 4): each seed, the nearest postures of the library, then random restarts.
 
         Returns (q or None, reason) with reason "" | "ik" (no solution within the
-        joint limits) | "collision: <what>" (every solution collides).
+        joint limits) | "collision: <what>" (every solution collides). A pose
+        whose hand alone meets the scene (``hand_hits``) is turned down first.
         """
+        if held is None:
+            hand = self.hand_hits(pose, ignore, fingers_only)
+            if hand:
+                return None, "collision: " + ", ".join(hand)
         hit: list[str] = []
         starts = list(seeds) + self.kin.posture_seeds(pose) + [rng.uniform(self.kin.lower, self.kin.upper) for _ in range(restarts)]
         for s in starts:
