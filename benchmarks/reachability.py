@@ -130,7 +130,7 @@ def main() -> None:
             print(f"  {k:4d} x {name} {stage} at {pose}: {reason}")
         for r in rows[-2:]:
             parts = [f"{words} {r[f'motion_rate_{where}']:.1%} of {r[f'candidates_{where}']}"
-                     for where, words in (("under", "objects under a board"), ("open", "objects with room above (on the top board)"))
+                     for where, words in (("under", "objects under a board"), ("open", "objects with no board less than 25 cm above them"))
                      if f"candidates_{where}" in r]
             if parts:
                 print(f"  {r['skill']} whole motions: " + ", ".join(parts))

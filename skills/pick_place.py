@@ -34,6 +34,7 @@ SPEED = 0.4  # m/s
 SURFACE_KINDS = ("table", "shelf_board")
 FRONT_CONE = np.deg2rad(50.0)  # a front grasp is square to a face of the object within this of straight into the shelf
 OVERHEAD = 0.25  # m: a fixed surface closer than this above an object (or its goal) rules out a grasp from above
+FRONT_PITCH = np.deg2rad(25.0)  # a front grasp or push also tried with the hand tilted this far down (the wrist rises clear of the board below)
 
 
 class PickPlace(Skill):
@@ -310,6 +311,9 @@ class PickPlace(Skill):
             grasps = [gr for gr in grasps if _holdable(gr[0], gr[1], here, there, np.array([yaw - h0]), context)[0]]
         if not grasps:
             return self.why_infeasible(geometry, target, theta, context)
+        # a front grasp horizontal, then tilted down by FRONT_PITCH (fingertips where they were, the wrist higher)
+        grasps = [(*gr[:1], pitch_down(gr[1], tilt), *gr[2:]) for tilt in (0.0, FRONT_PITCH) for gr in grasps
+                  if tilt == 0.0 or gr[0] == "front"]
         out = []
         for mode, a, closing, _, grasp_p, depth in grasps:
             place_p = goal + rz @ (grasp_p - c)
@@ -404,6 +408,12 @@ def covered_by_board(geometry, target: int, xy: np.ndarray, top: np.ndarray) -> 
         gap = geometry.lo[k, 2] - top
         out |= over & (gap > -0.01) & (gap < OVERHEAD)
     return out
+
+
+def pitch_down(approach: np.ndarray, tilt: float) -> np.ndarray:
+    """A horizontal approach direction (3,) tilted ``tilt`` rad downwards (unit)."""
+    a = np.asarray(approach, float)
+    return a if tilt == 0.0 else np.cos(tilt) * a - np.sin(tilt) * np.array([0.0, 0.0, 1.0])
 
 
 def _moved(pose: np.ndarray, d: np.ndarray) -> np.ndarray:

@@ -157,7 +157,7 @@ class Push(Skill):
         """
         from tamp.motion.panda import tool_pose
         from tamp.motion.reach import Waypoint
-        from tamp.skills.pick_place import _moved
+        from tamp.skills.pick_place import FRONT_PITCH, _moved, pitch_down
 
         start, end = self.contact_line(geometry, target, theta)
         if context.approach == "front":  # a horizontal hand is 6.4 cm thick and the wrist behind it wider: 5 cm up clears the board
@@ -184,7 +184,8 @@ class Push(Skill):
                 h = inward + float(np.clip(turn, -lim, lim))
                 if all(abs(h - k) > np.deg2rad(10.0) for k in heads):
                     heads.append(h)
-            aims = [np.array([np.cos(h), np.sin(h), 0.0]) for h in heads]
+            flat = [np.array([np.cos(h), np.sin(h), 0.0]) for h in heads]
+            aims = flat + [pitch_down(a, FRONT_PITCH) for a in flat]  # then tilted down: the wrist clears a low object's board
             fd = lambda p: f * max(0.05, context.outside(p, 0.06))  # noqa: E731  out past the front plane
         else:
             aims = [-up]
@@ -193,7 +194,7 @@ class Push(Skill):
             for s_pt, e_pt in lines:
                 for sign in (1.0, -1.0):
                     if context.approach == "front":
-                        s0 = tool_pose(s_pt, a, sign * np.array([-a[1], a[0], 0.0]))
+                        s0 = tool_pose(s_pt, a, sign * np.array([-a[1], a[0], 0.0]))  # fingers side by side, horizontally
                         pre, back = fd(s_pt), fd(e_pt)
                     else:
                         s0 = tool_pose(s_pt, a, sign * v)

@@ -210,7 +210,9 @@ def test_a_sideways_push_in_a_shelf_leads_with_the_fingertips():
     aims = [dict((w.name, w.pose) for w in alt)["push_start"][:3, 2] for alt in alts]
     heads = sorted({round(float(np.degrees(np.arctan2(a[1], a[0]))), 1) for a in aims}, reverse=True)
     assert heads == pytest.approx([np.degrees(FRONT_POKE_MAX), np.degrees(FRONT_POKE_MAX) / 2, 0.0])  # the first turned the most
-    assert all(abs(a[2]) < 1e-9 for a in aims)  # the hand stays horizontal
+    flat = [alt for alt, a in zip(alts, aims) if abs(a[2]) < 1e-9]  # the hand horizontal (the tilted-down fallbacks follow)
+    assert len(flat) == len(alts) // 2 and all(abs(a[2]) < 1e-9 for a in aims[: len(flat)])
+    alts = flat
     # the hand's far edge (10 cm from the fingertips across the approach, the hand's body from 4.5 cm behind them)
     # crosses the target's face (y = -0.025) pointing straight in, and stays behind it turned towards the push
     def edge_y(alt):
@@ -218,6 +220,32 @@ def test_a_sideways_push_in_a_shelf_leads_with_the_fingertips():
         return max(float((t[:3, 3] + s * 0.10 * t[:3, 1] - 0.045 * t[:3, 2])[1]) for s in (1.0, -1.0))
 
     assert edge_y(alts[0]) < -0.025 < edge_y(alts[-1])
+
+
+def test_a_push_of_a_low_object_in_a_shelf_tilts_the_hand_over_the_board():
+    """A flat hand pushing a 3 cm block puts the wrist into the board the block stands on; tilted down, it clears it."""
+    from tamp.skills.pick_place import FRONT_PITCH
+    from tamp.skills.registry import get_skill
+
+    push = get_skill("push")
+    ctx = MotionContext("front", front=(-1.0, 0.0), front_plane=(0.5, 0.0))  # straight in is +x
+    geo = Geometry(["board", "block"], np.array([[0.5, -0.3, 0.38], [0.60, -0.03, 0.40]]),
+                   np.array([[0.9, 0.3, 0.40], [0.66, 0.03, 0.43]]), movable=np.array([False, True]))
+    theta = np.array([0.5, 0.0, 0.0, 0.1])  # straight in, 10 cm
+    alts = push.key_poses(geo, 1, theta, ctx)
+    starts = [dict((w.name, w.pose) for w in alt)["push_start"] for alt in alts]
+    tilt = [float(np.arcsin(-t[2, 2])) for t in starts]  # how far the approach points down
+    assert tilt[0] == pytest.approx(0.0) and tilt[-1] == pytest.approx(FRONT_PITCH)  # flat first, tilted as the fallback
+    reach = Reachability(RobotBase(), ctx)
+    try:
+        reach.scene.set_geometry(geo)
+        flat_hits = [reach.scene.hand_hits(t, ignore={1}, fingers_only=True) for t, a in zip(starts, tilt) if a == 0.0]
+        tilted_hits = [reach.scene.hand_hits(t, ignore={1}, fingers_only=True) for t, a in zip(starts, tilt) if a > 0.0]
+        assert ["segment 0"] in flat_hits and not any(tilted_hits)  # the board, under the flat hand's wrist
+        v = reach.check(push, geo, 1, theta, paths=True)
+        assert v.ok, v
+    finally:
+        reach.close()
 
 
 def test_reachability_accepts_a_near_candidate_and_rejects_a_far_one():
