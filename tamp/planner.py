@@ -271,6 +271,41 @@ class FrameRecorder:
         atomic_write_bytes(path, buf.getvalue())
 
 
+# The closed loop verifies a step on the mean of this many encodings of the observation (tamp.planner.observed_probabilities).
+# On the shelf's 1-step arm-achievable goals (40 trials) 8 won one trial and lost none against 1; 3 steps (20): the same.
+VERIFY_SAMPLES = 8
+VERIFY_JITTER = 0.002  # m: standard deviation of the noise added to the resampled points
+
+
+def observed_probabilities(planner, grounding, perceived, compiled, samples: int = VERIFY_SAMPLES, seed: int = 0) -> np.ndarray:
+    """(L,) goal-literal probabilities of an observation, averaged over ``samples`` encodings of it.
+
+    The first encoding is of the points as observed; each other one resamples
+    every segment's points (with replacement) and jitters them by
+    ``VERIFY_JITTER``, so a literal the classifier decides on the noise of one
+    point sample (a probability near 0.5) is judged on several. Seeded by
+    ``seed``; unseen segments stay empty.
+    """
+    pts = perceived.network_points()  # (N, K, 3)
+    if samples <= 1:
+        return grounding.probabilities(planner.encode(perceived), compiled)[0].numpy()
+    rng = np.random.default_rng([seed, len(pts)])
+    n, k, _ = pts.shape
+    seen = np.abs(pts).reshape(n, -1).sum(1) > 0
+    batch = [pts]
+    for _ in range(samples - 1):
+        idx = rng.integers(0, k, size=(n, k))
+        aug = np.take_along_axis(pts, idx[..., None], axis=1) + rng.normal(0.0, VERIFY_JITTER, pts.shape).astype(np.float32)
+        aug[~seen] = 0.0
+        batch.append(aug.astype(np.float32))
+    x = torch.from_numpy(np.stack(batch))
+    mask = torch.ones(samples, n, dtype=torch.bool)
+    ids = torch.arange(n)[None].expand(samples, n)
+    with torch.no_grad():
+        latent = planner.model.encode(x, mask, ids)
+        return grounding.probabilities(latent, compiled).mean(0).numpy()
+
+
 def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: PlanOutcome, config: PlanConfig,
                        reach, arm, max_replans: int = 2, log_fn=None) -> dict[str, Any]:
     """Run the plan with the Panda, closed loop.
@@ -335,7 +370,7 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
         executed += 1
         perceived = perceive(world)
         latent = planner.encode(perceived)
-        probs = grounding.probabilities(latent, compiled)[0].numpy()
+        probs = observed_probabilities(planner, grounding, perceived, compiled, seed=executed)
         expect = [k for k, p in enumerate(s.probs) if p > config.threshold]
         ok_learned = all(probs[k] > config.threshold for k in expect)
         truth = true_literals(world, outcome.goal)

@@ -322,6 +322,33 @@ def test_closed_loop_plan_with_the_arm(tmp_path):
     assert "leaked" not in r.stdout + r.stderr
 
 
+def test_a_step_is_verified_on_several_encodings_of_the_observation():
+    """The closed loop's verification averages the classifier over resampled, jittered copies of the observed points."""
+    from tamp.data.episode import GenerationConfig, episode_rng, reset_world
+    from tamp.observation import perceive
+    from tamp.planner import Planner, observed_probabilities
+    from tamp.predicates import GroundAtom
+    from tamp.predicates.grounding import Grounding
+    from tamp.training.checkpoint import load_checkpoint
+
+    world = reset_world(GenerationConfig(domain="shelf", carry_out_of_view=False), episode_rng(9100, 1, 0))
+    try:
+        per = perceive(world)
+        planner = Planner(load_checkpoint("erdt-shelf")[0])
+        grounding = Grounding(planner.model, world.names)
+        movable = [n for n, m in zip(world.names, world.movable) if m]
+        atoms = [GroundAtom(r, (a, b)) for r in ("left", "behind", "contact") for a in movable[:2] for b in movable[:3] if a != b]
+        compiled = grounding.compile(atoms)
+        one = observed_probabilities(planner, grounding, per, compiled, samples=1)
+        assert one == pytest.approx(grounding.probabilities(planner.encode(per), compiled)[0].numpy())
+        eight = observed_probabilities(planner, grounding, per, compiled, samples=8, seed=3)
+        assert eight == pytest.approx(observed_probabilities(planner, grounding, per, compiled, samples=8, seed=3))  # seeded
+        assert np.all((eight >= 0) & (eight <= 1)) and not np.allclose(eight, one)  # the copies differ from the observation
+        assert np.abs(eight - one).max() < 0.5  # ... by sampling noise, not by seeing another scene
+    finally:
+        world.close()
+
+
 def _world_with_arm(spec):
     """The scene in simulation with the Panda where ``robot_base`` puts it, settled, and a reachability checker for it."""
     from tamp.motion.execute import PandaArm
