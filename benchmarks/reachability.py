@@ -10,7 +10,10 @@ every movable object whose centre lies inside the documented workspace gets
 those whose reach points (``reach_points``: the object and the goal, or the
 push line) all lie inside the workspace. Each key pose is solved by IK
 (collision-free, joint limits), and each candidate's whole motion by
-``Reachability.check(paths=True)``. Candidates the skill's own rule turns down
+``Reachability.check(paths=True)``; per key pose, "IK and the path into it"
+counts the poses before the one where that whole check stopped as reached and
+that one as not (as the IK column does for IK alone; the way home counts in
+whole motions only). Candidates the skill's own rule turns down
 before any IK, as CEM's prefilter does (``Skill.feasible``: a pick of an object
 wider than the hand opens on every side, or one under a shelf's board with no
 grasp through the open side that serves both the grasp and the release; a push
@@ -52,6 +55,8 @@ def main() -> None:
         cfg = GenerationConfig(domain=domain, carry_out_of_view=False)
         poses_ok = Counter()
         poses_n = Counter()
+        paths_ok = Counter()
+        paths_n = Counter()
         motions = Counter()
         fails = Counter()
         ungraspable = 0
@@ -103,6 +108,11 @@ def main() -> None:
                                 poses_n[name] += 1 if k <= failed_at else 0
                                 poses_ok[name] += 1 if k < failed_at else 0
                             v = reach.check(sk, g, t, theta, paths=True) if v_ik.ok else v_ik
+                            # per key pose, IK and the motion into it: counted as for IK alone, up to where the whole check stopped
+                            stop = names.index(v.failed_pose) if not v.ok and v.failed_pose in names else len(names)
+                            for k in range(len(names)):
+                                paths_n[name] += 1 if k <= stop else 0
+                                paths_ok[name] += 1 if k < stop else 0
                             motions[(name, v.ok)] += 1
                             if spec.approach == "front":  # split by where the object stands: under a board, or with room above
                                 motions[(name, "under" if under_board else "open", v.ok)] += 1
@@ -117,6 +127,7 @@ def main() -> None:
             rows.append({
                 "domain": domain, "skill": name, "key_poses": poses_n[name],
                 "ik_rate": poses_ok[name] / max(1, poses_n[name]),
+                "pose_path_rate": paths_ok[name] / max(1, paths_n[name]), "pose_path_poses": paths_n[name],
                 "candidates": n_m, "motion_rate": motions[(name, True)] / max(1, n_m), "turned_down_by_rule": turned_down[name],
             })
             for where in ("under", "open"):  # a shelf's candidates split by where the object stands
@@ -135,10 +146,11 @@ def main() -> None:
             if parts:
                 print(f"  {r['skill']} whole motions: " + ", ".join(parts))
     print()
-    print("| domain | skill | key poses | IK found | candidates | IK + paths found |")
-    print("|---|---|---|---|---|---|")
+    print("| domain | skill | key poses | IK found | key poses | IK and the path into it found | candidates | whole motions (IK + every path, home included) |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['domain']} | {r['skill']} | {r['key_poses']} | {r['ik_rate']:.1%} | {r['candidates']} | {r['motion_rate']:.1%} |")
+        print(f"| {r['domain']} | {r['skill']} | {r['key_poses']} | {r['ik_rate']:.1%} | {r['pose_path_poses']} | {r['pose_path_rate']:.1%} "
+              f"| {r['candidates']} | {r['motion_rate']:.1%} |")
     if args.json:
         from tamp.io import atomic_write_json
 
