@@ -10,10 +10,11 @@ every movable object whose centre lies inside the documented workspace gets
 those whose reach points (``reach_points``: the object and the goal, or the
 push line) all lie inside the workspace. Each key pose is solved by IK
 (collision-free, joint limits), and each candidate's whole motion by
-``Reachability.check(paths=True)``; per key pose, "IK and the path into it"
-counts the poses before the one where that whole check stopped as reached and
-that one as not (as the IK column does for IK alone; the way home counts in
-whole motions only). Candidates the skill's own rule turns down
+``Reachability.check(paths=True)``. Per key pose, a candidate counts the
+key poses that its furthest-reaching alternative passed as found and the one
+it stopped at as not found (``Verdict.reached``): with IK alone, and with IK
+and the path into each pose (the way home counts in whole motions only).
+Candidates the skill's own rule turns down
 before any IK, as CEM's prefilter does (``Skill.feasible``: a pick of an object
 wider than the hand opens on every side, or one under a shelf's board with no
 grasp through the open side that serves both the grasp and the release; a push
@@ -101,18 +102,14 @@ def main() -> None:
                             if isinstance(alts, str):
                                 ungraspable += 1
                                 continue
+                            # per key pose, of the alternative that got furthest: the poses it passed count as found, the one
+                            # it stopped at as not found, the rest not at all (Verdict.reached); first IK alone, then IK and paths
                             v_ik = reach.check(sk, g, t, theta, paths=False)
-                            names = [w.name for w in alts[0]]
-                            failed_at = names.index(v_ik.failed_pose) if not v_ik.ok and v_ik.failed_pose in names else len(names)
-                            for k, n in enumerate(names):  # poses before the failure were solved
-                                poses_n[name] += 1 if k <= failed_at else 0
-                                poses_ok[name] += 1 if k < failed_at else 0
+                            poses_ok[name] += v_ik.reached
+                            poses_n[name] += min(v_ik.reached + 1, v_ik.poses)
                             v = reach.check(sk, g, t, theta, paths=True) if v_ik.ok else v_ik
-                            # per key pose, IK and the motion into it: counted as for IK alone, up to where the whole check stopped
-                            stop = names.index(v.failed_pose) if not v.ok and v.failed_pose in names else len(names)
-                            for k in range(len(names)):
-                                paths_n[name] += 1 if k <= stop else 0
-                                paths_ok[name] += 1 if k < stop else 0
+                            paths_ok[name] += v.reached
+                            paths_n[name] += min(v.reached + 1, v.poses)
                             motions[(name, v.ok)] += 1
                             if spec.approach == "front":  # split by where the object stands: under a board, or with room above
                                 motions[(name, "under" if under_board else "open", v.ok)] += 1

@@ -259,9 +259,11 @@ def test_reachability_accepts_a_near_candidate_and_rejects_a_far_one():
         v = reach.check(pp, g, 1, near, paths=True)
         assert v.ok and v.stage == "ok", v
         assert [s["to"] for s in v.segments] == ["pre_grasp", "grasp", "lift", "pre_place", "place", "retreat", "home"]
+        assert v.reached == v.poses == 6  # every key pose passed
         far = np.array([1.45, 0.0, 0.431, 0.0])  # 1.4 m from the shoulder
         v = reach.check(pp, g, 1, far, paths=False)
         assert not v.ok and v.stage == "ik" and v.failed_pose in ("pre_place", "place")
+        assert v.reached == ["pre_grasp", "grasp", "lift", "pre_place", "place", "retreat"].index(v.failed_pose) and v.poses == 6
         assert v.position is not None and v.position[0] > 1.3
         assert not reach.prefilter(pp, g, 1, far[None])[0] and reach.prefilter(pp, g, 1, near[None])[0]
         # too wide for the fingers: said before any IK

@@ -25,7 +25,7 @@ parameters rounded to 1 mm / 0.01 rad).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -84,6 +84,8 @@ class Verdict:
     position: list[float] | None = None  # the failed pose's tool position (m)
     segments: list[dict[str, Any]] = field(default_factory=list, repr=False)  # motion plan: {"to", "path", "gripper", "carrying"}
     time_s: float = 0.0
+    reached: int = -1  # key poses passed (IK, and with paths the motion into each) by the alternative that got furthest
+    poses: int = -1  # key poses of that alternative
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"ok": self.ok, "stage": self.stage, "time_s": round(self.time_s, 4)}
@@ -169,7 +171,7 @@ class Reachability:
             v = Verdict(False, "ik", "grasp", alts, geometry_centre(geometry, target))
             self.cache[key] = v
             return v
-        first = None
+        best = None  # when every alternative fails: the one that got furthest (the first of those), as the verdict
         ik_key = _key(geometry, skill.name, target, theta, False)
         for i, wps in enumerate(alts):  # e.g. the two ways a parallel gripper can hold a box
             if (ik_key, i) not in self._ik:  # IK once per alternative, for the IK check and the path check alike
@@ -177,10 +179,14 @@ class Reachability:
             v, configs = self._ik[(ik_key, i)]
             if v.ok and paths:
                 v = self._path_pass(wps, configs, geometry, target, t0, budget_s)
+            names = [w.name for w in wps]
+            reached = len(names) if v.ok or v.failed_pose not in names else names.index(v.failed_pose)
+            v = replace(v, reached=reached, poses=len(names))
             if v.ok:
                 break
-            first = first or v
-        v = v if v.ok else first
+            if best is None or reached > best.reached:
+                best = v
+        v = v if v.ok else best
         self.cache[key] = v
         return v
 
