@@ -322,17 +322,18 @@ class PickPlace(Skill):
                 pl = np.eye(4)
                 pl[:3, :3], pl[:3, 3] = rz @ g[:3, :3], place_p
                 if mode == "front":
+                    back = np.array([a[0], a[1], 0.0]) / max(1e-9, float(np.hypot(a[0], a[1])))  # in and out level, tilted or not
                     fd = lambda p, m: f * max(0.05, context.outside(p, m))  # noqa: E731
                     lift = _moved(g, 0.015 * up)
                     wps = [
-                        Waypoint("pre_grasp", _moved(g, -0.08 * a)),
+                        Waypoint("pre_grasp", _moved(g, -0.08 * back)),
                         Waypoint("grasp", g, "linear", "target", touch="fingers", gripper="close"),
                         Waypoint("lift", lift, "linear", carrying=True),
                         Waypoint("withdraw", _moved(lift, fd(lift[:3, 3], 0.02 + 0.5 * depth)), "linear", carrying=True),
                         Waypoint("pre_place", _moved(pl, 0.015 * up + fd(place_p, 0.02 + 0.5 * depth)), "free", carrying=True),
                         Waypoint("place_above", _moved(pl, 0.015 * up), "linear", carrying=True),
                         Waypoint("place", pl, "linear", carrying=True, gripper="open"),
-                        Waypoint("retreat", _moved(pl, -0.08 * a), "linear", "target"),
+                        Waypoint("retreat", _moved(pl, -0.08 * rz @ back), "linear", "target"),
                     ]
                 else:
                     wps = [

@@ -260,6 +260,11 @@ def test_reachability_accepts_a_near_candidate_and_rejects_a_far_one():
         assert v.ok and v.stage == "ok", v
         assert [s["to"] for s in v.segments] == ["pre_grasp", "grasp", "lift", "pre_place", "place", "retreat", "home"]
         assert v.reached == v.poses == 6  # every key pose passed
+        # the way home avoids the block where the release left it (it used to ignore the object just put down)
+        placed = reach.scene.box_pose[1][:3, 3]
+        assert placed[:2] == pytest.approx(near[:2], abs=0.01) and placed[2] == pytest.approx(near[2], abs=0.01)
+        home = [seg for seg in v.segments if seg["to"] == "home"][0]["path"]
+        assert all(segment_valid(reach.scene, a, b, reach.scene.valid) for a, b in zip(home[:-1], home[1:]))
         far = np.array([1.45, 0.0, 0.431, 0.0])  # 1.4 m from the shoulder
         v = reach.check(pp, g, 1, far, paths=False)
         assert not v.ok and v.stage == "ik" and v.failed_pose in ("pre_place", "place")
@@ -349,6 +354,31 @@ def test_a_step_is_verified_on_several_encodings_of_the_observation():
         assert np.abs(eight - one).max() < 0.5  # ... by sampling noise, not by seeing another scene
     finally:
         world.close()
+
+
+def test_a_front_pick_leaves_the_release_along_the_fingers():
+    """Out of a shelf the hand backs off along its own (level) approach at the release, turned with the object, so the
+    fingers slide off the object instead of dragging it sideways; in at the grasp level too, tilted or not."""
+    from tamp.skills.registry import get_skill
+
+    pick = get_skill("pick_place")
+    ctx = MotionContext("front", front=(-1.0, 0.0), front_plane=(0.5, 0.0))  # straight in is +x
+    geo = Geometry(["board", "block"], np.array([[0.5, -0.3, 0.38], [0.62, -0.03, 0.40]]),
+                   np.array([[0.9, 0.3, 0.40], [0.68, 0.03, 0.46]]), movable=np.array([False, True]))
+    theta = np.array([0.65, 0.1, 0.431, 0.6])  # turned 0.6 rad at the release
+    alts = pick.key_poses(geo, 1, theta, ctx)
+    tilted = 0
+    for alt in alts:
+        w = {x.name: x.pose for x in alt}
+        if "withdraw" not in w:
+            continue  # a grasp from above
+        for at, off in (("grasp", "pre_grasp"), ("place", "retreat")):
+            a = w[at][:3, 2]
+            level = np.array([a[0], a[1], 0.0]) / np.hypot(a[0], a[1])
+            step = w[at][:3, 3] - w[off][:3, 3]
+            assert step == pytest.approx(0.08 * level, abs=1e-9), (at, a)
+        tilted += w["grasp"][2, 2] < -0.1
+    assert tilted > 0  # the tilted grasps are among them
 
 
 def _world_with_arm(spec):

@@ -200,6 +200,15 @@ class CollisionScene:
                     return False
         return True
 
+    def place_held(self, held: Held, q: np.ndarray) -> None:
+        """Leave the held segments' boxes where the tool at ``q`` (7,) holds them (a release)."""
+        t_tool = self.kin.fk(q)
+        for k, t_rel in zip(held.segments, held.T_tool_obj):
+            if k in self.boxes:
+                t = t_tool @ t_rel
+                p.resetBasePositionAndOrientation(self.boxes[k], t[:3, 3].tolist(), _quat_from_matrix(t[:3, :3]), physicsClientId=self.client)
+                self.box_pose[k] = t
+
     def hand_hits(self, pose: np.ndarray, ignore: set[int] = frozenset(), fingers_only: bool = False) -> list[str]:
         """What the hand (link7, hand, fingers: placed by the tool pose alone) touches with the tool at ``pose`` (4, 4).
 

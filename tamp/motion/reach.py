@@ -219,6 +219,7 @@ class Reachability:
         segments: list[dict[str, Any]] = []
         q = self.home
         held = None
+        released = False  # a held object was put down: its box stands where the release left it
         for w in [*wps, Waypoint("home", np.eye(4), "free", "none")]:
             ignore = _ignore(w.ignore, target, riders, movables)
             hold = held if w.carrying else None
@@ -227,7 +228,9 @@ class Reachability:
                 return Verdict(False, "path", w.name, "timeout" if left <= 0 else "no_path", [float(x) for x in w.pose[:3, 3]],
                                time_s=time.perf_counter() - t0)
             if w.name == "home":
-                r = plan_free(self.scene, q, self.home, left, ignore | set(riders), None, self.seed, checks)
+                # the way home avoids an object just put down; after a push the target's box is where it stood before
+                # (the hand ends inside that), so it is left out
+                r = plan_free(self.scene, q, self.home, left, ignore if released else ignore | set(riders), None, self.seed, checks)
             elif w.motion == "linear":
                 r = plan_linear(self.scene, q, w.pose, ignore=ignore, held=hold, fingers_only=w.touch == "fingers")
             else:
@@ -239,6 +242,9 @@ class Reachability:
             if w.gripper == "close":
                 held = _held(self.scene, geometry, riders, centre, q)
             elif w.gripper == "open":
+                if held is not None:
+                    self.scene.place_held(held, q)
+                    released = True
                 held = None
         return Verdict(True, "ok", segments=segments, time_s=time.perf_counter() - t0)
 
