@@ -46,7 +46,14 @@ def test_plan_from_a_recorded_observation_matches_the_simulated_one(tiny_checkpo
     assert r.returncode in (0, 2), r.stderr
     ra, rb = json.loads(a.read_text()), json.loads(b.read_text())
     assert ra["p_goal_initial"] == pytest.approx(rb["p_goal_initial"], abs=1e-5)
-    assert ra["plan"] == rb["plan"]  # same perception and seed: the same plan
+    # Same perception and seed: a plan of the same skills reaching the same predicted goal probabilities. The two
+    # runs agree on p_goal_initial to 1e-5, not bit for bit, so where the one-epoch model scores candidates equally (in
+    # a fresh clone's run, the same p_goal to 16 digits for parameters 5 cm apart) CEM may pick another of the tied
+    # ones; the parameters are not compared.
+    assert [s["skill"] for s in ra["plan"]] == [s["skill"] for s in rb["plan"]]
+    for sa, sb in zip(ra["plan"], rb["plan"]):
+        assert sa["p_goal"].keys() == sb["p_goal"].keys()
+        assert [sa["p_goal"][k] for k in sa["p_goal"]] == pytest.approx([sb["p_goal"][k] for k in sa["p_goal"]], abs=1e-4)
 
 
 def test_ground_prints_init_facts(tiny_checkpoint):
