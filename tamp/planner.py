@@ -286,9 +286,9 @@ def observed_probabilities(planner, grounding, perceived, compiled, samples: int
     point sample (a probability near 0.5) is judged on several. Seeded by
     ``seed``; unseen segments stay empty.
     """
-    pts = perceived.network_points()  # (N, K, 3)
     if samples <= 1:
         return grounding.probabilities(planner.encode(perceived), compiled)[0].numpy()
+    pts = perceived.network_points()  # (N, K, 3)
     rng = np.random.default_rng([seed, len(pts)])
     n, k, _ = pts.shape
     seen = np.abs(pts).reshape(n, -1).sum(1) > 0

@@ -178,8 +178,7 @@ class CollisionScene:
             t_tool = self.kin.fk(q)
             for k, t_rel in zip(held.segments, held.T_tool_obj):
                 if k in self.boxes:
-                    t = t_tool @ t_rel
-                    p.resetBasePositionAndOrientation(self.boxes[k], t[:3, 3].tolist(), _quat_from_matrix(t[:3, :3]), physicsClientId=c)
+                    self._put_box(k, t_tool @ t_rel)
                     held_ids.add(self.boxes[k])
         p.performCollisionDetection(physicsClientId=c)
         for pt in p.getContactPoints(bodyA=self.robot, physicsClientId=c):
@@ -205,9 +204,18 @@ class CollisionScene:
         t_tool = self.kin.fk(q)
         for k, t_rel in zip(held.segments, held.T_tool_obj):
             if k in self.boxes:
-                t = t_tool @ t_rel
-                p.resetBasePositionAndOrientation(self.boxes[k], t[:3, 3].tolist(), _quat_from_matrix(t[:3, :3]), physicsClientId=self.client)
-                self.box_pose[k] = t
+                self.box_pose[k] = t_tool @ t_rel
+                self._put_box(k, self.box_pose[k])
+
+    def _put_box(self, k: int, t: np.ndarray) -> None:
+        """Move segment k's box to the world pose ``t`` (4, 4)."""
+        p.resetBasePositionAndOrientation(self.boxes[k], t[:3, 3].tolist(), _quat_from_matrix(t[:3, :3]), physicsClientId=self.client)
+
+    def _what(self, body: int, inv: dict[int, int], names: list[str] | None = None) -> str:
+        """A body the arm touches, for messages: a segment's name (or "segment k"), "floor" or "fixture"."""
+        if body in inv:
+            return names[inv[body]] if names else f"segment {inv[body]}"
+        return "floor" if body == self.floor else "fixture"
 
     def hand_hits(self, pose: np.ndarray, ignore: set[int] = frozenset(), fingers_only: bool = False) -> list[str]:
         """What the hand (link7, hand, fingers: placed by the tool pose alone) touches with the tool at ``pose`` (4, 4).
@@ -231,7 +239,7 @@ class CollisionScene:
                     continue
                 if other in skip and not (fingers_only and pt[3] not in self.finger_links):
                     continue
-                out.add(f"segment {inv[other]}" if other in inv else "floor" if other == self.floor else "fixture")
+                out.add(self._what(other, inv))
             return sorted(out)
         finally:
             for link in self.hand_links:
@@ -275,13 +283,8 @@ class CollisionScene:
             if pt[2] == self.robot:
                 if tuple(sorted((pt[3], pt[4]))) in self.self_pairs:
                     out.add("self")
-            elif pt[2] in inv:
-                if inv[pt[2]] not in ignore:
-                    out.add(names[inv[pt[2]]] if names else f"segment {inv[pt[2]]}")
-            elif pt[2] == self.floor:
-                out.add("floor")
-            else:
-                out.add("fixture")
+            elif pt[2] not in inv or inv[pt[2]] not in ignore:
+                out.add(self._what(pt[2], inv, names))
         return sorted(out)
 
     def close(self) -> None:
