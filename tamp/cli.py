@@ -194,6 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--epochs", type=_positive("--epochs"), required=True)
     t.add_argument("--out", type=Path, required=True, help="run folder (runs/NAME)")
     t.add_argument("--resume", action="store_true", help="continue the run in --out")
+    t.add_argument("--init", metavar="CHECKPOINT", default=None,
+                   help="start from these weights (a checkpoint folder or shipped name) to fine-tune; the model flags must build the same model")
     t.add_argument("--batch-size", type=_positive("--batch-size"), default=16)
     t.add_argument("--lr", type=float, default=3e-4)
     t.add_argument("--lr-schedule", choices=("cosine", "constant"), default="cosine",
@@ -402,7 +404,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     cfg = TrainConfig(
         data=[str(d) for d in args.data], model=args.model, epochs=args.epochs, batch_size=args.batch_size,
         lr=args.lr, lr_schedule=args.lr_schedule, seed=args.seed, val_fraction=args.val_fraction, latent_weight=0.0 if args.no_latent_loss else 1.0,
-        pose_loss=args.pose_loss, device=args.device, model_overrides=_overrides(args.overrides),
+        pose_loss=args.pose_loss, device=args.device, model_overrides=_overrides(args.overrides), init=args.init,
     )
     with _progress("batches") as bar:
         task = bar.add_task("loading data", total=None)

@@ -199,3 +199,30 @@ def test_latent_consistency_skips_segments_the_camera_did_not_see():
         everyone = model.latent_sq_error(nxt, latent_index(lat, torch.tensor([1])), batch["mask"])
     assert seen.tolist() == [[True, True, False]]
     assert torch.allclose(got, want.mean()) and not torch.allclose(got, everyone.mean())
+
+
+def test_fine_tuning_starts_from_the_given_weights_and_the_card_says_so(tiny_table, tmp_path):
+    from tamp.training.ship import ship
+
+    train(cfg(tiny_table, epochs=2), tmp_path / "base")
+    base = load_checkpoint(tmp_path / "base" / "last")[0].state_dict()
+    # a learning rate too small to move anything: the weights after one epoch are the initial ones
+    train(cfg(tiny_table, epochs=1, lr=1e-12, lr_schedule="constant", init=str(tmp_path / "base" / "last")), tmp_path / "ft")
+    ft = load_checkpoint(tmp_path / "ft" / "last")[0].state_dict()
+    assert all(torch.allclose(base[k], ft[k], atol=1e-6) for k in base)
+    train(cfg(tiny_table, epochs=1, lr=1e-12, lr_schedule="constant"), tmp_path / "scratch")
+    scratch = load_checkpoint(tmp_path / "scratch" / "last")[0].state_dict()
+    assert not all(torch.allclose(base[k], scratch[k], atol=1e-6) for k in base)
+    # a model these flags would build differently is turned down, naming the field
+    wider = dict(SMALL_ERDT, ffn=2 * SMALL_ERDT.get("ffn", 64))
+    with pytest.raises(TrainingError, match="ffn"):
+        train(cfg(tiny_table, epochs=1, model_overrides=wider, init=str(tmp_path / "base" / "last")), tmp_path / "bad")
+    with pytest.raises(TrainingError, match="--init"):
+        train(cfg(tiny_table, epochs=1, init=str(tmp_path / "nothing")), tmp_path / "bad2")
+    # the card lists where the weights came from and how to make them
+    ship(tmp_path / "ft", "erdt-ft", [str(tiny_table)], dest_root=tmp_path / "checkpoints")
+    card = (tmp_path / "checkpoints" / "erdt-ft" / "MODEL_CARD.md").read_text()
+    assert f"fine-tuned from `{tmp_path / 'base' / 'last'}`" in card
+    reproduce = card.split("## Reproduce")[1]
+    assert reproduce.count("tamp train --data") == 2 and "--init runs/erdt-ft-init/best" in reproduce
+    assert reproduce.count("tamp generate --domain table --episodes 6 --steps 2 --seed 21") == 2  # the data, then the test set

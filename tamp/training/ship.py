@@ -51,7 +51,7 @@ def generate_command(manifest: dict[str, Any], out: str) -> str:
     return " ".join(parts)
 
 
-def train_command(cfg: TrainConfig, out: str) -> str:
+def train_command(cfg: TrainConfig, out: str, init: str | None = None) -> str:
     parts = ["tamp train", "--data " + " ".join(cfg.data), f"--model {cfg.model}", f"--epochs {cfg.epochs}",
              f"--batch-size {cfg.batch_size}", f"--lr {cfg.lr:g}", f"--lr-schedule {cfg.lr_schedule}", f"--seed {cfg.seed}"]
     if cfg.val_fraction != 0.1:
@@ -61,6 +61,8 @@ def train_command(cfg: TrainConfig, out: str) -> str:
     if cfg.pose_loss:
         parts.append("--pose-loss")
     parts += [f"--set {k}={json.dumps(v)}" for k, v in cfg.model_overrides.items()]
+    if cfg.init:
+        parts.append(f"--init {init or cfg.init}")
     parts.append(f"--out {out}")
     return " ".join(parts)
 
@@ -70,9 +72,7 @@ def ship(run: str | Path, name: str, test: list[str], dest_root: str | Path = "c
     run = Path(run)
     src = run / which
     meta = read_config(src)
-    saved = json.loads((run / "train_config.json").read_text())
-    saved.setdefault("lr_schedule", "constant")  # runs from before learning-rate schedules used a constant rate
-    cfg = TrainConfig(**saved)
+    cfg = _config(json.loads((run / "train_config.json").read_text()))
     model, _ = load_checkpoint(src)
     data = load_sequences(test, skills=model.config.skills, max_segments=model.config.max_segments)
     metrics = evaluate(model, data)
@@ -91,6 +91,21 @@ def ship(run: str | Path, name: str, test: list[str], dest_root: str | Path = "c
         shutil.rmtree(dest)
     tmp.rename(dest)
     return metrics
+
+
+def init_chain(meta: dict[str, Any]) -> list[dict[str, Any]]:
+    """The checkpoints a fine-tuned run started from, oldest first (empty for a run trained from scratch)."""
+    chain, i = [], meta.get("init")
+    while i:
+        chain.append(i)
+        i = i.get("init")
+    return chain[::-1]
+
+
+def _config(saved: dict[str, Any]) -> TrainConfig:
+    saved = dict(saved)
+    saved.setdefault("lr_schedule", "constant")  # runs from before learning-rate schedules used a constant rate
+    return TrainConfig(**saved)
 
 
 def model_card(name: str, run: Path, meta: dict[str, Any], cfg: TrainConfig, metrics: dict[str, Any], test: list[str], size_mb: float,
@@ -130,6 +145,9 @@ def model_card(name: str, run: Path, meta: dict[str, Any], cfg: TrainConfig, met
         f"- data: " + "; ".join(f"`{d['path']}` ({d['domain']}, {d['episodes']} episodes, {d['transitions']} transitions, seed {d['seed']})" for d in meta["data"]),
         f"- epochs: {meta['epoch']} of {cfg.epochs} (the checkpoint with the best validation score), batch size {cfg.batch_size}, Adam lr {cfg.lr:g}, seed {cfg.seed}, validation split {cfg.val_fraction:g} of episodes",
         f"- training time: {meta['training_time_s'] / 60:.1f} min on {meta['hardware']} (world size {meta.get('world_size', 1)})",
+        *[f"- fine-tuned from `{i['checkpoint']}` (code version {i.get('code_version', '?')}), itself trained {i.get('epoch', '?')} epochs on "
+          + ", ".join(f"`{d['path']}`" for d in i.get("data", [])) + f" in {i.get('training_time_s', 0) / 60:.1f} min"
+          for i in reversed(init_chain(meta))],
         f"- hyperparameters: " + ", ".join(f"{k}={v}" for k, v in sorted(m.items()) if k not in ("relations", "skills", "model")),
         f"- code version: {meta['code_version']}",
         "",
@@ -137,11 +155,20 @@ def model_card(name: str, run: Path, meta: dict[str, Any], cfg: TrainConfig, met
         "",
         "```",
     ]
-    for d in meta["data"]:
-        lines.append(generate_command(load_manifest(Path(d["path"])), d["path"]))
+    chain = init_chain(meta)
+    seen: set[str] = set()
+    for d in [d for i in chain for d in i.get("data", [])] + meta["data"]:
+        if d["path"] not in seen:
+            seen.add(d["path"])
+            lines.append(generate_command(load_manifest(Path(d["path"])), d["path"]))
     for t in test:
         lines.append(generate_command(load_manifest(Path(t)), t))
-    lines.append(train_command(cfg, str(run)))
+    prev = None
+    for k, i in enumerate(chain):
+        init_run = f"runs/{name}-init{k + 1}" if len(chain) > 1 else f"runs/{name}-init"
+        lines.append(train_command(_config(i["train"]), init_run, init=prev))
+        prev = f"{init_run}/best"
+    lines.append(train_command(cfg, str(run), init=prev))
     lines.append(f"tamp ship {run} --name {name} --test {' '.join(test)}")
     lines.append(f"tamp eval --checkpoint {name} --data {' '.join(test)}")
     lines += ["```", ""]

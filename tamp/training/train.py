@@ -41,7 +41,7 @@ from tamp.data.generate import load_manifest
 from tamp.io import atomic_write_bytes, atomic_write_json
 from tamp.models import LatentModel, build_model, model_config
 from tamp.models.common import latent_index, pair_mask
-from tamp.training.checkpoint import load_checkpoint, load_training_state, save_checkpoint
+from tamp.training.checkpoint import CONFIG, CheckpointError, load_checkpoint, load_training_state, resolve_checkpoint, save_checkpoint
 from tamp.training.data import SequenceData, load_sequences, split_by_episode
 from tamp.training.metrics import F1Accumulator, f1
 
@@ -69,6 +69,7 @@ class TrainConfig:
     grad_clip: float = 1.0
     device: str = "auto"
     model_overrides: dict[str, Any] = field(default_factory=dict)
+    init: str | None = None  # start from these weights (a checkpoint folder or shipped name): fine-tuning
 
     def validate(self) -> None:
         if self.epochs < 1:
@@ -310,6 +311,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: Cal
     model = build_model(mcfg).to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     start_epoch, best, rows, elapsed = 1, -1.0, [], 0.0
+    init_meta: dict[str, Any] | None = None
     last, best_dir = out / "last", out / "best"
 
     if resume and (last / "train_state.json").exists():
@@ -326,6 +328,10 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: Cal
         rows = _read_rows(out / "metrics.csv")[: start_epoch - 1]
     elif (out / "train_config.json").exists() and not resume:
         raise TrainingError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
+    else:
+        init_meta = _load_init(cfg, model, device)
+    if cfg.init and init_meta is None:  # resumed: the first epoch recorded where the weights came from
+        init_meta = json.loads((last / CONFIG).read_text()).get("init")
     if world > 1:  # every rank has looked at --out before rank 0 writes into it
         import torch.distributed as dist
 
@@ -341,6 +347,8 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: Cal
         net = DistributedDataParallel(net, find_unused_parameters=True)
     stats = _data_stats(cfg.data)
     extra_base = {"data": stats, "train": asdict(cfg), "hardware": _hardware(device), "world_size": world}
+    if init_meta is not None:
+        extra_base["init"] = init_meta
     metrics: dict[str, Any] = {}
     epoch = start_epoch
     try:
@@ -411,6 +419,24 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: Cal
             if dist.is_initialized():
                 dist.destroy_process_group()
     return metrics
+
+
+def _load_init(cfg: TrainConfig, model: LatentModel, device: torch.device) -> dict[str, Any] | None:
+    """Copy the weights of ``cfg.init`` into ``model``; returns where they came from, for the run's config."""
+    if not cfg.init:
+        return None
+    try:
+        loaded, meta = load_checkpoint(cfg.init, cfg.model, device=str(device))
+    except CheckpointError as exc:
+        raise TrainingError(f"--init: {exc}") from None
+    want, have = model.config.to_dict(), loaded.config.to_dict()
+    diff = sorted(k for k in set(want) | set(have) if want.get(k) != have.get(k))
+    if diff:
+        shown = ", ".join(f"{k}={have.get(k)!r} there, {want.get(k)!r} here" for k in diff[:4])
+        raise TrainingError(f"--init {cfg.init}: the model differs from the one these flags build ({shown}); pass the checkpoint's --set values")
+    model.load_state_dict(loaded.state_dict())
+    keep = ("code_version", "data", "train", "epoch", "training_time_s", "hardware", "init")
+    return {"checkpoint": str(resolve_checkpoint(cfg.init)), **{k: meta[k] for k in keep if k in meta}}
 
 
 def epoch_lr(cfg: TrainConfig, epoch: int) -> float:
