@@ -55,6 +55,7 @@ def main() -> None:
     ap.add_argument("--robot", action="store_true", help="execute with the Panda, closed loop")
     ap.add_argument("--no-reach", action="store_true", help="with --robot: plan without reachability checks")
     ap.add_argument("--max-replans", type=int, default=2)
+    ap.add_argument("--no-enabling", action="store_true", help="with --robot: no enabling steps in planning (ablation)")
     ap.add_argument("--arm-goals", action="store_true", help="with --robot: only goals the arm's own motions can achieve")
     ap.add_argument("--verbose", action="store_true", help="with --robot: print each executed step and replan")
     args = ap.parse_args()
@@ -71,7 +72,7 @@ def main() -> None:
                 if len(done) >= args.trials:
                     break
                 pc = PlanConfig(seed=t.index, timeout=args.timeout, max_depth=max(3, steps), prune=not args.no_prune,
-                                cem=CEMConfig(samples=args.samples))
+                                cem=CEMConfig(samples=args.samples), enabling=not args.no_enabling)
                 r = run_trial(t, planner, pc, robot=args.robot, reach=not args.no_reach, max_replans=args.max_replans,
                               log_fn=(lambda m: print("    " + m)) if args.verbose else None)
                 if "skipped" in r:

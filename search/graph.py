@@ -14,7 +14,16 @@ a literal that no step aimed at (at the root: every literal) counts as holding
 only above the stricter ``hold_threshold``, so that a goal believed to hold
 with probability 0.6 is planned for rather than declared done;
 CEM results are cached per (node, subgoal), so deepening the limit reuses all
-earlier work. The search stops at the first node that satisfies the whole goal,
+earlier work.
+
+With reachability checked, a subgoal whose best candidates the arm cannot
+carry out may take two steps: an *enabling* step first moves the movable
+segment the failed candidate collided with, or moves its target with another
+skill when it failed at a pose its parameters do not move (a pick's grasp) or
+lay beyond reach; the enabling step keeps the node's satisfied literals and
+must make the failed candidate reachable in the geometry it leaves (see
+``enable``). Each depth limit is searched without enabling steps first, then
+with them. The search stops at the first node that satisfies the whole goal,
 at the depth limit, or at the time limit (returning the best partial plan).
 """
 
@@ -27,6 +36,7 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
+from tamp.predicates.grounding import Grounding
 from tamp.search.cem import Candidate, CEMConfig, Operator, ReachConfig, cem
 
 
@@ -39,6 +49,7 @@ class SearchConfig:
     timeout: float = 60.0
     cem: CEMConfig = field(default_factory=CEMConfig)
     reach: ReachConfig | None = None  # reachability inside CEM; None: not checked (--no-reach)
+    enable: bool = True  # with reach: a step the arm cannot reach may first have its obstacle or its target moved
 
 
 @dataclass
@@ -48,6 +59,7 @@ class Step:
     theta: np.ndarray
     probs: np.ndarray  # (L,) goal literal probabilities after this step
     reach: object = None  # tamp.motion.reach.Verdict when checked
+    enables: tuple[str, int] | None = None  # an enabling step: the (skill, target) it makes reachable
 
 
 @dataclass
@@ -91,7 +103,8 @@ class SubgoalSearch:
         root = 0
         g.add_node(root, satisfied=self._held(p0), latent=latent, geometry=geometry, action=None, probs=p0, depth=0)
         self._next_id = 1
-        self.cache: dict[tuple[int, frozenset], int | None] = {}
+        self.cache: dict[tuple, int | None] = {}
+        self._failed: dict[tuple[int, frozenset], list[Candidate]] = {}  # per expansion: candidates the arm could not carry out
         self.cem_calls = 0
         best = [root]
 
@@ -110,8 +123,9 @@ class SubgoalSearch:
             if key(a) > key(b):
                 best[0] = v
 
-        def expand(node: int, subgoal: frozenset) -> int | None:
-            key = (node, subgoal)
+        def expand(node: int, subgoal: frozenset, pairs: list | None = None) -> int | None:
+            """One step from ``node`` that makes every literal of ``subgoal`` hold (CEM over ``pairs``, default all)."""
+            key = (node, subgoal) if pairs is None else (node, subgoal, tuple((op.skill.name, t) for op, t in pairs))
             if key in self.cache:
                 return self.cache[key]
             if time.perf_counter() > deadline:
@@ -120,7 +134,10 @@ class SubgoalSearch:
             sub_idx = sorted(subgoal)
             sub = self.rollout.compile([goal_atoms[i] for i in sub_idx])
             self.cem_calls += 1
-            cands = cem(self.rollout, data["latent"], sub, self.pairs, data["geometry"], self.rng, cfg.cem, cfg.reach)
+            before = len(cfg.reach.failures) if cfg.reach is not None else 0
+            cands = cem(self.rollout, data["latent"], sub, self.pairs if pairs is None else pairs, data["geometry"], self.rng, cfg.cem, cfg.reach)
+            if cfg.reach is not None and pairs is None:
+                self._failed[(node, subgoal)] = cfg.reach.failures[before:]
             child = None
             if cands and np.all(cands[0].probs > cfg.threshold):
                 c: Candidate = cands[0]
@@ -139,6 +156,79 @@ class SubgoalSearch:
             self.cache[key] = child
             return child
 
+        def enable(node: int, subgoal: frozenset) -> int | None:
+            """Two steps for a subgoal no one step reaches: first move what is in the way, then the step.
+
+            Among the candidates of ``expand(node, subgoal)`` that the model
+            expects to reach the subgoal but the arm cannot carry out, one that
+            collided with a movable segment may have that segment moved first;
+            one that failed at a pose its parameters do not move (a pick's
+            grasp) or lay beyond reach may have its target moved by another
+            skill first. An enabling step is drawn from its skill's proposals;
+            it must keep the literals the node satisfies (as the model
+            predicts), be one the arm can carry out, and, in the geometry it
+            leaves, let the arm carry out the failed candidate. The subgoal is
+            then searched again from the node it leads to.
+            """
+            key = ("enable", node, subgoal)
+            if key in self.cache:
+                return self.cache[key]
+            self.cache[key] = None
+            data = g.nodes[node]
+            kept = sorted(data["satisfied"])
+            keep = self.rollout.compile([goal_atoms[i] for i in kept])
+            checker = cfg.reach.checker
+            blocked = [f for f in self._failed.get((node, subgoal), []) if np.all(f.probs > cfg.threshold) and f.reach is not None]
+            tried: set[tuple[str, int]] = set()
+            for f in sorted(blocked, key=lambda c: -c.score):
+                fsk = next(op.skill for op, t in self.pairs if op.skill.name == f.skill)
+                moves = [(op, t) for op, t in self.pairs if t in f.reach.blocking and t != f.target]
+                if f.reach.failed_pose in (*getattr(fsk, "fixed_poses", ()), "object"):
+                    moves += [(op, t) for op, t in self.pairs if t == f.target and op.skill.name != f.skill]
+                moves = [m for m in moves if (m[0].skill.name, m[1]) not in tried]
+                tried |= {(op.skill.name, t) for op, t in moves}
+                if not moves:
+                    continue
+                if time.perf_counter() > deadline:
+                    raise _Timeout
+                n = cfg.cem.samples
+                thetas = [op.skill.repair(data["geometry"], t, op.skill.propose(data["geometry"], t, self.rng, n)) for op, t in moves]
+                nxt, probs = self.rollout.rollout(data["latent"], moves, thetas, keep)  # (M, L_kept)
+                self.cem_calls += 1
+                score = Grounding.score(probs)
+                checks = 0
+                for m in np.argsort(-score.numpy(), kind="stable"):
+                    if checks >= cfg.reach.max_ik:
+                        break
+                    if time.perf_counter() > deadline:
+                        raise _Timeout
+                    if len(kept) and not bool(np.all(probs[m].numpy() > cfg.threshold)):
+                        break  # sorted by score: none further keeps the satisfied literals either
+                    op, t = moves[m // n]
+                    theta = thetas[m // n][m % n]
+                    if not checker.prefilter(op.skill, data["geometry"], t, theta[None])[0]:
+                        continue
+                    checks += 1
+                    after = op.skill.imagine(data["geometry"], t, theta)
+                    if not checker.check(fsk, after, f.target, f.theta, paths=False).ok:
+                        continue  # the failed step would still fail
+                    verdict = checker.check(op.skill, data["geometry"], t, theta, paths=True)
+                    if not verdict.ok:
+                        continue
+                    mid = self._next_id
+                    self._next_id += 1
+                    state = self.rollout.select(nxt, int(m))
+                    p_goal = self.rollout.probabilities(state, goal)[0].numpy()
+                    g.add_node(mid, satisfied=self._held(p_goal) | data["satisfied"], latent=state, geometry=after,
+                               action=Step(op.skill.name, t, theta.copy(), p_goal, verdict, enables=(f.skill, f.target)), probs=p_goal, depth=data["depth"] + 1)
+                    g.add_edge(node, mid, subgoal=tuple(kept), score=float(score[m]), enabling=True)
+                    child = expand(mid, subgoal)
+                    if child is not None:
+                        self.cache[key] = child
+                        return child
+                    break  # one enabling step per failed candidate
+            return None
+
         def subsets(node: int, budget: int) -> list[frozenset]:
             s = g.nodes[node]["satisfied"]
             rest = sorted(everything - s)
@@ -152,15 +242,17 @@ class SubgoalSearch:
                         return out
             return out
 
-        def dfs(node: int, budget: int) -> int | None:
+        def dfs(node: int, budget: int, enabling: bool = False) -> int | None:
             for sub in subsets(node, budget):
-                child = expand(node, sub)
+                child, used = expand(node, sub), 1
+                if child is None and enabling and budget > 1:
+                    child, used = enable(node, sub), 2
                 if child is None:
                     continue
                 if g.nodes[child]["satisfied"] >= everything:
                     return child
-                if budget > 1:
-                    found = dfs(child, budget - 1)
+                if budget > used:
+                    found = dfs(child, budget - used, enabling)
                     if found is not None:
                         return found
             return None
@@ -168,6 +260,8 @@ class SubgoalSearch:
         try:
             for depth in range(1, cfg.max_depth + 1):
                 found = dfs(root, depth)
+                if found is None and depth > 1 and cfg.reach is not None and cfg.enable:
+                    found = dfs(root, depth, enabling=True)  # only when no plan of this length needs none (CEM results are cached)
                 if found is not None:
                     return finish("solved", found)
         except _Timeout:

@@ -247,6 +247,8 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--json", type=Path, default=None, help="write the plan and its probabilities here")
     pl.add_argument("--png", type=Path, default=None, help="picture: camera before (and after --execute) with the plan")
     pl.add_argument("--no-reach", action="store_true", help="skip the arm's reachability checks (IK + OMPL) inside CEM (ablation)")
+    pl.add_argument("--no-enabling", action="store_true",
+                    help="no enabling steps: never move an obstacle, or reposition a target, first to make a step reachable (ablation)")
     pl.add_argument("--reach-mode", choices=("reject", "penalise"), default="reject",
                     help="unreachable candidates are rejected, or penalised and kept as a last resort")
     pl.add_argument("--path-checks", type=int, default=None,
@@ -589,7 +591,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         cfg = PlanConfig(seed=args.seed, timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
                          hold_threshold=args.hold_threshold,
                          prune=not args.no_prune, cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites),
-                         reach_mode=args.reach_mode)
+                         reach_mode=args.reach_mode, enabling=not args.no_enabling)
         checker = None  # the arm's reachability: inside planning unless --no-reach, and for the motions of --robot
         if world is not None and (args.robot or not args.no_reach):
             from tamp.motion.placement import robot_base
@@ -683,7 +685,8 @@ def _print_plan(res: dict) -> None:
         for k, st in enumerate(res["plan"], 1):
             r = st.get("reachability")
             verdict = r if isinstance(r, str) else ("reachable (IK + paths)" if r and r["ok"] else f"UNREACHABLE {r['failed_pose']}: {r['reason']}" if r else "-")
-            t.add_row(str(k), st["skill"], st["object"], ", ".join(f"{n}={v:.3f}" for n, v in st["params"].items()), verdict)
+            why = f" (makes {st['enables']['skill']}({st['enables']['object']}) reachable)" if st.get("enables") else ""
+            t.add_row(str(k), st["skill"], st["object"] + why, ", ".join(f"{n}={v:.3f}" for n, v in st["params"].items()), verdict)
         console.print(t)
     t = Table(title="goal literals: predicted probability (learned predicates)")
     t.add_column("literal")

@@ -41,6 +41,7 @@ class PlanConfig:
     cem: CEMConfig = field(default_factory=CEMConfig)
     reach_mode: str = "reject"  # with a Reachability checker: "reject" or "penalise" unreachable candidates
     batched: bool = True  # False: CEM rolls candidates out one at a time (the speed benchmark's comparison)
+    enabling: bool = True  # with reachability: an unreachable step may first have its obstacle or target moved (search.graph)
 
 
 @dataclass
@@ -73,7 +74,8 @@ class PlanOutcome:
             "plan": [
                 {"skill": s.skill, "object": self.perceived.names[s.target], "params": _params(s.skill, s.theta),
                  "p_goal": dict(zip(goal, map(float, s.probs))),
-                 "reachability": s.reach.to_json() if s.reach is not None else ("not checked" if not self.reach_checked else None)}
+                 "reachability": s.reach.to_json() if s.reach is not None else ("not checked" if not self.reach_checked else None),
+                 **({"enables": {"skill": s.enables[0], "object": self.perceived.names[s.enables[1]]}} if s.enables else {})}
                 for s in self.result.steps
             ],
             "planning_time_s": self.planning_time_s,
@@ -181,7 +183,8 @@ class Planner:
         rollout = simulator if simulator is not None else LatentRollout(self.model, grounding, perceived.frame(), batched=config.batched)
         search = SubgoalSearch(
             rollout, pairs,
-            SearchConfig(max_depth=config.max_depth, threshold=config.threshold, hold_threshold=config.hold_threshold, timeout=config.timeout, cem=config.cem, reach=rc),
+            SearchConfig(max_depth=config.max_depth, threshold=config.threshold, hold_threshold=config.hold_threshold, timeout=config.timeout, cem=config.cem, reach=rc,
+                         enable=config.enabling),
             seed=config.seed,
         )
         geometry = perceived.geometry()

@@ -450,3 +450,53 @@ def test_scene_file_family_and_mesh_objects(tmp_path):
         i = w.names.index("duck")
         assert w.segments[i].kind == "mesh" and abs(2 * float(max(w.segments[i].half_extents)) - 0.08) < 0.01
         assert w.relations()[i, w.names.index("table"), RELATIONS.index("above")]
+
+
+def test_a_step_blocked_by_another_object_is_enabled_by_moving_that_object_first():
+    """The arm cannot take s1 while s2 stands within 0.2 of it (the grasp collides with s2): the search first
+    moves s2 (keeping the literal it already satisfies) and then s1; without enabling steps there is no plan."""
+    from tamp.motion.reach import Verdict
+    from tamp.search.cem import ReachConfig
+
+    class Blocked(Slide):
+        fixed_poses = ("grasp",)
+
+        def imagine(self, geometry, target, theta):
+            out = geometry.copy()
+            out.shift(target, np.array([theta[0] - 0.5 * (geometry.lo[target, 0] + geometry.hi[target, 0]), 0.0, 0.0]))
+            return out
+
+    class Checker:
+        def __init__(self):
+            self.calls = 0
+
+        def prefilter(self, skill, geometry, target, thetas):
+            return np.ones(len(thetas), bool)
+
+        def check(self, skill, geometry, target, theta, paths=True):
+            self.calls += 1
+            cx = 0.5 * (geometry.lo[:, 0] + geometry.hi[:, 0])
+            if target == 1 and abs(cx[2] - cx[1]) < 0.2:
+                return Verdict(False, "ik", "grasp", "collision: segment 2", [float(cx[1]), 0.0, 0.0])
+            return Verdict(True, "ok")
+
+    per, x = line_scene([0.0, -0.5, -0.45])
+    model = LineModel()
+    goal = [atom("left", "wall", "s1"), atom("left", "s2", "wall")]  # s1 to the right of the wall; s2 stays left of it
+    lat = model.encode(torch.from_numpy(per.network_points())[None], None, None)
+    op = Operator(Blocked(), 0, 1)
+    pairs = [(op, 1), (op, 2)]
+    g = Grounding(model, per.names)
+
+    def search(enable):
+        cfg = SearchConfig(max_depth=2, cem=CEMConfig(samples=60), reach=ReachConfig(Checker()), enable=enable)
+        return SubgoalSearch(LatentRollout(model, g, (np.eye(3), np.zeros(3))), pairs, cfg, seed=0).plan(lat, goal, per.geometry())
+
+    assert not search(False).solved
+    res = search(True)
+    assert res.solved and [s.target for s in res.steps] == [2, 1]
+    moved_s2, moved_s1 = res.steps[0].theta[0], res.steps[1].theta[0]
+    assert abs(moved_s2 - x[1]) >= 0.2 and moved_s2 < x[0] - 0.1  # out of s1's way, and still left of the wall
+    assert moved_s1 > x[0] + 0.1 and all(s.reach.ok for s in res.steps)
+    assert any(d.get("enabling") for _, _, d in res.graph.edges(data=True))
+    assert res.steps[0].enables == ("slide", 1) and res.steps[1].enables is None  # it says what it makes reachable

@@ -24,6 +24,8 @@ parameters rounded to 1 mm / 0.01 rad).
 
 from __future__ import annotations
 
+import re
+
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -86,6 +88,13 @@ class Verdict:
     time_s: float = 0.0
     reached: int = -1  # key poses passed (IK, and with paths the motion into each) by the alternative that got furthest
     poses: int = -1  # key poses of that alternative
+
+    @property
+    def blocking(self) -> list[int]:
+        """The segments the failed pose collided with (the reason names them "segment k": ``CollisionScene._what``)."""
+        if self.ok or not self.reason.startswith("collision"):
+            return []
+        return [int(k) for k in re.findall(r"segment (\d+)", self.reason)]
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"ok": self.ok, "stage": self.stage, "time_s": round(self.time_s, 4)}
