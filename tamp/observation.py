@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tamp.perception.pointcloud import CARRIED, PADDED, VISIBLE, farthest_point_sample
+from tamp.perception.pointcloud import PADDED, VISIBLE, farthest_point_sample
 
 
 class ObservationError(ValueError):
@@ -62,23 +62,6 @@ class Perceived:
                 hull = np.array([[lo[i, 0], lo[i, 1]], [hi[i, 0], lo[i, 1]], [hi[i, 0], hi[i, 1]], [lo[i, 0], hi[i, 1]]])
             tops.append(hull)
         return Geometry(list(self.names), lo, hi, tops=tops)
-
-    def carry_hidden(self, before: "Perceived", moved: set[int] | frozenset = frozenset()) -> "Perceived":
-        """This observation, with segments the camera lost since ``before`` keeping their earlier points.
-
-        A segment seen in ``before`` (visible or carried) that now shows fewer
-        points than the camera's minimum (flag ``PADDED``, e.g. hidden by the
-        arm) keeps its points from ``before``, flagged ``CARRIED``, unless it
-        is in ``moved`` (what the step moved or may have moved: its target,
-        what stood on it), whose new place nobody saw. The training data's
-        carried segments are made the same way, moved with ground truth.
-        """
-        pts, flags = self.points_world.copy(), self.flags.copy()
-        for i in range(len(self.names)):
-            if flags[i] == PADDED and before.flags[i] != PADDED and i not in moved:
-                pts[i] = before.points_world[i]
-                flags[i] = CARRIED
-        return Perceived(list(self.names), pts, flags, self.view_rotation.copy())
 
     def save(self, path: str | Path) -> None:
         from tamp.io import atomic_write_bytes

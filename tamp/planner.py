@@ -19,7 +19,6 @@ import torch
 
 from tamp.models.common import LatentModel
 from tamp.observation import Perceived
-from tamp.perception.pointcloud import CARRIED
 from tamp.predicates import GroundAtom
 from tamp.predicates.grounding import MOVABLE, Grounding
 from tamp.problem import FIXTURE_TYPE, Problem, ProblemError
@@ -372,23 +371,19 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
             run["true_centre"] = [round(float(v), 4) for v in world.poses()[s.target, :3]]
         world.settle()
         executed += 1
-        before, perceived = perceived, perceive(world)
-        # an object the camera lost since the last look (hidden by the arm, say) that the step did not touch keeps its last
-        # points; the target and what stood on it may have moved, and an object that fell out of view is not put back
-        perceived = perceived.carry_hidden(before, {s.target, *geometry.resting_on(s.target)})
-        carried = [world.names[i] for i in np.nonzero(perceived.flags == CARRIED)[0]]
+        perceived = perceive(world)
         latent = planner.encode(perceived)
         probs = observed_probabilities(planner, grounding, perceived, compiled, seed=executed)
         expect = [k for k, p in enumerate(s.probs) if p > config.threshold]
         ok_learned = all(probs[k] > config.threshold for k in expect)
         truth = true_literals(world, outcome.goal)
-        entry.update(executed=True, motion=run, carried=carried, expected=[goal_str[k] for k in expect],
+        entry.update(executed=True, motion=run, expected=[goal_str[k] for k in expect],
                      learned={g: float(p) for g, p in zip(goal_str, probs)}, truth=truth, verified=bool(ok_learned and run["ok"]))
         report.append(entry)
         say(f"step {executed} {s.skill}({name}): {'ok' if run['ok'] else run['reason'] + ' ' + str({k: v for k, v in run.items() if k not in ('ok', 'reason')})}; subgoal "
             f"{'holds' if ok_learned else 'does NOT hold'} (learned; goal literals planned "
             f"{', '.join(f'{p:.2f}' for p in s.probs)}, observed {', '.join(f'{p:.2f}' for p in probs)}), "
-            f"goal literals true: {sum(truth.values())}/{len(truth)}" + (f"; hidden, kept from before: {', '.join(carried)}" if carried else ""))
+            f"goal literals true: {sum(truth.values())}/{len(truth)}")
         if all(probs > config.threshold):
             break
         if not (ok_learned and run["ok"]):

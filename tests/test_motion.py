@@ -469,51 +469,6 @@ def test_closed_loop_replans_after_a_failed_step(monkeypatch):
         world.close()
 
 
-def test_an_object_hidden_after_a_step_keeps_its_last_points_unless_the_step_moved_it(monkeypatch):
-    """After a step the camera may lose an object behind the arm: one the step did not touch is verified (and
-    replanned) with the points it had before; the step's own target, which moved unseen, is not."""
-    import tamp.observation
-    from tamp.perception.pointcloud import CARRIED, PADDED
-    from tamp.planner import PlanConfig, Planner, execute_with_robot
-    from tamp.problem import read_problem
-    from tamp.scenefile import load_scene
-    from tamp.search.cem import CEMConfig
-    from tamp.training.checkpoint import load_checkpoint
-
-    problem = read_problem(SHELF / "problems" / "to_top_board.pddl")
-    model, _ = load_checkpoint("erdt-shelf")
-    world, arm, reach = _world_with_arm(load_scene(problem.scene))
-    try:
-        planner = Planner(model)
-        cfg = PlanConfig(cem=CEMConfig(samples=100))
-        first = tamp.observation.perceive(world)
-        out = planner.plan(problem, first, cfg, reach)
-        assert out.result.solved
-        target = out.result.steps[0].target
-        other = next(i for i, n in enumerate(world.names) if n.startswith("block") and i != target)
-        real, seen = tamp.observation.perceive, []
-
-        def hiding(w, **kw):  # the camera sees neither the target nor one other block after the step
-            per = real(w, **kw)
-            for i in (target, other):
-                per.points_world[i] = 0.0
-                per.flags[i] = PADDED
-            return per
-
-        monkeypatch.setattr(tamp.observation, "perceive", hiding)
-        real_plan = planner.plan
-        monkeypatch.setattr(planner, "plan", lambda prob, per, *a, **k: seen.append(per) or real_plan(prob, per, *a, **k))
-        res = execute_with_robot(world, planner, problem, out, cfg, reach, arm, max_replans=1)
-        step = res["execution"][0]
-        assert step["executed"] and step["carried"] == [world.names[other]]
-        assert res["replans"] == 1 and len(seen) == 1  # with its target unseen the step is not verified: the replan
-        assert seen[0].flags[other] == CARRIED and seen[0].flags[target] == PADDED  # starts from the kept points
-        np.testing.assert_allclose(seen[0].points_world[other], first.points_world[other])
-    finally:
-        reach.close()
-        world.close()
-
-
 def test_unreachable_goal_exits_2_naming_skill_and_pose(tmp_path):
     scene = tmp_path / "far.yaml"
     src = (SHELF / "scenes" / "two_boards.yaml").read_text()

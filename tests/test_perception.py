@@ -89,23 +89,3 @@ def test_sample_camera_ranges(rng):
             el = np.degrees(np.arcsin(d[2] / np.linalg.norm(d)))
             assert el_lo - 0.5 <= el <= el_hi + 0.5
             assert d[0] < 0  # camera on the robot's side of the scene
-
-
-def test_a_segment_the_camera_lost_keeps_its_last_points_unless_the_step_moved_it():
-    from tamp.observation import Perceived
-
-    rng = np.random.default_rng(0)
-    before_pts = rng.uniform(-0.3, 0.3, (4, 16, 3)).astype(np.float32)
-    before = Perceived(["a", "b", "c", "d"], before_pts, np.array([VISIBLE, VISIBLE, VISIBLE, PADDED], np.uint8), np.eye(3))
-    now_pts = before_pts + 0.01
-    now_pts[1:] = 0.0  # b and c hidden now; d was never seen
-    now = Perceived(list(before.names), now_pts.astype(np.float32), np.array([VISIBLE, PADDED, PADDED, PADDED], np.uint8), np.eye(3))
-    out = now.carry_hidden(before, moved={2})
-    assert out.flags.tolist() == [VISIBLE, CARRIED, PADDED, PADDED]
-    np.testing.assert_allclose(out.points_world[0], now_pts[0])  # what the camera sees wins
-    np.testing.assert_allclose(out.points_world[1], before_pts[1])  # untouched: where it was last seen
-    assert not out.points_world[2].any() and not out.points_world[3].any()  # moved unseen / never seen: nothing to keep
-    again = Perceived(list(now.names), np.zeros_like(now_pts), np.full(4, PADDED, np.uint8), np.eye(3)).carry_hidden(out)
-    assert again.flags.tolist() == [CARRIED, CARRIED, PADDED, PADDED]  # a carried segment stays carried while hidden
-    np.testing.assert_allclose(again.points_world[1], before_pts[1])
-    assert now.flags.tolist() == [VISIBLE, PADDED, PADDED, PADDED]  # the observation itself is left as it was
