@@ -25,7 +25,6 @@ parameters rounded to 1 mm / 0.01 rad).
 from __future__ import annotations
 
 import re
-
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any

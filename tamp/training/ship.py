@@ -12,7 +12,7 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from tamp.data.generate import load_manifest
+from tamp.data.generate import MANIFEST, load_manifest
 from tamp.training.checkpoint import CONFIG, WEIGHTS, load_checkpoint, read_config
 from tamp.training.data import load_sequences
 from tamp.training.train import TrainConfig, evaluate
@@ -158,9 +158,13 @@ def model_card(name: str, run: Path, meta: dict[str, Any], cfg: TrainConfig, met
     chain = init_chain(meta)
     seen: set[str] = set()
     for d in [d for i in chain for d in i.get("data", [])] + meta["data"]:
-        if d["path"] not in seen:
-            seen.add(d["path"])
+        if d["path"] in seen:
+            continue
+        seen.add(d["path"])
+        if (Path(d["path"]) / MANIFEST).exists() or d in meta["data"]:
             lines.append(generate_command(load_manifest(Path(d["path"])), d["path"]))
+        else:  # the initial weights' data need not be on the machine that ships the fine-tuned model
+            lines.append(f"# {d['path']}: {d['domain']}, {d['episodes']} episodes, seed {d['seed']} (its manifest is not on this machine)")
     for t in test:
         lines.append(generate_command(load_manifest(Path(t)), t))
     prev = None
