@@ -90,6 +90,7 @@ class SubgoalSearch:
     ) -> None:
         """``rollout``: a ``tamp.search.cem.LatentRollout`` or ``tamp.search.physics.PhysicsRollout``."""
         self.rollout, self.pairs, self.config = rollout, pairs, config
+        self._skills = {op.skill.name: op.skill for op, _ in pairs}
         self.rng = np.random.default_rng(seed)
 
     def plan(self, latent, goal_atoms: list, geometry) -> SearchResult:
@@ -123,9 +124,20 @@ class SubgoalSearch:
             if key(a) > key(b):
                 best[0] = v
 
-        def expand(node: int, subgoal: frozenset, pairs: list | None = None) -> int | None:
-            """One step from ``node`` that makes every literal of ``subgoal`` hold (CEM over ``pairs``, default all)."""
-            key = (node, subgoal) if pairs is None else (node, subgoal, tuple((op.skill.name, t) for op, t in pairs))
+        def add_step(node: int, skill, target: int, theta: np.ndarray, state, verdict, satisfied: frozenset, geometry,
+                     enables: tuple[str, int] | None = None, **edge) -> int:
+            """A child of ``node`` reached by one step; it satisfies ``satisfied`` and what holds anyway."""
+            probs = self.rollout.probabilities(state, goal)[0].numpy()
+            child = self._next_id
+            self._next_id += 1
+            g.add_node(child, satisfied=self._held(probs) | satisfied, latent=state, geometry=geometry,
+                       action=Step(skill.name, target, theta, probs, verdict, enables=enables), probs=probs, depth=g.nodes[node]["depth"] + 1)
+            g.add_edge(node, child, **edge)
+            return child
+
+        def expand(node: int, subgoal: frozenset) -> int | None:
+            """One step from ``node`` that makes every literal of ``subgoal`` hold (one CEM over every pair)."""
+            key = (node, subgoal)
             if key in self.cache:
                 return self.cache[key]
             if time.perf_counter() > deadline:
@@ -135,20 +147,15 @@ class SubgoalSearch:
             sub = self.rollout.compile([goal_atoms[i] for i in sub_idx])
             self.cem_calls += 1
             before = len(cfg.reach.failures) if cfg.reach is not None else 0
-            cands = cem(self.rollout, data["latent"], sub, self.pairs if pairs is None else pairs, data["geometry"], self.rng, cfg.cem, cfg.reach)
-            if cfg.reach is not None and pairs is None:
+            cands = cem(self.rollout, data["latent"], sub, self.pairs, data["geometry"], self.rng, cfg.cem, cfg.reach)
+            if cfg.reach is not None:
                 self._failed[(node, subgoal)] = cfg.reach.failures[before:]
             child = None
             if cands and np.all(cands[0].probs > cfg.threshold):
                 c: Candidate = cands[0]
-                probs = self.rollout.probabilities(c.latent, goal)[0].numpy()
-                op = next(op for op, t in self.pairs if op.skill.name == c.skill and t == c.target)
-                child = self._next_id
-                self._next_id += 1
-                g.add_node(child, satisfied=self._held(probs) | subgoal, latent=c.latent,
-                           geometry=op.skill.imagine(data["geometry"], c.target, c.theta),
-                           action=Step(c.skill, c.target, c.theta, probs, c.reach), probs=probs, depth=data["depth"] + 1)
-                g.add_edge(node, child, subgoal=tuple(sub_idx), score=c.score)
+                sk = self._skills[c.skill]
+                child = add_step(node, sk, c.target, c.theta, c.latent, c.reach, subgoal, sk.imagine(data["geometry"], c.target, c.theta),
+                                 subgoal=tuple(sub_idx), score=c.score)
                 better(child)
             else:
                 g.add_node(("failed", node, subgoal), visited=True)
@@ -181,7 +188,7 @@ class SubgoalSearch:
             blocked = [f for f in self._failed.get((node, subgoal), []) if np.all(f.probs > cfg.threshold) and f.reach is not None]
             tried: set[tuple[str, int]] = set()
             for f in sorted(blocked, key=lambda c: -c.score):
-                fsk = next(op.skill for op, t in self.pairs if op.skill.name == f.skill)
+                fsk = self._skills[f.skill]
                 moves = [(op, t) for op, t in self.pairs if t in f.reach.blocking and t != f.target]
                 if f.reach.failed_pose in (*getattr(fsk, "fixed_poses", ()), "object"):
                     moves += [(op, t) for op, t in self.pairs if t == f.target and op.skill.name != f.skill]
@@ -215,13 +222,8 @@ class SubgoalSearch:
                     verdict = checker.check(op.skill, data["geometry"], t, theta, paths=True)
                     if not verdict.ok:
                         continue
-                    mid = self._next_id
-                    self._next_id += 1
-                    state = self.rollout.select(nxt, int(m))
-                    p_goal = self.rollout.probabilities(state, goal)[0].numpy()
-                    g.add_node(mid, satisfied=self._held(p_goal) | data["satisfied"], latent=state, geometry=after,
-                               action=Step(op.skill.name, t, theta.copy(), p_goal, verdict, enables=(f.skill, f.target)), probs=p_goal, depth=data["depth"] + 1)
-                    g.add_edge(node, mid, subgoal=tuple(kept), score=float(score[m]), enabling=True)
+                    mid = add_step(node, op.skill, t, theta.copy(), self.rollout.select(nxt, int(m)), verdict, data["satisfied"], after,
+                                   enables=(f.skill, f.target), subgoal=tuple(kept), score=float(score[m]), enabling=True)
                     child = expand(mid, subgoal)
                     if child is not None:
                         self.cache[key] = child

@@ -123,13 +123,17 @@ class Planner:
 
     @torch.no_grad()
     def encode(self, perceived: Perceived):
-        pts = torch.from_numpy(perceived.network_points())[None]  # (1, N, K, 3)
-        n = len(perceived.names)
+        return self.encode_points(perceived.network_points()[None])
+
+    def encode_points(self, pts: np.ndarray):
+        """Latent states of B point sets (B, N, K, 3) of one scene, in the network frame."""
+        b, n = pts.shape[:2]
         if n > self.model.config.max_segments:
             raise ValueError(f"scene has {n} segments; the model handles at most {self.model.config.max_segments}")
-        mask = torch.ones(1, n, dtype=torch.bool)
-        ids = torch.arange(n)[None]  # test-time IDs 0..N-1
-        return self.model.encode(pts, mask, ids)
+        mask = torch.ones(b, n, dtype=torch.bool)
+        ids = torch.arange(n)[None].expand(b, n)  # test-time IDs 0..N-1
+        with torch.no_grad():
+            return self.model.encode(torch.from_numpy(np.ascontiguousarray(pts, np.float32)), mask, ids)
 
     def plan(self, problem: Problem, perceived: Perceived, config: PlanConfig = PlanConfig(), reach=None, simulator=None) -> PlanOutcome:
         """Search a plan; with ``reach`` (a ``tamp.motion.reach.Reachability``) every step is one the arm can carry out.
@@ -301,12 +305,7 @@ def observed_probabilities(planner, grounding, perceived, compiled, samples: int
         aug = np.take_along_axis(pts, idx[..., None], axis=1) + rng.normal(0.0, VERIFY_JITTER, pts.shape).astype(np.float32)
         aug[~seen] = 0.0
         batch.append(aug.astype(np.float32))
-    x = torch.from_numpy(np.stack(batch))
-    mask = torch.ones(samples, n, dtype=torch.bool)
-    ids = torch.arange(n)[None].expand(samples, n)
-    with torch.no_grad():
-        latent = planner.model.encode(x, mask, ids)
-        return grounding.probabilities(latent, compiled).mean(0).numpy()
+    return grounding.probabilities(planner.encode_points(np.stack(batch)), compiled).mean(0).numpy()
 
 
 def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: PlanOutcome, config: PlanConfig,
