@@ -53,6 +53,12 @@ class ReachConfig:
     penalty: float = 5.0
     max_ik: int = 24
     max_paths: int = 6
+    # no reachable candidate whose reach points lie inside the reach sphere gives every literal more than
+    # ``widen_below``, and a sample outside it with its hand flange inside scored higher: CEM once more with the
+    # flange's test (``Reachability.prefilter(wide=True)``), for steps deep in a shelf that the horizontal hand
+    # reaches. Second, so that its far candidates do not spend the IK checks of the first
+    widen: bool = True
+    widen_below: float = 0.5
     failures: list = field(default_factory=list)  # best-scored unreachable candidate of each CEM call that found none
 
 
@@ -172,6 +178,7 @@ def cem(
     rng: np.random.Generator,
     config: CEMConfig = CEMConfig(),
     reach: ReachConfig | None = None,
+    wide: bool = False,
 ) -> list[Candidate]:
     """Best candidate per (operator, target) pair, best first.
 
@@ -179,7 +186,8 @@ def cem(
     ``state`` one state of it (for the latent: a batch of one), ``goal`` the
     subgoal compiled by ``rollout.compile``. With ``reach``, the first
     candidate is the best-scored one found reachable (see ``ReachConfig``);
-    the list is empty when none is, in "reject" mode.
+    the list is empty when none is, in "reject" mode (after the wide
+    prefilter's second try, ``ReachConfig.widen``).
     """
     if not pairs:
         return []
@@ -188,6 +196,7 @@ def cem(
     best: list[Candidate | None] = [None] * len(pairs)
     pool: list[Candidate] = []  # top candidates of every pair and iteration, for the reachability walk
     outside_best: Candidate | None = None  # best-scored sample before the reach prefilter
+    wide_best = -np.inf  # best score of a sample the narrow prefilter turned down and the wide one would not
     for it in range(config.iterations):
         nxt, probs = rollout.rollout(state, pairs, thetas, goal)  # probs (M, L)
         score = Grounding.score(probs).reshape(len(pairs), n)  # (pairs, n)
@@ -196,7 +205,11 @@ def cem(
                 top = int(torch.argmax(score[p]))
                 if outside_best is None or float(score[p, top]) > outside_best.score:  # kept to explain a total rejection
                     outside_best = Candidate(op.skill.name, t, thetas[p][top].copy(), float(score[p, top]), probs[p * n + top].numpy().copy())
-                ok = torch.from_numpy(reach.checker.prefilter(op.skill, geometry, t, thetas[p]))
+                ok = torch.from_numpy(reach.checker.prefilter(op.skill, geometry, t, thetas[p], wide=wide))
+                if reach.widen and not wide:  # the best sample only the wide test lets through: the fallback's cue
+                    band = torch.from_numpy(reach.checker.prefilter(op.skill, geometry, t, thetas[p], wide=True)) & ~ok
+                    if band.any():
+                        wide_best = max(wide_best, float(score[p][band].max()))
                 score[p] = torch.where(ok, score[p], score[p] - reach.penalty if reach.mode == "penalise" else torch.full_like(score[p], -torch.inf))
         probs = probs.reshape(len(pairs), n, -1)  # (pairs, n, L)
         order = torch.argsort(score, dim=1, descending=True)  # (pairs, n)
@@ -222,12 +235,19 @@ def cem(
     if outside_best is not None and (not found or found[0].score < outside_best.score - 1e-6):
         # the best sample before the reach checks: why the arm cannot do it (for an "unreachable" report)
         skill = next(op.skill for op, _ in pairs if op.skill.name == outside_best.skill)
-        if not reach.checker.prefilter(skill, geometry, outside_best.target, outside_best.theta[None])[0]:
-            outside_best.reach = reach.checker.explain_prefilter(skill, geometry, outside_best.target, outside_best.theta)
+        if not reach.checker.prefilter(skill, geometry, outside_best.target, outside_best.theta[None], wide=wide)[0]:
+            outside_best.reach = reach.checker.explain_prefilter(skill, geometry, outside_best.target, outside_best.theta, wide=wide)
         else:
             outside_best.reach = reach.checker.check(skill, geometry, outside_best.target, outside_best.theta, paths=False)
         if not outside_best.reach.ok:
             reach.failures.append(outside_best)
+    weak = not found or float(np.min(found[0].probs, initial=1.0)) <= reach.widen_below
+    if weak and not wide and wide_best > (found[0].score if found else -np.inf):
+        # nothing it let through both reaches the subgoal and is reachable, and the model scored a sample only the
+        # wide test lets through higher
+        again = cem(rollout, state, goal, pairs, geometry, rng, config, reach, wide=True)
+        if again and (not found or again[0].score > found[0].score):
+            return again
     return found
 
 
@@ -236,7 +256,9 @@ def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig)
 
     A (skill, target) pair whose candidate failed at a pose its parameters do
     not move (the skill's ``fixed_poses``, e.g. the grasp of a pick) is not
-    tried again: its other candidates would fail there too.
+    tried again: its other candidates would fail there too. When none is
+    reachable, the best-scored failure of each pair goes to ``reach.failures``
+    (what an enabling step may make reachable, ``SubgoalSearch``).
     """
     skills = {op.skill.name: op.skill for op, _ in pairs}
     pool = sorted(pool, key=lambda c: -c.score)
@@ -244,6 +266,7 @@ def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig)
     first_fail = None
     seen = set()
     dead: set[tuple[str, int]] = set()
+    fails: dict[tuple[str, int], Candidate] = {}  # the best-scored failure of each (skill, target) pair, in walk order
     for c in pool:
         key = (c.skill, c.target, tuple(np.round(c.theta, 3)))
         if key in seen or (c.skill, c.target) in dead:
@@ -264,8 +287,8 @@ def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig)
             dead.add((c.skill, c.target))
         if first_fail is None:
             first_fail = c
-    if first_fail is not None:
-        reach.failures.append(first_fail)
+        fails.setdefault((c.skill, c.target), c)
+    reach.failures.extend(fails.values())
     if reach.mode == "penalise" and first_fail is not None:
         first_fail.score -= reach.penalty
         return [first_fail]

@@ -174,8 +174,10 @@ class SubgoalSearch:
             skill first. An enabling step is drawn from its skill's proposals;
             it must keep the literals the node satisfies (as the model
             predicts), be one the arm can carry out, and, in the geometry it
-            leaves, let the arm carry out the failed candidate. The subgoal is
-            then searched again from the node it leads to.
+            leaves, get the failed candidate past the key pose it failed at
+            (IK). The subgoal is then searched again from the node it leads to,
+            so the step after it need not be the failed candidate itself (a
+            pick whose grasp the push freed may place elsewhere).
             """
             key = ("enable", node, subgoal)
             if key in self.cache:
@@ -217,8 +219,9 @@ class SubgoalSearch:
                         continue
                     checks += 1
                     after = op.skill.imagine(data["geometry"], t, theta)
-                    if not checker.check(fsk, after, f.target, f.theta, paths=False).ok:
-                        continue  # the failed step would still fail
+                    v = checker.check(fsk, after, f.target, f.theta, paths=False)
+                    if not (v.ok or v.reached > f.reach.reached):
+                        continue  # the failed step would still fail where it did (its other poses: searched again below)
                     verdict = checker.check(op.skill, data["geometry"], t, theta, paths=True)
                     if not verdict.ok:
                         continue

@@ -28,6 +28,11 @@ PADDLE = (0.01, 0.025, 0.015)  # half extents (m)
 CLEARANCE = 0.015  # m between paddle and face at the start
 HAND_STEP_BACK = 0.025  # m: the Panda hand reaches this much further towards the target than its closed fingertips
 FRONT_POKE_MAX = np.deg2rad(60.0)  # in a shelf the hand points along the push, turned at most this far from straight in
+# In a shelf, a push whose direction lies within this angle of straight out (through the open side) is turned down
+# before any IK: the fingers would have to get behind the object, through it. Measured on 20 test scenes
+# (whole motions, IK and paths): 8% of such pushes pass; 44% within 37-53 deg of straight out and 53% within
+# 53-66 deg, as often as sideways pushes (59-65%), so the rule stops at 37 deg (until this release: 69 deg).
+FRONT_OUTWARD_CONE = np.arccos(0.8)
 SPEED = 0.2  # m/s
 
 
@@ -138,12 +143,13 @@ class Push(Skill):
         return np.stack([start, start + (CLEARANCE + theta[:, 3:4]) * u], axis=1)
 
     def feasible(self, geometry, target: int, theta: np.ndarray, context) -> np.ndarray:
-        """(n,) bool, vectorised: in a shelf the hand enters through the open side, so it cannot push outwards from behind."""
+        """(n,) bool, vectorised: in a shelf the hand enters through the open side, so it cannot push straight out from behind
+        (within ``FRONT_OUTWARD_CONE`` of straight out)."""
         theta = np.atleast_2d(theta)
         if context.approach != "front":
             return np.ones(len(theta), bool)
         u = np.stack([np.cos(theta[:, 2]), np.sin(theta[:, 2])], axis=1)
-        return u @ np.asarray(context.front) <= 0.35
+        return u @ np.asarray(context.front) <= np.cos(FRONT_OUTWARD_CONE)
 
     def key_poses(self, geometry, target: int, theta: np.ndarray, context):
         """Tool poses for the Panda: the closed fingertips travel the push line.

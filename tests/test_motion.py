@@ -222,6 +222,51 @@ def test_a_sideways_push_in_a_shelf_leads_with_the_fingertips():
     assert edge_y(alts[0]) < -0.025 < edge_y(alts[-1])
 
 
+def test_a_shelf_push_may_leave_diagonally_but_not_straight_out():
+    """The prefilter's rule turns down a push within 37 deg of straight out of the shelf (the fingers would have to
+    get behind the object through it) and keeps a diagonal one, which the arm reaches as often as a sideways push."""
+    from tamp.skills.registry import get_skill
+
+    push = get_skill("push")
+    ctx = MotionContext("front", front=(-1.0, 0.0), front_plane=(0.5, 0.0))  # out of the shelf is -x
+    geo = _block_geometry(0.65, 0.0)
+    out = np.pi  # straight out
+    dirs = np.array([out, out + np.deg2rad(30), out + np.deg2rad(50), np.pi / 2, 0.0])
+    theta = np.stack([np.full(5, 0.5), np.zeros(5), dirs, np.full(5, 0.1)], axis=1)
+    assert push.feasible(geo, 1, theta, ctx).tolist() == [False, False, True, True, True]
+    assert push.feasible(geo, 1, theta, MotionContext("top")).all()  # on a table any direction
+
+
+def test_the_wide_prefilter_measures_to_the_hand_flange_behind_the_reach_points():
+    """Through a shelf's open side the flange stands 10.5 cm out from the fingertips: a reach point 5 cm beyond the
+    sphere passes the wide test and not the narrow one; one 15 cm beyond passes neither. The wide test lets through
+    everything the narrow one does."""
+    from tamp.motion.panda import REACH, TOOL_OFFSET
+    from tamp.motion.reach import REACH_MARGIN
+
+    base = RobotBase((0.0, 0.0, 0.0))
+    reach = Reachability(base, MotionContext("front", front=(-1.0, 0.0), front_plane=(0.4, 0.0)))
+    try:
+        r = REACH - REACH_MARGIN
+        sh = base.shoulder()
+        pts = np.stack([sh + [r + 0.05, 0.0, 0.0], sh + [r + 0.15, 0.0, 0.0], sh + [0.3, 0.0, -0.2]])  # (3, 3)
+        assert reach.reach_distance(pts)[:2] == pytest.approx([r + 0.05, r + 0.15])
+        assert reach.reach_distance(pts, wide=True)[:2] == pytest.approx([r + 0.05 - TOOL_OFFSET, r + 0.15 - TOOL_OFFSET])
+        assert np.all(reach.reach_distance(pts, wide=True) <= reach.reach_distance(pts))
+        near, far, low = (np.concatenate([p, [0.0]])[None] for p in pts)  # a pick's (x, y, z, yaw) goals there
+        from tamp.skills.registry import get_skill
+
+        pp = get_skill("pick_place")
+        g = _block_geometry(0.45, 0.0, size=(0.05, 0.05, 0.05))
+        narrow = [bool(reach.prefilter(pp, g, 1, th)[0]) for th in (near, far, low)]
+        wide = [bool(reach.prefilter(pp, g, 1, th, wide=True)[0]) for th in (near, far, low)]
+        assert narrow == [False, False, True] and wide == [True, False, True]
+        v = reach.explain_prefilter(pp, g, 1, far[0], wide=True)
+        assert v.failed_pose == "goal" and "hand flange" in v.reason
+    finally:
+        reach.close()
+
+
 def test_a_push_of_a_low_object_in_a_shelf_tilts_the_hand_over_the_board():
     """A flat hand pushing a 3 cm block puts the wrist into the board the block stands on; tilted down, it clears it."""
     from tamp.skills.pick_place import FRONT_PITCH
@@ -292,7 +337,7 @@ def test_cem_rejects_unreachable_candidates():
         def check(self, skill, geometry, target, theta, paths=True):
             return Verdict(theta[0] < 1.0, "ok" if theta[0] < 1.0 else "ik", "place", "ik", [float(theta[0]), 0.0, 0.0])
 
-        def prefilter(self, skill, geometry, target, thetas):
+        def prefilter(self, skill, geometry, target, thetas, wide=False):
             return thetas[:, 0] < 1.0
 
     class Op:

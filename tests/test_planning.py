@@ -470,7 +470,7 @@ def test_a_step_blocked_by_another_object_is_enabled_by_moving_that_object_first
         def __init__(self):
             self.calls = 0
 
-        def prefilter(self, skill, geometry, target, thetas):
+        def prefilter(self, skill, geometry, target, thetas, wide=False):
             return np.ones(len(thetas), bool)
 
         def check(self, skill, geometry, target, theta, paths=True):
@@ -500,3 +500,57 @@ def test_a_step_blocked_by_another_object_is_enabled_by_moving_that_object_first
     assert moved_s1 > x[0] + 0.1 and all(s.reach.ok for s in res.steps)
     assert any(d.get("enabling") for _, _, d in res.graph.edges(data=True))
     assert res.steps[0].enables == ("slide", 1) and res.steps[1].enables is None  # it says what it makes reachable
+
+
+def test_cem_tries_the_flange_sphere_only_when_its_favourite_lay_outside_the_narrow_one():
+    """Reach points beyond the narrow sphere (here x > 0.2) but with the flange inside (x < 0.9) are turned down
+    first; when nothing narrow is reachable and the model's favourite lay in that band, CEM runs once more with the
+    wide test and finds the step the arm can make (x < 0.8). Without the fallback there is no plan."""
+    from tamp.motion.reach import Verdict
+    from tamp.search.cem import ReachConfig
+
+    class Checker:
+        def __init__(self):
+            self.wide_calls = 0
+
+        def prefilter(self, skill, geometry, target, thetas, wide=False):
+            self.wide_calls += int(wide)
+            return thetas[:, 0] < (0.9 if wide else 0.2)
+
+        def explain_prefilter(self, skill, geometry, target, theta, wide=False):
+            return Verdict(False, "prefilter", "object", "beyond reach", [float(theta[0]), 0.0, 0.0])
+
+        def check(self, skill, geometry, target, theta, paths=True):
+            ok = theta[0] < 0.8
+            return Verdict(ok, "ok" if ok else "ik", "" if ok else "place", "" if ok else "ik", [float(theta[0]), 0.0, 0.0])
+
+    per, x = line_scene([0.3, -0.5])
+    model = LineModel()
+    goal = [atom("left", "wall", "s1")]  # s1 right of the wall (x > 0.5 as centred): only 0.5..0.8 is reachable
+    lat = model.encode(torch.from_numpy(per.network_points())[None], None, None)
+
+    def search(widen):
+        checker = Checker()
+        cfg = SearchConfig(max_depth=1, cem=CEMConfig(samples=60), reach=ReachConfig(checker, widen=widen), enable=False)
+        s, _ = searcher(model, per.names, cfg)
+        return s.plan(lat, goal, per.geometry()), checker
+
+    res, checker = search(False)
+    assert not res.solved and checker.wide_calls == 0
+    res, checker = search(True)
+    assert res.solved and checker.wide_calls > 0
+    assert x[0] + 0.1 < res.steps[0].theta[0] < 0.8 and res.steps[0].reach.ok
+    # where the wide test lets nothing more through (anything right of the wall is beyond even the flange), no second
+    # CEM run: the same number of rollouts as without the fallback
+
+    class Far(Checker):
+        def prefilter(self, skill, geometry, target, thetas, wide=False):
+            return thetas[:, 0] < 0.2
+
+    calls = []
+    for widen in (False, True):
+        cfg = SearchConfig(max_depth=1, cem=CEMConfig(samples=60), reach=ReachConfig(Far(), widen=widen), enable=False)
+        s, _ = searcher(model, per.names, cfg)
+        assert not s.plan(lat, goal, per.geometry()).solved
+        calls.append(s.rollout.dynamics_calls)
+    assert calls[0] == calls[1] > 0

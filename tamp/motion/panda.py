@@ -27,7 +27,8 @@ MAX_GRASP_WIDTH = 0.075  # m: widest object side the fingers close on with margi
 # Joint configurations (rad): 'ready' above the base, tool pointing down; 'stow' folded low to the side, out of the camera's way.
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 STOW = np.array([1.57, 0.3, 0.0, -2.6, 0.0, 2.9, 0.785])  # folded down to the base's left; placement mirrors it away from the camera
-REACH = 0.855  # m: the Panda's reach from the shoulder (joint 2 axis)
+REACH = 0.855  # m: the Panda's reach from the shoulder (joint 2 axis) to the hand flange
+TOOL_OFFSET = 0.105  # m from the hand flange to the tool frame (panda_grasptarget), along the approach
 SHOULDER_HEIGHT = 0.333  # m above the base
 
 

@@ -9,7 +9,12 @@ checked cheap-first:
 
 1. ``prefilter`` (vectorised, every CEM sample): the skill's reach points lie
    within the arm's reach sphere about the shoulder, and the skill's own
-   ``feasible`` rule holds (e.g. no outward push from behind in a shelf);
+   ``feasible`` rule holds (e.g. no outward push from behind in a shelf).
+   ``wide=True`` tests the hand flange behind each reach point instead
+   (``TOOL_OFFSET`` back along a tool pointing down, or in a shelf
+   horizontally out through the open side, whichever is nearer): a necessary
+   condition, where the reach points themselves may lie up to 10 cm beyond
+   the sphere; CEM falls back to it when nothing inside passes;
 2. ``check(..., paths=False)``: a collision-free IK solution for every key pose;
 3. ``check(..., paths=True)`` (only the candidates CEM would return): the
    whole motion from the stow pose and back, free segments by RRTConnect,
@@ -32,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from tamp.motion.collision import CollisionScene, Held
-from tamp.motion.panda import READY, REACH, RobotBase
+from tamp.motion.panda import READY, REACH, TOOL_OFFSET, RobotBase
 from tamp.motion.paths import plan_free, plan_linear
 
 
@@ -135,16 +140,33 @@ class Reachability:
         self.scene.close()
 
     # ------------------------------------------------------------------ cheap
-    def prefilter(self, skill, geometry, target: int, thetas: np.ndarray) -> np.ndarray:
-        """(n,) bool: every reach point of each candidate within the arm's reach (no IK)."""
+    def prefilter(self, skill, geometry, target: int, thetas: np.ndarray, wide: bool = False) -> np.ndarray:
+        """(n,) bool: every reach point of each candidate within the arm's reach (no IK); ``wide``: the flange behind it."""
         pts = skill.reach_points(geometry, target, thetas, self.context) if hasattr(skill, "reach_points") else None
         ok = skill.feasible(geometry, target, thetas, self.context) if hasattr(skill, "feasible") else np.ones(len(thetas), bool)
         if pts is None:
             return ok
-        d = np.linalg.norm(pts - self.base.shoulder(), axis=-1)  # (n, W)
-        return ok & np.all(d < REACH - REACH_MARGIN, axis=1)
+        return ok & np.all(self.reach_distance(pts, wide) < REACH - REACH_MARGIN, axis=1)
 
-    def explain_prefilter(self, skill, geometry, target: int, theta: np.ndarray) -> Verdict:
+    def reach_distance(self, points: np.ndarray, wide: bool = False) -> np.ndarray:
+        """(...,) distance (m) from the shoulder to ``points`` (..., 3); with ``wide``, to the nearest of the point and
+        the hand flange behind it.
+
+        The flange stands ``TOOL_OFFSET`` behind the tool point: above it for a
+        tool pointing down, or in a shelf out through the open side for a
+        horizontal tool. (The point itself is kept, so the wide test lets
+        through everything the narrow one does.)
+        """
+        points = np.asarray(points, float)
+        if not wide:
+            return np.linalg.norm(points - self.base.shoulder(), axis=-1)
+        offsets = [np.zeros(3), np.array([0.0, 0.0, TOOL_OFFSET])]
+        if self.context.approach == "front":
+            offsets.append(TOOL_OFFSET * np.array([*self.context.front, 0.0]))
+        flange = points[..., None, :] + np.stack(offsets)  # (..., A, 3)
+        return np.linalg.norm(flange - self.base.shoulder(), axis=-1).min(-1)
+
+    def explain_prefilter(self, skill, geometry, target: int, theta: np.ndarray, wide: bool = False) -> Verdict:
         """The verdict for a candidate the prefilter rejected: which reach point lies how far out."""
         if hasattr(skill, "feasible") and not skill.feasible(geometry, target, np.asarray(theta, float)[None], self.context)[0]:
             if hasattr(skill, "why_infeasible"):  # the skill's own reason (e.g. too wide to grasp)
@@ -156,11 +178,11 @@ class Reachability:
             return Verdict(False, "prefilter", "approach", f"{skill.name} cannot be approached this way through the open side",
                            geometry_centre(geometry, target))
         pts = skill.reach_points(geometry, target, np.asarray(theta, float)[None], self.context)[0]
-        d = np.linalg.norm(pts - self.base.shoulder(), axis=-1)
+        d = self.reach_distance(pts, wide)
         k = int(np.argmax(d))
         names = ("object", "goal") if skill.name == "pick_place" else ("push_start", "push_end") if skill.name == "push" else tuple(f"point_{i}" for i in range(len(pts)))
         return Verdict(False, "prefilter", names[k] if k < len(names) else f"point_{k}",
-                       f"{d[k]:.3f} m from the shoulder, beyond {REACH - REACH_MARGIN:.3f} m (the arm's {REACH} m reach less "
+                       f"{'the hand flange behind it ' if wide else ''}{d[k]:.3f} m from the shoulder, beyond {REACH - REACH_MARGIN:.3f} m (the arm's {REACH} m reach less "
                        f"{100 * REACH_MARGIN:.0f} cm)", [float(v) for v in pts[k]])
 
     # ------------------------------------------------------------------ full
