@@ -54,12 +54,15 @@ class ReachConfig:
     max_ik: int = 24
     max_paths: int = 6
     # no reachable candidate whose reach points lie inside the reach sphere gives every literal more than
-    # ``widen_below``, and a sample outside it with its hand flange inside scored higher: CEM once more with the
-    # flange's test (``Reachability.prefilter(wide=True)``), for steps deep in a shelf that the horizontal hand
-    # reaches. Second, so that its far candidates do not spend the IK checks of the first
+    # ``widen_below``, and a sample outside it with its hand flange inside does (as the model predicts): CEM once
+    # more with the flange's test (``Reachability.prefilter(wide=True)``), for steps deep in a shelf that the
+    # horizontal hand reaches. Second, so that its far candidates do not spend the IK checks of the first
     widen: bool = True
     widen_below: float = 0.5
-    failures: list = field(default_factory=list)  # best-scored unreachable candidate of each CEM call that found none
+    # a candidate within this fraction of every parameter's range of one of its pair that failed IK is not checked
+    # (CEM's converged elites are near-copies that fail alike); the IK checks go to other candidates instead
+    near: float = 0.03
+    failures: list = field(default_factory=list)  # per CEM call: the best-scored unreachable candidate of each pair walked
 
 
 @dataclass
@@ -196,7 +199,7 @@ def cem(
     best: list[Candidate | None] = [None] * len(pairs)
     pool: list[Candidate] = []  # top candidates of every pair and iteration, for the reachability walk
     outside_best: Candidate | None = None  # best-scored sample before the reach prefilter
-    wide_best = -np.inf  # best score of a sample the narrow prefilter turned down and the wide one would not
+    wide_hit = False  # a sample the narrow prefilter turned down, the wide one would not, reaches the subgoal
     for it in range(config.iterations):
         nxt, probs = rollout.rollout(state, pairs, thetas, goal)  # probs (M, L)
         score = Grounding.score(probs).reshape(len(pairs), n)  # (pairs, n)
@@ -206,10 +209,11 @@ def cem(
                 if outside_best is None or float(score[p, top]) > outside_best.score:  # kept to explain a total rejection
                     outside_best = Candidate(op.skill.name, t, thetas[p][top].copy(), float(score[p, top]), probs[p * n + top].numpy().copy())
                 ok = torch.from_numpy(reach.checker.prefilter(op.skill, geometry, t, thetas[p], wide=wide))
-                if reach.widen and not wide:  # the best sample only the wide test lets through: the fallback's cue
+                if reach.widen and not wide and not wide_hit:  # a sample only the wide test lets through reaches the subgoal
                     band = torch.from_numpy(reach.checker.prefilter(op.skill, geometry, t, thetas[p], wide=True)) & ~ok
                     if band.any():
-                        wide_best = max(wide_best, float(score[p][band].max()))
+                        least = probs[p * n:(p + 1) * n].min(-1).values  # (n,) each sample's least literal probability
+                        wide_hit = bool((least[band] > reach.widen_below).any())
                 score[p] = torch.where(ok, score[p], score[p] - reach.penalty if reach.mode == "penalise" else torch.full_like(score[p], -torch.inf))
         probs = probs.reshape(len(pairs), n, -1)  # (pairs, n, L)
         order = torch.argsort(score, dim=1, descending=True)  # (pairs, n)
@@ -242,13 +246,25 @@ def cem(
         if not outside_best.reach.ok:
             reach.failures.append(outside_best)
     weak = not found or float(np.min(found[0].probs, initial=1.0)) <= reach.widen_below
-    if weak and not wide and wide_best > (found[0].score if found else -np.inf):
-        # nothing it let through both reaches the subgoal and is reachable, and the model scored a sample only the
-        # wide test lets through higher
+    if weak and wide_hit:
+        # nothing it let through both reaches the subgoal and is reachable, and a sample only the wide test lets
+        # through does reach it (as the model predicts)
         again = cem(rollout, state, goal, pairs, geometry, rng, config, reach, wide=True)
         if again and (not found or again[0].score > found[0].score):
             return again
     return found
+
+
+def _near(skill, a: np.ndarray, b: np.ndarray, frac: float) -> bool:
+    """Every parameter of ``a`` within ``frac`` of its range of ``b`` (angles the short way round)."""
+    if frac <= 0 or not hasattr(skill, "bounds"):
+        return False
+    lo, hi = skill.bounds()
+    d = np.abs(np.asarray(a, float) - np.asarray(b, float))
+    for k, q in enumerate(skill.params):
+        if q.angle:
+            d[k] = abs(_wrap(d[k]))
+    return bool(np.all(d <= frac * (hi - lo)))
 
 
 def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig) -> list[Candidate]:
@@ -256,9 +272,11 @@ def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig)
 
     A (skill, target) pair whose candidate failed at a pose its parameters do
     not move (the skill's ``fixed_poses``, e.g. the grasp of a pick) is not
-    tried again: its other candidates would fail there too. When none is
-    reachable, the best-scored failure of each pair goes to ``reach.failures``
-    (what an enabling step may make reachable, ``SubgoalSearch``).
+    tried again: its other candidates would fail there too, nor is a
+    candidate within ``reach.near`` of one of its pair that failed IK. The best-scored
+    failure of each pair walked before the result (all of them when none is
+    reachable) goes to ``reach.failures``: what an enabling step may make
+    reachable (``SubgoalSearch``), and what an ``unreachable`` report names.
     """
     skills = {op.skill.name: op.skill for op, _ in pairs}
     pool = sorted(pool, key=lambda c: -c.score)
@@ -267,24 +285,30 @@ def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig)
     seen = set()
     dead: set[tuple[str, int]] = set()
     fails: dict[tuple[str, int], Candidate] = {}  # the best-scored failure of each (skill, target) pair, in walk order
+    failed_ik: dict[tuple[str, int], list[np.ndarray]] = {}
     for c in pool:
         key = (c.skill, c.target, tuple(np.round(c.theta, 3)))
         if key in seen or (c.skill, c.target) in dead:
             continue
         seen.add(key)
+        sk = skills[c.skill]
+        if any(_near(sk, c.theta, f, reach.near) for f in failed_ik.get((c.skill, c.target), ())):
+            continue  # a near-copy of a candidate that failed IK
         if n_ik >= reach.max_ik or n_path >= reach.max_paths:
             break
         n_ik += 1
-        sk = skills[c.skill]
         v = reach.checker.check(sk, geometry, c.target, c.theta, paths=False)
         if v.ok and v.stage != "unchecked":
             n_path += 1
             v = reach.checker.check(sk, geometry, c.target, c.theta, paths=True)
         c.reach = v
         if v.ok:
+            reach.failures.extend(fails.values())  # better-scored pairs the arm could not carry out: enabling cues
             return [c]
         if v.failed_pose in getattr(sk, "fixed_poses", ()):
             dead.add((c.skill, c.target))
+        if v.stage == "ik":
+            failed_ik.setdefault((c.skill, c.target), []).append(c.theta)
         if first_fail is None:
             first_fail = c
         fails.setdefault((c.skill, c.target), c)

@@ -356,6 +356,35 @@ def test_cem_rejects_unreachable_candidates():
     assert len(out) == 1 and not out[0].reach.ok  # kept, penalised, with its verdict
 
 
+def test_the_reach_walk_skips_near_copies_of_a_candidate_that_failed_ik():
+    """CEM's converged elites are near-copies: after one fails IK the walk spends its checks on the others."""
+    from tamp.motion.reach import Verdict
+    from tamp.search.cem import Candidate, ReachConfig, _reachable_first
+    from tamp.skills.registry import get_skill
+
+    push = get_skill("push")
+    checked = []
+
+    class Checker:
+        def check(self, skill, geometry, target, theta, paths=True):
+            checked.append(float(theta[2]))
+            ok = theta[2] < 0.0
+            return Verdict(ok, "ok" if ok else "ik", "" if ok else "push_start", "" if ok else "collision: fixture", [0.0, 0.0, 0.0])
+
+    class Op:
+        skill = push
+
+    # five near-copies pushing at +2.0 rad (0.5 to 2 degrees apart), then a different push at -1.0 rad
+    pool = [Candidate("push", 1, np.array([0.5, 0.0, 2.0 + 0.01 * k, 0.1]), -0.01 * k, np.array([0.9])) for k in range(5)]
+    pool.append(Candidate("push", 1, np.array([0.5, 0.0, -1.0, 0.1]), -1.0, np.array([0.9])))
+    out = _reachable_first(pool, [(Op, 1)], None, ReachConfig(Checker(), max_ik=2))
+    assert len(out) == 1 and out[0].theta[2] == pytest.approx(-1.0)  # found with two IK checks
+    assert checked[0] == pytest.approx(2.0) and checked.count(2.0) == 1 and len([x for x in checked if x > 0]) == 1
+    checked.clear()
+    assert _reachable_first(pool, [(Op, 1)], None, ReachConfig(Checker(), max_ik=2, near=0.0)) == []  # without it: spent on copies
+    assert len(checked) == 2 and all(x > 0 for x in checked)
+
+
 def test_closed_loop_plan_with_the_arm(tmp_path):
     """The shipped shelf checkpoint plans, the Panda executes, the step is verified and the goal holds."""
     out = tmp_path / "plan.json"

@@ -531,7 +531,7 @@ def test_cem_tries_the_flange_sphere_only_when_its_favourite_lay_outside_the_nar
 
     def search(widen):
         checker = Checker()
-        cfg = SearchConfig(max_depth=1, cem=CEMConfig(samples=60), reach=ReachConfig(checker, widen=widen), enable=False)
+        cfg = SearchConfig(max_depth=1, cem=CEMConfig(samples=60), reach=ReachConfig(checker, widen=widen, near=0.0), enable=False)
         s, _ = searcher(model, per.names, cfg)
         return s.plan(lat, goal, per.geometry()), checker
 
@@ -549,7 +549,7 @@ def test_cem_tries_the_flange_sphere_only_when_its_favourite_lay_outside_the_nar
 
     calls = []
     for widen in (False, True):
-        cfg = SearchConfig(max_depth=1, cem=CEMConfig(samples=60), reach=ReachConfig(Far(), widen=widen), enable=False)
+        cfg = SearchConfig(max_depth=1, cem=CEMConfig(samples=60), reach=ReachConfig(Far(), widen=widen, near=0.0), enable=False)
         s, _ = searcher(model, per.names, cfg)
         assert not s.plan(lat, goal, per.geometry()).solved
         calls.append(s.rollout.dynamics_calls)
