@@ -18,7 +18,7 @@ Candidates the skill's own rule turns down
 before any IK, as CEM's prefilter does (``Skill.feasible``: a pick of an object
 wider than the hand opens on every side, or one under a shelf's board with no
 grasp through the open side that serves both the grasp and the release; a push
-out of a shelf from behind),
+out of a shelf from behind, within 37 degrees of straight out),
 are counted apart: they are the skill's limit, not the arm's. ``--isolated``
 leaves the other movable objects out of the collision scene (the fixtures
 stay): the arm's reach in the workspace, without the clutter that blocks some

@@ -157,6 +157,8 @@ def _add_scene_family(p: argparse.ArgumentParser) -> None:
     p.add_argument("--skills", type=_csv, default=("push", "pick_place"), help="skills to draw from, comma separated")
     p.add_argument("--steps", type=_positive("--steps"), default=2, help="skills per episode")
     p.add_argument("--no-carry", action="store_true", help="do not carry points of segments that left the view (test data)")
+    p.add_argument("--arm-actions", action="store_true",
+                   help="only actions the Franka Panda could carry out (IK + OMPL paths; redrawn otherwise; slower)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -296,7 +298,7 @@ def _config(args: argparse.Namespace):
 
     cfg = GenerationConfig(
         domain=args.domain, steps=args.steps, skills=tuple(args.skills), points_per_segment=args.points,
-        min_points=args.min_points, carry_out_of_view=not args.no_carry, viewpoint=args.viewpoint,
+        min_points=args.min_points, carry_out_of_view=not args.no_carry, arm_actions=args.arm_actions, viewpoint=args.viewpoint,
         shapes=args.shapes, table_shapes=tuple(args.table_shapes), n_boards=args.boards,
         varied_boards=args.varied_boards, objects=args.objects, image_width=args.image[0], image_height=args.image[1],
     )

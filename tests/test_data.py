@@ -168,3 +168,32 @@ def test_config_validation_messages():
         GenerationConfig(domain="table", skills=("fly",)).validate()
     with pytest.raises(ValueError, match="table shapes"):
         GenerationConfig(domain="table", table_shapes=("star",)).validate()
+
+
+def test_arm_actions_keep_only_steps_the_panda_can_carry_out(tmp_path, monkeypatch):
+    """With ``arm_actions`` each drawn action goes through the Panda's IK + OMPL check and only accepted ones are
+    recorded (some draws are turned down); the manifest records the option, and a config without it reads as before."""
+    import tamp.bench.trials as trials
+    from tamp.data.generate import load_manifest
+
+    verdicts = []
+    real = trials.ArmActionFilter.__call__
+
+    def spy(self, world, skill, target, theta):
+        ok = real(self, world, skill, target, theta)
+        verdicts.append((skill.name, int(target), np.asarray(theta, float).copy(), ok))
+        return ok
+
+    monkeypatch.setattr(trials.ArmActionFilter, "__call__", spy)
+    cfg = GenerationConfig(domain="shelf", steps=2, arm_actions=True)
+    generate(cfg, tmp_path / "arm", episodes=3, seed=5, workers=1, shard_size=3)
+    assert load_manifest(tmp_path / "arm")["config"]["arm_actions"] is True
+    assert "arm_actions" not in GenerationConfig(domain="shelf").to_dict()
+    accepted = [v[:3] for v in verdicts if v[3]]
+    assert any(not v[3] for v in verdicts)  # the filter did turn draws down
+    eps = list(iter_episodes(tmp_path / "arm"))
+    assert len(eps) == 3
+    for ep in eps:
+        for k, name in enumerate(ep.action_skill):
+            theta = ep.action_params[k][~np.isnan(ep.action_params[k])]
+            assert any(a == name and t == int(ep.action_target[k]) and np.allclose(th, theta, atol=1e-5) for a, t, th in accepted)

@@ -54,6 +54,9 @@ class GenerationConfig:
     image_width: int = 320
     image_height: int = 240
     max_attempts: int = 50
+    # every drawn action is one the Franka Panda could carry out where ``robot_base`` puts it (IK and OMPL paths,
+    # ``tamp.bench.trials.ArmActionFilter``), redrawn up to ACTION_DRAWS times; the floating executors still run it
+    arm_actions: bool = False
 
     def validate(self) -> None:
         if self.domain not in DOMAINS:
@@ -92,6 +95,8 @@ class GenerationConfig:
             del d["objects"]  # manifests written before the option read the same
         else:
             d["objects"] = list(self.objects)
+        if not self.arm_actions:
+            del d["arm_actions"]  # likewise
         return d
 
     @staticmethod
@@ -208,18 +213,29 @@ def run_episode(cfg: GenerationConfig, seed: int, index: int, action_filter=None
     ``action_filter(world, skill, target, theta) -> bool`` (optional) turns
     down drawn actions; each step redraws skill, target and parameters up to
     ``ACTION_DRAWS`` times (benchmarks use it for goals an arm can achieve).
+    ``cfg.arm_actions`` without one: the Panda's filter
+    (``tamp.bench.trials.ArmActionFilter``, seeded by ``seed``).
     """
+    own = None
+    if action_filter is None and cfg.arm_actions:
+        from tamp.bench.trials import ArmActionFilter
+
+        action_filter = own = ArmActionFilter(seed)
     rejected: Counter = Counter()
     skills = [get_skill(s) for s in cfg.skills]
-    for attempt in range(cfg.max_attempts):
-        rng = episode_rng(seed, index, attempt)
-        try:
-            record = _attempt(cfg, rng, skills, seed, index, attempt, action_filter)
-            return EpisodeResult(record, rejected)
-        except EpisodeRejected as exc:
-            rejected[exc.reason] += 1
-        except SimulationFault as exc:
-            rejected[exc.reason] += 1
+    try:
+        for attempt in range(cfg.max_attempts):
+            rng = episode_rng(seed, index, attempt)
+            try:
+                record = _attempt(cfg, rng, skills, seed, index, attempt, action_filter)
+                return EpisodeResult(record, rejected)
+            except EpisodeRejected as exc:
+                rejected[exc.reason] += 1
+            except SimulationFault as exc:
+                rejected[exc.reason] += 1
+    finally:
+        if own is not None:
+            own.close()
     log.warning("episode %d: all %d attempts rejected (%s)", index, cfg.max_attempts, dict(rejected))
     return EpisodeResult(None, rejected)
 
