@@ -10,11 +10,12 @@ checked cheap-first:
 1. ``prefilter`` (vectorised, every CEM sample): the skill's reach points lie
    within the arm's reach sphere about the shoulder, and the skill's own
    ``feasible`` rule holds (e.g. no outward push from behind in a shelf).
-   ``wide=True`` tests the hand flange behind each reach point instead
-   (``TOOL_OFFSET`` back along a tool pointing down, or in a shelf
-   horizontally out through the open side, whichever is nearer): a necessary
-   condition, where the reach points themselves may lie up to 10 cm beyond
-   the sphere; CEM falls back to it when nothing inside passes;
+   ``wide=True`` also lets a reach point through whose hand flange lies
+   inside the sphere (``TOOL_OFFSET`` back along a tool pointing down, or in
+   a shelf horizontally out through the open side): the horizontal hand
+   reaches points up to 10 cm beyond it. CEM tries it second, when nothing
+   the narrow test lets through is both reachable and expected to reach the
+   subgoal (``tamp.search.cem.ReachConfig.widen``);
 2. ``check(..., paths=False)``: a collision-free IK solution for every key pose;
 3. ``check(..., paths=True)`` (only the candidates CEM would return): the
    whole motion from the stow pose and back, free segments by RRTConnect,
@@ -141,7 +142,7 @@ class Reachability:
 
     # ------------------------------------------------------------------ cheap
     def prefilter(self, skill, geometry, target: int, thetas: np.ndarray, wide: bool = False) -> np.ndarray:
-        """(n,) bool: every reach point of each candidate within the arm's reach (no IK); ``wide``: the flange behind it."""
+        """(n,) bool: every reach point of each candidate within the arm's reach (no IK); ``wide``: it or the flange behind it."""
         pts = skill.reach_points(geometry, target, thetas, self.context) if hasattr(skill, "reach_points") else None
         ok = skill.feasible(geometry, target, thetas, self.context) if hasattr(skill, "feasible") else np.ones(len(thetas), bool)
         if pts is None:
