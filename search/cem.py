@@ -62,6 +62,10 @@ class ReachConfig:
     # a candidate within this fraction of every parameter's range of one of its pair that failed IK is not checked
     # (CEM's converged elites are near-copies that fail alike); the IK checks go to other candidates instead
     near: float = 0.03
+    # when nothing reachable reaches the subgoal, CEM once more with samples within this normalised distance (over
+    # the parameters' ranges) of a candidate that failed IK barred; 0 turns the retry off
+    taboo: float = 0.15
+    last_failed_ik: dict = field(default_factory=dict)  # the latest walk's IK failures per (skill, target)
     failures: list = field(default_factory=list)  # per CEM call: the best-scored unreachable candidate of each pair walked
 
 
@@ -182,6 +186,7 @@ def cem(
     config: CEMConfig = CEMConfig(),
     reach: ReachConfig | None = None,
     wide: bool = False,
+    avoid: dict | None = None,
 ) -> list[Candidate]:
     """Best candidate per (operator, target) pair, best first.
 
@@ -209,6 +214,8 @@ def cem(
                 if outside_best is None or float(score[p, top]) > outside_best.score:  # kept to explain a total rejection
                     outside_best = Candidate(op.skill.name, t, thetas[p][top].copy(), float(score[p, top]), probs[p * n + top].numpy().copy())
                 ok = torch.from_numpy(reach.checker.prefilter(op.skill, geometry, t, thetas[p], wide=wide))
+                if avoid and (op.skill.name, t) in avoid:  # the retry: away from candidates that failed IK
+                    ok &= torch.from_numpy(~_taboo(op.skill, thetas[p], avoid[(op.skill.name, t)], reach.taboo))
                 if reach.widen and not wide and not wide_hit:  # a sample only the wide test lets through reaches the subgoal
                     band = torch.from_numpy(reach.checker.prefilter(op.skill, geometry, t, thetas[p], wide=True)) & ~ok
                     if band.any():
@@ -235,6 +242,7 @@ def cem(
     out = sorted([c for c in best if c is not None], key=lambda c: -c.score)
     if reach is None:
         return out
+    reach.last_failed_ik = {}
     found = _reachable_first(pool, pairs, geometry, reach) if pool else []
     if outside_best is not None and (not found or found[0].score < outside_best.score - 1e-6):
         # the best sample before the reach checks: why the arm cannot do it (for an "unreachable" report)
@@ -246,6 +254,13 @@ def cem(
         if not outside_best.reach.ok:
             reach.failures.append(outside_best)
     weak = not found or float(np.min(found[0].probs, initial=1.0)) <= reach.widen_below
+    failed_ik = reach.last_failed_ik
+    if weak and avoid is None and reach.taboo > 0 and failed_ik:
+        # CEM converged where the arm cannot go: once more, with the neighbourhoods of the failed candidates barred
+        again = cem(rollout, state, goal, pairs, geometry, rng, config, reach, wide=wide, avoid=failed_ik)
+        if again and (not found or again[0].score > found[0].score):
+            found = again
+            weak = float(np.min(found[0].probs, initial=1.0)) <= reach.widen_below
     if weak and wide_hit:
         # nothing it let through both reaches the subgoal and is reachable, and a sample only the wide test lets
         # through does reach it (as the model predicts)
@@ -265,6 +280,22 @@ def _near(skill, a: np.ndarray, b: np.ndarray, frac: float) -> bool:
         if q.angle:
             d[k] = abs(_wrap(d[k]))
     return bool(np.all(d <= frac * (hi - lo)))
+
+
+def _taboo(skill, thetas: np.ndarray, bad: list[np.ndarray], radius: float) -> np.ndarray:
+    """(n,) bool: each of ``thetas`` (n, P) within ``radius`` (Euclidean, over the parameters' ranges; angles the
+    short way round) of one of ``bad``."""
+    if not hasattr(skill, "bounds"):
+        return np.zeros(len(thetas), bool)
+    lo, hi = skill.bounds()
+    out = np.zeros(len(thetas), bool)
+    for b in bad:
+        d = np.asarray(thetas, float) - np.asarray(b, float)
+        for k, q in enumerate(skill.params):
+            if q.angle:
+                d[:, k] = _wrap(d[:, k])
+        out |= np.linalg.norm(d / (hi - lo), axis=1) < radius
+    return out
 
 
 def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig) -> list[Candidate]:
@@ -304,6 +335,7 @@ def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig)
         c.reach = v
         if v.ok:
             reach.failures.extend(fails.values())  # better-scored pairs the arm could not carry out: enabling cues
+            reach.last_failed_ik = failed_ik
             return [c]
         if v.failed_pose in getattr(sk, "fixed_poses", ()):
             dead.add((c.skill, c.target))
@@ -313,6 +345,7 @@ def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig)
             first_fail = c
         fails.setdefault((c.skill, c.target), c)
     reach.failures.extend(fails.values())
+    reach.last_failed_ik = failed_ik
     if reach.mode == "penalise" and first_fail is not None:
         first_fail.score -= reach.penalty
         return [first_fail]

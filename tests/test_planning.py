@@ -554,3 +554,41 @@ def test_cem_tries_the_flange_sphere_only_when_its_favourite_lay_outside_the_nar
         assert not s.plan(lat, goal, per.geometry()).solved
         calls.append(s.rollout.dynamics_calls)
     assert calls[0] == calls[1] > 0
+
+
+def test_cem_retries_away_from_a_mode_the_arm_cannot_reach():
+    """The model's best mode (x = 0.9) fails IK and the walk finds nothing there; the retry bars the neighbourhood of
+    the failed candidates and CEM settles on the second mode (x = 0.2), which the arm reaches. Without it (the walk's
+    pool keeps one candidate per iteration here, all in the first mode): no step."""
+    from tamp.motion.reach import Verdict
+    from tamp.search.cem import ReachConfig, _taboo, cem
+
+    class TwoModes:
+        def rollout(self, state, pairs, thetas, goal):
+            x = torch.from_numpy(np.concatenate([t[:, 0] for t in thetas]))
+            p = 0.99 * torch.exp(-((x - 0.9) ** 2) / 0.005) + 0.8 * torch.exp(-((x - 0.2) ** 2) / 0.005)
+            return None, p.clamp(1e-6, 1.0)[:, None].float()
+
+        def select(self, states, m):
+            return None
+
+    class Checker:
+        def prefilter(self, skill, geometry, target, thetas, wide=False):
+            return np.ones(len(thetas), bool)
+
+        def check(self, skill, geometry, target, theta, paths=True):
+            ok = theta[0] < 0.6
+            return Verdict(ok, "ok" if ok else "ik", "" if ok else "place", "" if ok else "collision: fixture", [float(theta[0]), 0.0, 0.0])
+
+    pairs = [(Operator(Slide(), 0, 1), 1)]
+    per, _ = line_scene([0.0, -0.5])
+
+    def run(taboo):
+        rc = ReachConfig(Checker(), taboo=taboo, widen=False)
+        return cem(TwoModes(), None, None, pairs, per.geometry(), np.random.default_rng(0), CEMConfig(samples=60, keep=1), rc)
+
+    assert run(0.0) == []
+    out = run(0.15)
+    assert len(out) == 1 and out[0].reach.ok and abs(out[0].theta[0] - 0.2) < 0.1 and out[0].probs[0] > 0.5
+    # the bar itself: within 0.15 of the range (2 m here: 0.3 m) of a failed candidate
+    assert _taboo(Slide(), np.array([[0.85], [0.55], [0.2]]), [np.array([0.9])], 0.15).tolist() == [True, False, False]
