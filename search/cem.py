@@ -270,31 +270,32 @@ def cem(
     return found
 
 
-def _near(skill, a: np.ndarray, b: np.ndarray, frac: float) -> bool:
-    """Every parameter of ``a`` within ``frac`` of its range of ``b`` (angles the short way round)."""
-    if frac <= 0 or not hasattr(skill, "bounds"):
-        return False
+def _scaled_diff(skill, thetas: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """(n, P) differences of ``thetas`` (n, P) from ``b`` (P,) as fractions of each parameter's range (angles the
+    short way round); None for a skill without bounds."""
+    if not hasattr(skill, "bounds"):
+        return None
     lo, hi = skill.bounds()
-    d = np.abs(np.asarray(a, float) - np.asarray(b, float))
+    d = np.atleast_2d(np.asarray(thetas, float)) - np.asarray(b, float)
     for k, q in enumerate(skill.params):
         if q.angle:
-            d[k] = abs(_wrap(d[k]))
-    return bool(np.all(d <= frac * (hi - lo)))
+            d[:, k] = _wrap(d[:, k])
+    return d / (hi - lo)
+
+
+def _near(skill, a: np.ndarray, b: np.ndarray, frac: float) -> bool:
+    """Every parameter of ``a`` within ``frac`` of its range of ``b``."""
+    d = _scaled_diff(skill, a, b) if frac > 0 else None
+    return d is not None and bool(np.all(np.abs(d) <= frac))
 
 
 def _taboo(skill, thetas: np.ndarray, bad: list[np.ndarray], radius: float) -> np.ndarray:
-    """(n,) bool: each of ``thetas`` (n, P) within ``radius`` (Euclidean, over the parameters' ranges; angles the
-    short way round) of one of ``bad``."""
-    if not hasattr(skill, "bounds"):
-        return np.zeros(len(thetas), bool)
-    lo, hi = skill.bounds()
+    """(n,) bool: each of ``thetas`` (n, P) within ``radius`` (Euclidean, over the parameters' ranges) of one of ``bad``."""
     out = np.zeros(len(thetas), bool)
     for b in bad:
-        d = np.asarray(thetas, float) - np.asarray(b, float)
-        for k, q in enumerate(skill.params):
-            if q.angle:
-                d[:, k] = _wrap(d[:, k])
-        out |= np.linalg.norm(d / (hi - lo), axis=1) < radius
+        d = _scaled_diff(skill, thetas, b)
+        if d is not None:
+            out |= np.linalg.norm(d, axis=1) < radius
     return out
 
 
@@ -312,7 +313,6 @@ def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig)
     skills = {op.skill.name: op.skill for op, _ in pairs}
     pool = sorted(pool, key=lambda c: -c.score)
     n_ik = n_path = 0
-    first_fail = None
     seen = set()
     dead: set[tuple[str, int]] = set()
     fails: dict[tuple[str, int], Candidate] = {}  # the best-scored failure of each (skill, target) pair, in walk order
@@ -341,11 +341,10 @@ def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig)
             dead.add((c.skill, c.target))
         if v.stage == "ik":
             failed_ik.setdefault((c.skill, c.target), []).append(c.theta)
-        if first_fail is None:
-            first_fail = c
         fails.setdefault((c.skill, c.target), c)
     reach.failures.extend(fails.values())
     reach.last_failed_ik = failed_ik
+    first_fail = next(iter(fails.values()), None)  # the best-scored failure walked
     if reach.mode == "penalise" and first_fail is not None:
         first_fail.score -= reach.penalty
         return [first_fail]
