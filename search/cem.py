@@ -18,6 +18,7 @@ Rollouts (same interface, so the same search runs on either):
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -187,6 +188,7 @@ def cem(
     reach: ReachConfig | None = None,
     wide: bool = False,
     avoid: dict | None = None,
+    deadline: float | None = None,
 ) -> list[Candidate]:
     """Best candidate per (operator, target) pair, best first.
 
@@ -195,7 +197,9 @@ def cem(
     subgoal compiled by ``rollout.compile``. With ``reach``, the first
     candidate is the best-scored one found reachable (see ``ReachConfig``);
     the list is empty when none is, in "reject" mode (after the wide
-    prefilter's second try, ``ReachConfig.widen``).
+    prefilter's second try, ``ReachConfig.widen``). Past ``deadline``
+    (``time.perf_counter()``), the reach walk stops and no retry starts: the
+    call returns what it has (the search's time-out then ends the search).
     """
     if not pairs:
         return []
@@ -243,7 +247,7 @@ def cem(
     if reach is None:
         return out
     reach.last_failed_ik = {}
-    found = _reachable_first(pool, pairs, geometry, reach) if pool else []
+    found = _reachable_first(pool, pairs, geometry, reach, deadline) if pool else []
     if outside_best is not None and (not found or found[0].score < outside_best.score - 1e-6):
         # the best sample before the reach checks: why the arm cannot do it (for an "unreachable" report)
         skill = next(op.skill for op, _ in pairs if op.skill.name == outside_best.skill)
@@ -255,16 +259,17 @@ def cem(
             reach.failures.append(outside_best)
     weak = not found or float(np.min(found[0].probs, initial=1.0)) <= reach.widen_below
     failed_ik = reach.last_failed_ik
-    if weak and avoid is None and reach.taboo > 0 and failed_ik:
+    late = deadline is not None and time.perf_counter() > deadline
+    if weak and avoid is None and reach.taboo > 0 and failed_ik and not late:
         # CEM converged where the arm cannot go: once more, with the neighbourhoods of the failed candidates barred
-        again = cem(rollout, state, goal, pairs, geometry, rng, config, reach, wide=wide, avoid=failed_ik)
+        again = cem(rollout, state, goal, pairs, geometry, rng, config, reach, wide=wide, avoid=failed_ik, deadline=deadline)
         if again and (not found or again[0].score > found[0].score):
             found = again
             weak = float(np.min(found[0].probs, initial=1.0)) <= reach.widen_below
-    if weak and wide_hit:
+    if weak and wide_hit and not (deadline is not None and time.perf_counter() > deadline):
         # nothing it let through both reaches the subgoal and is reachable, and a sample only the wide test lets
         # through does reach it (as the model predicts)
-        again = cem(rollout, state, goal, pairs, geometry, rng, config, reach, wide=True)
+        again = cem(rollout, state, goal, pairs, geometry, rng, config, reach, wide=True, deadline=deadline)
         if again and (not found or again[0].score > found[0].score):
             return again
     return found
@@ -299,7 +304,7 @@ def _taboo(skill, thetas: np.ndarray, bad: list[np.ndarray], radius: float) -> n
     return out
 
 
-def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig) -> list[Candidate]:
+def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig, deadline: float | None = None) -> list[Candidate]:
     """Walk the pool best-first: IK, then paths; the first fully reachable candidate leads.
 
     A (skill, target) pair whose candidate failed at a pose its parameters do
@@ -325,7 +330,7 @@ def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig)
         sk = skills[c.skill]
         if any(_near(sk, c.theta, f, reach.near) for f in failed_ik.get((c.skill, c.target), ())):
             continue  # a near-copy of a candidate that failed IK
-        if n_ik >= reach.max_ik or n_path >= reach.max_paths:
+        if n_ik >= reach.max_ik or n_path >= reach.max_paths or (deadline is not None and time.perf_counter() > deadline):
             break
         n_ik += 1
         v = reach.checker.check(sk, geometry, c.target, c.theta, paths=False)

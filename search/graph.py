@@ -147,7 +147,7 @@ class SubgoalSearch:
             sub = self.rollout.compile([goal_atoms[i] for i in sub_idx])
             self.cem_calls += 1
             before = len(cfg.reach.failures) if cfg.reach is not None else 0
-            cands = cem(self.rollout, data["latent"], sub, self.pairs, data["geometry"], self.rng, cfg.cem, cfg.reach)
+            cands = cem(self.rollout, data["latent"], sub, self.pairs, data["geometry"], self.rng, cfg.cem, cfg.reach, deadline=deadline)
             if cfg.reach is not None:
                 self._failed[(node, subgoal)] = cfg.reach.failures[before:]
             child = None

@@ -592,3 +592,49 @@ def test_cem_retries_away_from_a_mode_the_arm_cannot_reach():
     assert len(out) == 1 and out[0].reach.ok and abs(out[0].theta[0] - 0.2) < 0.1 and out[0].probs[0] > 0.5
     # the bar itself: within 0.15 of the range (2 m here: 0.3 m) of a failed candidate
     assert _taboo(Slide(), np.array([[0.85], [0.55], [0.2]]), [np.array([0.9])], 0.15).tolist() == [True, False, False]
+
+
+def test_cem_stops_its_reach_walk_and_retries_at_the_deadline():
+    """Past the search's deadline a CEM call checks no further candidate and starts no retry: it returns what it has,
+    and the search's time-out follows (a long call no longer runs a trial far past --timeout)."""
+    import time
+
+    from tamp.motion.reach import Verdict
+    from tamp.search.cem import ReachConfig, cem
+
+    class Peak:
+        def rollout(self, state, pairs, thetas, goal):
+            x = torch.from_numpy(np.concatenate([t[:, 0] for t in thetas]))
+            p = 0.99 * torch.exp(-((x - 0.9) ** 2) / 0.005) + 0.8 * torch.exp(-((x - 0.2) ** 2) / 0.005)
+            return None, p.clamp(1e-6, 1.0)[:, None].float()
+
+        def select(self, states, m):
+            return None
+
+    class SlowChecker:
+        calls = 0
+
+        def prefilter(self, skill, geometry, target, thetas, wide=False):
+            return np.ones(len(thetas), bool)
+
+        def check(self, skill, geometry, target, theta, paths=True):
+            SlowChecker.calls += 1
+            time.sleep(0.05)
+            ok = theta[0] < 0.6
+            return Verdict(ok, "ok" if ok else "ik", "" if ok else "place", "" if ok else "collision: fixture", [float(theta[0]), 0.0, 0.0])
+
+    pairs = [(Operator(Slide(), 0, 1), 1)]
+    per, _ = line_scene([0.0, -0.5])
+
+    def run(deadline):
+        SlowChecker.calls = 0
+        rc = ReachConfig(SlowChecker(), widen=False)
+        out = cem(Peak(), None, None, pairs, per.geometry(), np.random.default_rng(0), CEMConfig(samples=60, keep=1), rc, deadline=deadline)
+        return out, SlowChecker.calls
+
+    out, calls = run(None)
+    assert len(out) == 1 and out[0].reach.ok and calls > 2  # the walk fails in the first mode, the retry finds the second
+    out, calls = run(time.perf_counter() + 0.06)  # time for the rollouts and one check (50 ms) at most
+    assert out == [] and calls <= 2  # that check, and the one explaining the rejection (its best sample): no retry
+    out, calls = run(time.perf_counter() - 1.0)
+    assert out == [] and calls == 1  # already late: only the explaining check
