@@ -34,6 +34,7 @@ SPEED = 0.4  # m/s
 SURFACE_KINDS = ("table", "shelf_board")
 FRONT_CONE = np.deg2rad(50.0)  # a front grasp is square to a face of the object within this of straight into the shelf
 OVERHEAD = 0.25  # m: a fixed surface closer than this above an object (or its goal) rules out a grasp from above
+PRE_GRASP_BACK = (0.08, 0.03)  # m: a front grasp's pre-grasp this far back along the approach; the shorter is the fallback
 FRONT_PITCH = np.deg2rad(25.0)  # a front grasp or push also tried with the hand tilted this far down (the wrist rises clear of the board below)
 
 
@@ -315,7 +316,10 @@ class PickPlace(Skill):
         grasps = [(*gr[:1], pitch_down(gr[1], tilt), *gr[2:]) for tilt in (0.0, FRONT_PITCH) for gr in grasps
                   if tilt == 0.0 or gr[0] == "front"]
         out = []
-        for mode, a, closing, _, grasp_p, depth in grasps:
+        # a slanted front grasp backed off 8 cm along its approach can put the hand into a side panel: every
+        # front grasp again with the short back-off, after all the others
+        grasps = [(*gr, PRE_GRASP_BACK[0]) for gr in grasps] + [(*gr, PRE_GRASP_BACK[1]) for gr in grasps if gr[0] == "front"]
+        for mode, a, closing, _, grasp_p, depth, pre in grasps:
             place_p = goal + rz @ (grasp_p - c)
             for sign in (1.0, -1.0):
                 g = tool_pose(grasp_p, a, sign * closing)
@@ -326,7 +330,7 @@ class PickPlace(Skill):
                     fd = lambda p, m: f * max(0.05, context.outside(p, m))  # noqa: E731
                     lift = _moved(g, 0.015 * up)
                     wps = [
-                        Waypoint("pre_grasp", _moved(g, -0.08 * back)),
+                        Waypoint("pre_grasp", _moved(g, -pre * back)),
                         Waypoint("grasp", g, "linear", "target", touch="fingers", gripper="close"),
                         Waypoint("lift", lift, "linear", carrying=True),
                         Waypoint("withdraw", _moved(lift, fd(lift[:3, 3], 0.02 + 0.5 * depth)), "linear", carrying=True),

@@ -442,6 +442,7 @@ def test_a_front_pick_leaves_the_release_along_the_fingers():
     theta = np.array([0.65, 0.1, 0.431, 0.6])  # turned 0.6 rad at the release
     alts = pick.key_poses(geo, 1, theta, ctx)
     tilted = 0
+    backs = []
     for alt in alts:
         w = {x.name: x.pose for x in alt}
         if "withdraw" not in w:
@@ -450,9 +451,15 @@ def test_a_front_pick_leaves_the_release_along_the_fingers():
             a = w[at][:3, 2]
             level = np.array([a[0], a[1], 0.0]) / np.hypot(a[0], a[1])
             step = w[at][:3, 3] - w[off][:3, 3]
-            assert step == pytest.approx(0.08 * level, abs=1e-9), (at, a)
+            back = float(step @ level)
+            assert step == pytest.approx(back * level, abs=1e-9), (at, a)
+            assert back == pytest.approx(0.08) or (at == "grasp" and back == pytest.approx(0.03)), (at, back)
+            if at == "grasp":
+                backs.append(back)
         tilted += w["grasp"][2, 2] < -0.1
     assert tilted > 0  # the tilted grasps are among them
+    # the short pre-grasp back-off (for a slanted grasp whose long one meets a side panel) comes after every long one
+    assert 0.03 in np.round(backs, 3) and backs == sorted(backs, reverse=True)
 
 
 def _world_with_arm(spec):
