@@ -106,6 +106,10 @@ def test_resume_regenerates_missing_and_bad_shards(table_set, tmp_path):
     assert check_dataset(copy)[0] == []
     assert not list(copy.glob("*.tmp"))
     _same(_arrays(out), _arrays(copy))
+    # the kept shard's counts are read back from its attributes as written (failed episodes a list of indices)
+    kept, fresh = (json.loads((d / "manifest.json").read_text()) for d in (copy, out))
+    assert kept["totals"] == fresh["totals"]
+    assert [s["failed_episodes"] for s in kept["shards"]] == [s["failed_episodes"] for s in fresh["shards"]]
 
 
 def test_refuses_to_overwrite_or_resume_with_other_settings(table_set):

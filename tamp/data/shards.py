@@ -104,7 +104,7 @@ def shard_attrs(path: str | Path) -> dict[str, Any]:
                 v = v.decode()
             if isinstance(v, np.generic):
                 v = v.item()
-            if k in ("rejected", "config") and isinstance(v, str):
+            if k in ("rejected", "config", "failed_episodes") and isinstance(v, str):  # written as JSON (shard_bytes)
                 v = json.loads(v)
             out[k] = v
         return out
