@@ -328,6 +328,43 @@ def test_reachability_accepts_a_near_candidate_and_rejects_a_far_one():
         reach.close()
 
 
+def test_alternatives_whose_hand_meets_the_scene_no_further_than_the_best_failure_get_no_ik(monkeypatch):
+    """A block boxed in by four neighbours: every way to hold it puts a finger into one of them at the grasp. After the
+    first alternative has failed there, the others (whose hands meet the neighbours at the same pose) are not solved,
+    and the verdict is the one checking them all gives."""
+    from tamp.skills.registry import get_skill
+
+    pp = get_skill("pick_place")
+    s = 0.05
+    lo = [[0.2, -0.4, 0.37], [0.475, -0.025, 0.4]]
+    hi = [[0.8, 0.4, 0.4], [0.525, 0.025, 0.46]]
+    for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1)):  # 3 cm blocks 1.5 cm from each face, 2 cm taller than the block
+        c = np.array([0.5, 0.0]) + (s / 2 + 0.015 + 0.015) * np.array([dx, dy])
+        half = np.where(np.array([dx, dy]) != 0, 0.015, 0.06)
+        lo.append([*(c - half), 0.4])
+        hi.append([*(c + half), 0.48])
+    g = Geometry(["table", "block", "n1", "n2", "n3", "n4"], np.array(lo), np.array(hi), movable=np.array([False] + [True] * 5))
+    theta = np.array([0.45, 0.25, 0.431, 0.0])
+
+    def run(skip):
+        reach = Reachability(RobotBase((0.0, 0.0, 0.3)), MotionContext("top"), seed=0)
+        calls = []
+        solve = reach.scene.solve
+        monkeypatch.setattr(reach.scene, "solve", lambda pose, *a, **k: calls.append(1) or solve(pose, *a, **k))
+        if not skip:
+            monkeypatch.setattr(reach, "_hand_stop", lambda *a: None)
+        try:
+            return reach.check(pp, g, 1, theta, paths=False), len(calls), len(pp.key_poses(g, 1, theta, reach.context))
+        finally:
+            reach.close()
+
+    v_all, n_all, alts = run(skip=False)
+    v, n = run(skip=True)[:2]
+    assert alts >= 2 and not v_all.ok and v_all.failed_pose == "grasp" and v_all.blocking
+    assert (v.ok, v.stage, v.failed_pose, v.reason, v.reached) == (v_all.ok, v_all.stage, v_all.failed_pose, v_all.reason, v_all.reached)
+    assert n_all == 2 * alts and n == 2  # pre-grasp and grasp of each alternative, against the first one's only
+
+
 def test_cem_rejects_unreachable_candidates():
     """With a model that rewards moving the block far away, CEM with reachability returns only reachable steps."""
     from tamp.motion.reach import Verdict

@@ -205,6 +205,10 @@ class Reachability:
         best = None  # when every alternative fails: the one that got furthest (the first of those), as the verdict
         ik_key = _key(geometry, skill.name, target, theta, False)
         for i, wps in enumerate(alts):  # e.g. the two ways a parallel gripper can hold a box
+            if best is not None and (ik_key, i) not in self._ik:
+                stop = self._hand_stop(wps, geometry, target)
+                if stop is not None and stop <= best.reached:
+                    continue  # its hand meets the scene at a pose no further than the best failure got: no IK for it
             if (ik_key, i) not in self._ik:  # IK once per alternative, for the IK check and the path check alike
                 self._ik[(ik_key, i)] = self._ik_pass(wps, geometry, target, t0)
             v, configs = self._ik[(ik_key, i)]
@@ -220,6 +224,22 @@ class Reachability:
         v = v if v.ok else best
         self.cache[key] = v
         return v
+
+    def _hand_stop(self, wps: list[Waypoint], geometry, target: int) -> int | None:
+        """The first key pose, before anything is carried, whose hand alone meets the scene (``hand_hits``, no IK); or None.
+
+        The IK pass would stop there at the latest (``CollisionScene.solve``
+        turns such a pose down first), so an alternative whose stop is no
+        further than the best failure so far cannot change the verdict.
+        """
+        self.scene.set_geometry(geometry)
+        movables, riders, _ = _scene_sets(geometry, target)
+        for k, w in enumerate(wps):
+            if w.carrying:
+                return None  # from here on the held object's box moves with the tool
+            if self.scene.hand_hits(w.pose, _ignore(w.ignore, target, riders, movables), w.touch == "fingers"):
+                return k
+        return None
 
     def _ik_pass(self, wps: list[Waypoint], geometry, target: int, t0: float) -> tuple[Verdict, dict[str, np.ndarray]]:
         """A collision-free IK solution for each key pose in turn, each seeded by the last."""
