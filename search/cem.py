@@ -259,20 +259,23 @@ def cem(
             reach.failures.append(outside_best)
     weak = not found or float(np.min(found[0].probs, initial=1.0)) <= reach.widen_below
     failed_ik = reach.last_failed_ik
-    late = deadline is not None and time.perf_counter() > deadline
-    if weak and avoid is None and reach.taboo > 0 and failed_ik and not late:
+    if weak and avoid is None and reach.taboo > 0 and failed_ik and not _past(deadline):
         # CEM converged where the arm cannot go: once more, with the neighbourhoods of the failed candidates barred
         again = cem(rollout, state, goal, pairs, geometry, rng, config, reach, wide=wide, avoid=failed_ik, deadline=deadline)
         if again and (not found or again[0].score > found[0].score):
             found = again
             weak = float(np.min(found[0].probs, initial=1.0)) <= reach.widen_below
-    if weak and wide_hit and not (deadline is not None and time.perf_counter() > deadline):
+    if weak and wide_hit and not _past(deadline):
         # nothing it let through both reaches the subgoal and is reachable, and a sample only the wide test lets
         # through does reach it (as the model predicts)
         again = cem(rollout, state, goal, pairs, geometry, rng, config, reach, wide=True, deadline=deadline)
         if again and (not found or again[0].score > found[0].score):
             return again
     return found
+
+
+def _past(deadline: float | None) -> bool:
+    return deadline is not None and time.perf_counter() > deadline
 
 
 def _scaled_diff(skill, thetas: np.ndarray, b: np.ndarray) -> np.ndarray | None:
@@ -330,7 +333,7 @@ def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig,
         sk = skills[c.skill]
         if any(_near(sk, c.theta, f, reach.near) for f in failed_ik.get((c.skill, c.target), ())):
             continue  # a near-copy of a candidate that failed IK
-        if n_ik >= reach.max_ik or n_path >= reach.max_paths or (deadline is not None and time.perf_counter() > deadline):
+        if n_ik >= reach.max_ik or n_path >= reach.max_paths or _past(deadline):
             break
         n_ik += 1
         v = reach.checker.check(sk, geometry, c.target, c.theta, paths=False)
