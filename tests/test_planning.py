@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 
+import time
+
 import numpy as np
 import pytest
 import torch
@@ -556,36 +558,50 @@ def test_cem_tries_the_flange_sphere_only_when_its_favourite_lay_outside_the_nar
     assert calls[0] == calls[1] > 0
 
 
+class _TwoModes:
+    """A rollout whose single literal peaks at x = 0.9 (0.99) and at x = 0.2 (0.8) of a Slide's parameter."""
+
+    def rollout(self, state, pairs, thetas, goal):
+        x = torch.from_numpy(np.concatenate([t[:, 0] for t in thetas]))
+        p = 0.99 * torch.exp(-((x - 0.9) ** 2) / 0.005) + 0.8 * torch.exp(-((x - 0.2) ** 2) / 0.005)
+        return None, p.clamp(1e-6, 1.0)[:, None].float()
+
+    def select(self, states, m):
+        return None
+
+
+class _ReachBelow:
+    """A reachability checker: every sample passes the prefilter; a candidate passes IK when x < 0.6, each check
+    taking ``delay`` seconds; ``calls`` counts the checks."""
+
+    def __init__(self, delay: float = 0.0) -> None:
+        self.delay, self.calls = delay, 0
+
+    def prefilter(self, skill, geometry, target, thetas, wide=False):
+        return np.ones(len(thetas), bool)
+
+    def check(self, skill, geometry, target, theta, paths=True):
+        from tamp.motion.reach import Verdict
+
+        self.calls += 1
+        if self.delay:
+            time.sleep(self.delay)
+        ok = theta[0] < 0.6
+        return Verdict(ok, "ok" if ok else "ik", "" if ok else "place", "" if ok else "collision: fixture", [float(theta[0]), 0.0, 0.0])
+
+
 def test_cem_retries_away_from_a_mode_the_arm_cannot_reach():
     """The model's best mode (x = 0.9) fails IK and the walk finds nothing there; the retry bars the neighbourhood of
     the failed candidates and CEM settles on the second mode (x = 0.2), which the arm reaches. Without it (the walk's
     pool keeps one candidate per iteration here, all in the first mode): no step."""
-    from tamp.motion.reach import Verdict
     from tamp.search.cem import ReachConfig, _taboo, cem
-
-    class TwoModes:
-        def rollout(self, state, pairs, thetas, goal):
-            x = torch.from_numpy(np.concatenate([t[:, 0] for t in thetas]))
-            p = 0.99 * torch.exp(-((x - 0.9) ** 2) / 0.005) + 0.8 * torch.exp(-((x - 0.2) ** 2) / 0.005)
-            return None, p.clamp(1e-6, 1.0)[:, None].float()
-
-        def select(self, states, m):
-            return None
-
-    class Checker:
-        def prefilter(self, skill, geometry, target, thetas, wide=False):
-            return np.ones(len(thetas), bool)
-
-        def check(self, skill, geometry, target, theta, paths=True):
-            ok = theta[0] < 0.6
-            return Verdict(ok, "ok" if ok else "ik", "" if ok else "place", "" if ok else "collision: fixture", [float(theta[0]), 0.0, 0.0])
 
     pairs = [(Operator(Slide(), 0, 1), 1)]
     per, _ = line_scene([0.0, -0.5])
 
     def run(taboo):
-        rc = ReachConfig(Checker(), taboo=taboo, widen=False)
-        return cem(TwoModes(), None, None, pairs, per.geometry(), np.random.default_rng(0), CEMConfig(samples=60, keep=1), rc)
+        rc = ReachConfig(_ReachBelow(), taboo=taboo, widen=False)
+        return cem(_TwoModes(), None, None, pairs, per.geometry(), np.random.default_rng(0), CEMConfig(samples=60, keep=1), rc)
 
     assert run(0.0) == []
     out = run(0.15)
@@ -597,40 +613,16 @@ def test_cem_retries_away_from_a_mode_the_arm_cannot_reach():
 def test_cem_stops_its_reach_walk_and_retries_at_the_deadline():
     """Past the search's deadline a CEM call checks no further candidate and starts no retry: it returns what it has,
     and the search's time-out follows (a long call no longer runs a trial far past --timeout)."""
-    import time
-
-    from tamp.motion.reach import Verdict
     from tamp.search.cem import ReachConfig, cem
-
-    class Peak:
-        def rollout(self, state, pairs, thetas, goal):
-            x = torch.from_numpy(np.concatenate([t[:, 0] for t in thetas]))
-            p = 0.99 * torch.exp(-((x - 0.9) ** 2) / 0.005) + 0.8 * torch.exp(-((x - 0.2) ** 2) / 0.005)
-            return None, p.clamp(1e-6, 1.0)[:, None].float()
-
-        def select(self, states, m):
-            return None
-
-    class SlowChecker:
-        calls = 0
-
-        def prefilter(self, skill, geometry, target, thetas, wide=False):
-            return np.ones(len(thetas), bool)
-
-        def check(self, skill, geometry, target, theta, paths=True):
-            SlowChecker.calls += 1
-            time.sleep(0.05)
-            ok = theta[0] < 0.6
-            return Verdict(ok, "ok" if ok else "ik", "" if ok else "place", "" if ok else "collision: fixture", [float(theta[0]), 0.0, 0.0])
 
     pairs = [(Operator(Slide(), 0, 1), 1)]
     per, _ = line_scene([0.0, -0.5])
 
     def run(deadline):
-        SlowChecker.calls = 0
-        rc = ReachConfig(SlowChecker(), widen=False)
-        out = cem(Peak(), None, None, pairs, per.geometry(), np.random.default_rng(0), CEMConfig(samples=60, keep=1), rc, deadline=deadline)
-        return out, SlowChecker.calls
+        checker = _ReachBelow(delay=0.05)
+        rc = ReachConfig(checker, widen=False)
+        out = cem(_TwoModes(), None, None, pairs, per.geometry(), np.random.default_rng(0), CEMConfig(samples=60, keep=1), rc, deadline=deadline)
+        return out, checker.calls
 
     out, calls = run(None)
     assert len(out) == 1 and out[0].reach.ok and calls > 2  # the walk fails in the first mode, the retry finds the second
