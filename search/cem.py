@@ -257,15 +257,16 @@ def cem(
             outside_best.reach = reach.checker.check(skill, geometry, outside_best.target, outside_best.theta, paths=False)
         if not outside_best.reach.ok:
             reach.failures.append(outside_best)
-    weak = not found or float(np.min(found[0].probs, initial=1.0)) <= reach.widen_below
+    def weak(found: list[Candidate]) -> bool:  # nothing reachable that gives every literal more than widen_below
+        return not found or float(np.min(found[0].probs, initial=1.0)) <= reach.widen_below
+
     failed_ik = reach.last_failed_ik
-    if weak and avoid is None and reach.taboo > 0 and failed_ik and not _past(deadline):
+    if weak(found) and avoid is None and reach.taboo > 0 and failed_ik and not _past(deadline):
         # CEM converged where the arm cannot go: once more, with the neighbourhoods of the failed candidates barred
         again = cem(rollout, state, goal, pairs, geometry, rng, config, reach, wide=wide, avoid=failed_ik, deadline=deadline)
         if again and (not found or again[0].score > found[0].score):
             found = again
-            weak = float(np.min(found[0].probs, initial=1.0)) <= reach.widen_below
-    if weak and wide_hit and not _past(deadline):
+    if weak(found) and wide_hit and not _past(deadline):
         # nothing it let through both reaches the subgoal and is reachable, and a sample only the wide test lets
         # through does reach it (as the model predicts)
         again = cem(rollout, state, goal, pairs, geometry, rng, config, reach, wide=True, deadline=deadline)

@@ -86,6 +86,8 @@ class CollisionScene:
         self.box_pose: dict[int, np.ndarray] = {}  # segment index -> (4, 4) world pose of its box
         self.floor = p.loadURDF("plane.urdf", physicsClientId=c) if self._world is None else self._world.floor
         self.checks = 0
+        self._geometry_key: tuple | None = None  # set_geometry's last geometry, and the boxes it made of it
+        self._geometry_boxes: tuple = ([], {})
         # A second arm, the probe: its base is placed so that its tool lands on a pose asked about, and only its links
         # that the tool pose alone places (link7, the hand, the fingers) are checked. A key pose whose hand meets the
         # scene is turned down without IK; otherwise it is parked far away, out of every other check.
@@ -146,13 +148,17 @@ class CollisionScene:
         from tamp.geometry import min_area_rect, min_area_rect_centre
 
         mov = geometry.movable_mask()
-        use = [k for k in range(len(geometry.names)) if mov[k] or not (movable_only and self.fixtures)]
-        yaw = {}
-        for k in use:
-            if mov[k] and geometry.tops is not None and len(geometry.tops[k]) >= 3:
-                a, su, sw = min_area_rect(geometry.tops[k])
-                yaw[k] = (a, min_area_rect_centre(geometry.tops[k]), su, sw)
-        self.set_boxes(geometry.lo, geometry.hi, use, yaw)
+        tops = None if geometry.tops is None else tuple(np.asarray(t).tobytes() for t in geometry.tops)
+        key = (movable_only, geometry.lo.tobytes(), geometry.hi.tobytes(), mov.tobytes(), tops)
+        if key != self._geometry_key:  # the rectangles of the last geometry set are kept: a check sets it per alternative
+            use = [k for k in range(len(geometry.names)) if mov[k] or not (movable_only and self.fixtures)]
+            yaw = {}
+            for k in use:
+                if mov[k] and geometry.tops is not None and len(geometry.tops[k]) >= 3:
+                    a, su, sw = min_area_rect(geometry.tops[k])
+                    yaw[k] = (a, min_area_rect_centre(geometry.tops[k]), su, sw)
+            self._geometry_key, self._geometry_boxes = key, (use, yaw)
+        self.set_boxes(geometry.lo, geometry.hi, *self._geometry_boxes)
 
     # ------------------------------------------------------------------ checks
     def set_q(self, q: np.ndarray) -> None:
