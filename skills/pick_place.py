@@ -34,6 +34,7 @@ SPEED = 0.4  # m/s
 SURFACE_KINDS = ("table", "shelf_board")
 FRONT_CONE = np.deg2rad(50.0)  # a front grasp is square to a face of the object within this of straight into the shelf
 OVERHEAD = 0.25  # m: a fixed surface closer than this above an object (or its goal) rules out a grasp from above
+MIN_SEEN_SIDE = 0.015  # m: an object whose observed footprint is narrower than this on a side is not grasped
 PRE_GRASP_BACK = (0.08, 0.03)  # m: a front grasp's pre-grasp this far back along the approach; the shorter is the fallback
 FRONT_PITCH = np.deg2rad(25.0)  # a front grasp or push also tried with the hand tilted this far down (the wrist rises clear of the board below)
 
@@ -246,6 +247,9 @@ class PickPlace(Skill):
             _, su, sw = _footprint(geometry, target)
             from tamp.motion.panda import MAX_GRASP_WIDTH
 
+            if min(su, sw) < MIN_SEEN_SIDE:
+                return (f"{geometry.names[target]}: too little of it is seen to grasp it (footprint {su:.3f} x {sw:.3f} m, "
+                        f"a side under {MIN_SEEN_SIDE} m)")
             return (f"{geometry.names[target]} footprint {su:.3f} x {sw:.3f} m: every side the fingers could close on "
                     f"{'from the open side ' if context.approach == 'front' else ''}exceeds {MAX_GRASP_WIDTH} m")
         return (f"{geometry.names[target]}: under a board (at the object or at the goal) the hand must come in through the "
@@ -257,6 +261,8 @@ class PickPlace(Skill):
         from tamp.motion.panda import MAX_GRASP_WIDTH
 
         h0, side_u, side_w = _footprint(geometry, target)
+        if min(side_u, side_w) < MIN_SEEN_SIDE:  # a sliver of an object hidden behind others: where its sides are is a guess
+            return []
         out = [("front", e) for e, _, _ in _front_faces(h0, side_u, side_w, context)]
         if min(side_u, side_w) < MAX_GRASP_WIDTH:
             out.append(("top", np.array([0.0, 0.0, -1.0])))
@@ -286,9 +292,12 @@ class PickPlace(Skill):
         from tamp.motion.reach import Waypoint
 
         lo, hi = geometry.lo[target], geometry.hi[target]
-        c, size = 0.5 * (lo + hi), hi - lo
+        c, size = 0.5 * (lo + hi), hi - lo  # theta places the box centre c
         x, y, z, yaw = np.asarray(theta, float)
-        h0, side_u, side_w = _footprint(geometry, target)
+        h0, side_u, side_w, mid = geometry.footprint(target)
+        fc = np.array([mid[0], mid[1], c[2]])  # the grasps centre on the footprint's rectangle, nearer the object's own centre
+        if min(side_u, side_w) < MIN_SEEN_SIDE:
+            return self.why_infeasible(geometry, target, theta, context)
         e1, e2 = np.array([np.cos(h0), np.sin(h0), 0.0]), np.array([-np.sin(h0), np.cos(h0), 0.0])
         dyaw = (yaw - h0 + np.pi / 2) % np.pi - np.pi / 2
         cz, sz = np.cos(dyaw), np.sin(dyaw)
@@ -298,12 +307,12 @@ class PickPlace(Skill):
         grasps = []  # (approach, closing axis, width across the fingers, tool point, depth along the approach)
         f = np.array([*context.front, 0.0])
         for e, side_along, side_across in _front_faces(h0, side_u, side_w, context):  # through the open side, square to a face
-            p = c - e * (0.5 * side_along) + e * min(0.5 * side_along, GRASP_DEPTH)
+            p = fc - e * (0.5 * side_along) + e * min(0.5 * side_along, GRASP_DEPTH)
             p[2] = min(max(c[2], lo[2] + 0.05), hi[2] - 0.01)  # the hand's lower edge clears the board
             grasps.append(("front", e, np.array([-e[1], e[0], 0.0]), side_across, p, side_along))
         grasps.sort(key=lambda gr: gr[3])
         # from above: a table's objects, and in a shelf the ones with room overhead (IK's collision check decides)
-        p = c.copy()
+        p = fc.copy()
         p[2] = hi[2] - min(0.5 * size[2], GRASP_DEPTH)
         top = [("top", -up, e1, side_u, p, size[2]), ("top", -up, e2, side_w, p, size[2])]  # across the footprint's sides
         grasps += sorted([gr for gr in top if gr[3] < MAX_GRASP_WIDTH], key=lambda gr: gr[3])
@@ -353,10 +362,8 @@ class PickPlace(Skill):
 
 
 def _footprint(geometry, target: int) -> tuple[float, float, float]:
-    """(heading, side_u, side_w) of the minimum-area rectangle of the target's observed footprint."""
-    from tamp.geometry import min_area_rect
-
-    return min_area_rect(geometry.top_outline(target))
+    """(heading, side_u, side_w) of the rectangle of the target's observed footprint (``Geometry.footprint``)."""
+    return geometry.footprint(target)[:3]
 
 
 def _front_faces(h0: float, side_u: float, side_w: float, context) -> list[tuple[np.ndarray, float, float]]:

@@ -156,6 +156,56 @@ def min_area_rect(hull: np.ndarray) -> tuple[float, float, float]:
     return (a, su, sw) if turns % 2 == 0 else (a, sw, su)
 
 
+FOOTPRINT_TIE = 0.15  # rectangles within this fraction of the smallest area are told apart by how close the points lie to their sides
+
+
+def _rect_along(points: np.ndarray, a: float) -> tuple[float, float, np.ndarray]:
+    """(side along a, side across, centre (2,)) of the rectangle at angle ``a`` around 2D points (P, 2)."""
+    c, s = np.cos(a), np.sin(a)
+    u, w = points @ [c, s], points @ [-s, c]
+    mu, mw = 0.5 * (u.max() + u.min()), 0.5 * (w.max() + w.min())
+    return float(u.max() - u.min()), float(w.max() - w.min()), np.array([c * mu - s * mw, s * mu + c * mw])
+
+
+def footprint_rect(points: np.ndarray) -> tuple[float, float, float, np.ndarray]:
+    """(angle, side along angle, side across, centre (2,)) of a box's footprint from the points seen on it (P, 2).
+
+    The minimum-area rectangle of the points' convex hull, except where
+    another rectangle sharing a side with the hull comes within
+    ``FOOTPRINT_TIE`` of its area: then the one whose sides the points lie
+    closest to (their mean distance to the nearest side). A camera below a
+    box's top sees two of its sides, an L whose hull is a right triangle; the
+    rectangle on the triangle's long side has the same area as the box's own,
+    and min-area alone picks either (a block 8.1 by 6.8 cm was read as 5.0 by
+    10.5 cm, turned 50 degrees). The points lie on the box's sides, so the
+    closeness test picks the box. The angle lies in [-pi/4, pi/4), as
+    ``min_area_rect``'s.
+    """
+    pts = np.asarray(points, float)
+    hull = convex_hull_2d(pts)
+    if len(hull) < 3:
+        a, su, sw = min_area_rect(hull)
+        return a, su, sw, (0.5 * (pts.max(0) + pts.min(0)) if len(pts) else np.zeros(2))
+    e = np.roll(hull, -1, axis=0) - hull
+    angles = np.arctan2(e[:, 1], e[:, 0])
+    rects = [(a, *_rect_along(hull, float(a))) for a in angles]
+    areas = np.array([su * sw for _, su, sw, _ in rects])
+    near = np.nonzero(areas <= (1.0 + FOOTPRINT_TIE) * areas.min())[0]
+    best = int(near[0]) if len(near) == 1 else min(near, key=lambda k: _side_distance(pts, *rects[k]))
+    a, su, sw, centre = rects[best]
+    turns = int(np.floor((a + np.pi / 4) / (np.pi / 2)))
+    a -= turns * np.pi / 2
+    return (float(a), su, sw, centre) if turns % 2 == 0 else (float(a), sw, su, centre)
+
+
+def _side_distance(points: np.ndarray, a: float, su: float, sw: float, centre: np.ndarray) -> float:
+    """Mean distance of 2D points (P, 2) to the nearest side of the rectangle (angle a, sides su x sw, centre)."""
+    c, s = np.cos(a), np.sin(a)
+    d = points - centre
+    u, w = np.abs(d @ [c, s]), np.abs(d @ [-s, c])
+    return float(np.minimum(np.abs(0.5 * su - u), np.abs(0.5 * sw - w)).mean())
+
+
 def min_area_rect_centre(hull: np.ndarray) -> np.ndarray:
     """(2,) centre of the minimum-area rectangle around a convex polygon (V, 2)."""
     hull = np.asarray(hull, float)

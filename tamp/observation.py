@@ -51,17 +51,18 @@ class Perceived:
         return pts.astype(np.float32)
 
     def geometry(self) -> "Geometry":
-        from tamp.geometry import convex_hull_2d
+        from tamp.geometry import convex_hull_2d, footprint_rect
 
         pts = self.points_world.astype(np.float64)
         lo, hi = pts.min(1), pts.max(1)
-        tops = []
+        tops, rects = [], []
         for i in range(len(self.names)):
             hull = convex_hull_2d(pts[i, :, :2])  # the footprint as seen (a side view may show no top face)
+            rects.append(footprint_rect(pts[i, :, :2]) if len(hull) >= 3 else None)
             if len(hull) < 3:  # a sliver: fall back on the box outline
                 hull = np.array([[lo[i, 0], lo[i, 1]], [hi[i, 0], lo[i, 1]], [hi[i, 0], hi[i, 1]], [lo[i, 0], hi[i, 1]]])
             tops.append(hull)
-        return Geometry(list(self.names), lo, hi, tops=tops)
+        return Geometry(list(self.names), lo, hi, tops=tops, rects=rects)
 
     def save(self, path: str | Path) -> None:
         from tamp.io import atomic_write_bytes
@@ -80,10 +81,26 @@ class Geometry:
     hi: np.ndarray
     movable: np.ndarray | None = None  # (N,) bool, e.g. the movable head's verdict; None: unknown
     tops: list[np.ndarray] | None = None  # per segment: CCW convex outline (V, 2) of its observed footprint; None: the boxes
+    # per segment: the footprint's rectangle fitted to the points (tamp.geometry.footprint_rect: angle, sides, centre), or None
+    rects: list[tuple[float, float, float, np.ndarray] | None] | None = None
 
     def copy(self) -> "Geometry":
         return Geometry(list(self.names), self.lo.copy(), self.hi.copy(), None if self.movable is None else self.movable.copy(),
-                        None if self.tops is None else [t.copy() for t in self.tops])
+                        None if self.tops is None else [t.copy() for t in self.tops],
+                        None if self.rects is None else [None if r is None else (*r[:3], r[3].copy()) for r in self.rects])
+
+    def footprint(self, k: int) -> tuple[float, float, float, np.ndarray]:
+        """(angle in [-pi/4, pi/4), side along it, side across, centre (2,)) of segment k's footprint rectangle.
+
+        The rectangle fitted to the observed points when there is one, else the
+        minimum-area rectangle of the top outline.
+        """
+        from tamp.geometry import min_area_rect, min_area_rect_centre
+
+        if self.rects is not None and self.rects[k] is not None:
+            return self.rects[k]
+        outline = self.top_outline(k)
+        return (*min_area_rect(outline), min_area_rect_centre(outline))
 
     def top_outline(self, k: int) -> np.ndarray:
         if self.tops is not None:
@@ -97,6 +114,8 @@ class Geometry:
         self.hi[k] += d
         if self.tops is not None:
             self.tops[k] = self.tops[k] + d[:2]
+        if self.rects is not None and self.rects[k] is not None:
+            self.rects[k] = (*self.rects[k][:3], self.rects[k][3] + d[:2])
 
     def movable_mask(self) -> np.ndarray:
         return np.ones(len(self.names), bool) if self.movable is None else np.asarray(self.movable, bool)

@@ -89,3 +89,50 @@ def test_sample_camera_ranges(rng):
             el = np.degrees(np.arcsin(d[2] / np.linalg.norm(d)))
             assert el_lo - 0.5 <= el <= el_hi + 0.5
             assert d[0] < 0  # camera on the robot's side of the scene
+
+
+def _heading_error(a, b):
+    d = (a - b) % (np.pi / 2)
+    return min(d, np.pi / 2 - d)
+
+
+def test_a_box_seen_on_two_sides_gets_its_own_footprint():
+    """Points on two sides of a turned 8.1 x 6.8 cm box (an L, as a camera below its top sees it): the rectangle on the
+    L's hull's long side has the same area as the box's own, and the fit picks the box's."""
+    from tamp.geometry import footprint_rect
+
+    yaw, a, b = 0.61, 0.081, 0.068
+    u, w = np.array([np.cos(yaw), np.sin(yaw)]), np.array([-np.sin(yaw), np.cos(yaw)])
+    corner = np.array([0.6, -0.1]) - 0.5 * a * u - 0.5 * b * w
+    t = np.linspace(0.0, 1.0, 40)[:, None]
+    pts = np.concatenate([corner + t * a * u, corner + t * b * w]) + np.random.default_rng(0).normal(0, 0.0005, (80, 2))
+    angle, su, sw, centre = footprint_rect(pts)
+    assert _heading_error(angle, yaw) < np.deg2rad(3)
+    assert sorted([su, sw]) == pytest.approx([b, a], abs=0.003)
+    assert np.linalg.norm(centre - np.array([0.6, -0.1])) < 0.003
+    full = corner + np.random.default_rng(1).uniform(0, 1, (200, 1)) * a * u + np.random.default_rng(2).uniform(0, 1, (200, 1)) * b * w
+    angle, su, sw, centre = footprint_rect(full)  # a top face seen whole: the minimum-area rectangle
+    assert _heading_error(angle, yaw) < np.deg2rad(3) and su * sw == pytest.approx(a * b, rel=0.1)
+
+
+def test_the_perceived_footprint_of_a_turned_box_seen_from_below_its_top():
+    from conftest import cuboid, make_world
+    from tamp.observation import perceive
+
+    yaw = 0.61
+    bodies = [cuboid("table", (0.6, 0.0, 0.2), (0.8, 0.8, 0.4), movable=False),
+              cuboid("block", (0.6, -0.05, 0.45), (0.081, 0.068, 0.10), yaw=yaw)]
+    world = make_world(bodies, eye=(-0.2, 0.3, 0.47), target=(0.6, -0.05, 0.45))  # the camera 3 cm below the block's top
+    try:
+        world.settle()
+        g = perceive(world).geometry()
+        k = world.index("block")
+        angle, su, sw, centre = g.footprint(k)
+        assert _heading_error(angle, yaw) < np.deg2rad(5)
+        assert sorted([su, sw]) == pytest.approx([0.068, 0.081], abs=0.008)  # the min-area rectangle: 4.7 x 9.9 cm, turned 50 deg off
+        assert np.linalg.norm(centre - world.poses()[k, :2]) < 0.006
+        moved = g.copy()
+        moved.shift(k, np.array([0.1, 0.0, 0.0]))
+        assert moved.footprint(k)[3] == pytest.approx(centre + [0.1, 0.0]) and g.footprint(k)[3] == pytest.approx(centre)
+    finally:
+        world.close()

@@ -141,12 +141,10 @@ class CollisionScene:
     def set_geometry(self, geometry, movable_only: bool = True) -> None:
         """Boxes for the movable segments of ``geometry`` (all segments when there are no fixtures).
 
-        A movable segment's box is turned to the minimum-area rectangle of its
-        observed footprint (an axis-aligned box of a turned block is up to 41 %
+        A movable segment's box is turned to the rectangle of its observed
+        footprint (``Geometry.footprint``; an axis-aligned box of a turned block is up to 41 %
         wider and would block the gripper's way beside it).
         """
-        from tamp.geometry import min_area_rect, min_area_rect_centre
-
         mov = geometry.movable_mask()
         tops = None if geometry.tops is None else tuple(np.asarray(t).tobytes() for t in geometry.tops)
         key = (movable_only, geometry.lo.tobytes(), geometry.hi.tobytes(), mov.tobytes(), tops)
@@ -155,8 +153,8 @@ class CollisionScene:
             yaw = {}
             for k in use:
                 if mov[k] and geometry.tops is not None and len(geometry.tops[k]) >= 3:
-                    a, su, sw = min_area_rect(geometry.tops[k])
-                    yaw[k] = (a, min_area_rect_centre(geometry.tops[k]), su, sw)
+                    a, su, sw, centre = geometry.footprint(k)
+                    yaw[k] = (a, centre, su, sw)
             self._geometry_key, self._geometry_boxes = key, (use, yaw)
         self.set_boxes(geometry.lo, geometry.hi, *self._geometry_boxes)
 
