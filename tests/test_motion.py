@@ -512,27 +512,33 @@ def _world_with_arm(spec):
     return world, arm, Reachability(base, MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable], path_budget_s=30.0)
 
 
+def _three_blocks_with_arm():
+    """The table's three blocks with the arm: world, arm, reachability, block_1's index, the perceived geometry, its centre."""
+    from tamp.observation import perceive
+    from tamp.scenefile import load_scene
+
+    world, arm, reach = _world_with_arm(load_scene(ROOT / "domains" / "table" / "scenes" / "three_blocks.yaml"))
+    k = world.index("block_1")
+    geometry = perceive(world).geometry()
+    geometry.movable = world.movable
+    return world, arm, reach, k, geometry, world.poses()[k, :3].copy()
+
+
 def test_the_arm_carries_a_grasped_object_where_the_motion_plan_puts_it(monkeypatch):
     """The grasp constraint keeps the object where it was in the hand: at the pre-place pose the object hangs
     10 cm above its planned release point, and after release it rests where the plan put it."""
-    from tamp.observation import perceive
-    from tamp.scenefile import load_scene
     from tamp.skills.registry import get_skill
 
-    world, arm, reach = _world_with_arm(load_scene(ROOT / "domains" / "table" / "scenes" / "three_blocks.yaml"))
+    world, arm, reach, k, geometry, start = _three_blocks_with_arm()
     try:
-        k = world.index("block_1")
-        geometry = perceive(world).geometry()
-        geometry.movable = world.movable
-        start = world.poses()[k, :3].copy()
         theta = np.array([start[0] - 0.05, start[1] - 0.12, start[2] + 0.005, 0.0])
         verdict = reach.check(get_skill("pick_place"), geometry, k, theta, paths=True)
         assert verdict.ok, verdict
         body = world.segments[k].body_id
         seen, follow = {}, arm.follow
 
-        def tracked(path, speed=None):
-            err = follow(path) if speed is None else follow(path, speed)
+        def tracked(path, **kw):
+            err = follow(path, **kw)
             seen[len(seen)] = world.poses()[k, :3].copy()
             return err
 
@@ -677,3 +683,25 @@ def test_a_pick_under_a_board_needs_a_grasp_through_the_open_side():
     assert pick.feasible(narrow, 1, turned, ctx).tolist() == [True, False]
     alts = pick.key_poses(narrow, 1, turned[0], ctx)
     assert alts and all(dict((w.name, w.pose) for w in alt)["grasp"][:3, 2] @ [1.0, 0.0, 0.0] > 0.6 for alt in alts)
+
+
+def test_a_finger_that_comes_down_on_the_object_holds_nothing_and_the_arm_backs_out():
+    """A grasp planned 3.5 cm off the block along both axes (a bad view): a finger comes down on its top. The way in
+    stops there, the grasp fails, and the arm backs out the way it came, leaving the block upright where it stood."""
+    from tamp.skills.registry import get_skill
+
+    world, arm, reach, k, geometry, start = _three_blocks_with_arm()
+    try:
+        geometry.shift(k, np.array([0.035, 0.035, 0.0]))
+        c = 0.5 * (geometry.lo[k] + geometry.hi[k])
+        verdict = reach.check(get_skill("pick_place"), geometry, k, np.array([c[0] - 0.05, c[1] - 0.12, c[2] + 0.005, 0.0]), paths=True)
+        assert verdict.ok, verdict
+        run = arm.run(verdict, world.segments[k].body_id)
+        assert not run["ok"] and run["reason"] == "grasp_failed" and run["blocked"]
+        assert np.abs(arm.q() - arm.home).max() < 0.05
+        world.settle()
+        assert np.linalg.norm(world.poses()[k, :2] - start[:2]) < 0.03
+        assert world.poses()[k, 2] == pytest.approx(start[2], abs=0.01)
+    finally:
+        reach.close()
+        world.close()

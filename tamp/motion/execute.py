@@ -4,8 +4,10 @@
 pedestal at the scene's robot base. It tracks joint paths with position
 control at a bounded joint speed (the physics acts on whatever the arm
 touches), closes the fingers and attaches a grasped object with a fixed
-constraint, and opens them to release it. Between steps it rests in the stow
-pose, out of the camera's way.
+constraint (when both fingers press on it along the closing axis; a finger
+that came down on the object presses on its top and holds nothing), and opens them to
+release it. After a failed grasp it backs out along the paths it came by.
+Between steps it rests in the stow pose, out of the camera's way.
 """
 
 from __future__ import annotations
@@ -21,6 +23,9 @@ from tamp.world.sim import TIME_STEP, World
 JOINT_SPEED = 1.2  # rad/s, largest joint speed along a trajectory
 FORCES = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]) * 3.0  # N m: position-control torque limits
 GRIP_FORCE = 40.0  # N per finger
+HEAD_ON_COS = 0.7  # a contact pushing back within 45 deg of the way into a grasp stops it
+HEAD_ON_FORCE = 2.0  # N: a touch lighter than this does not stop the way in
+SQUEEZE_COS = 0.5  # a finger's contact holds the object when its normal lies within 60 deg of the closing axis
 
 
 class PandaArm:
@@ -47,6 +52,7 @@ class PandaArm:
             p.changeDynamics(self.body, j, lateralFriction=1.5, physicsClientId=c)
         self.on_step = on_step
         self.grasp_cid: int | None = None
+        self.stopped = False  # the last follow() ended early at its stop test
         self.held: int | None = None
         self.last_grasp: dict = {}
         self.home = np.asarray(base.home, float)
@@ -75,8 +81,12 @@ class PandaArm:
         if self.on_step is not None:
             self.on_step()
 
-    def follow(self, path: list[np.ndarray], speed: float = JOINT_SPEED) -> float:
-        """Track the joint path (waypoints, 7 each) at ``speed``; returns the final tracking error (rad)."""
+    def follow(self, path: list[np.ndarray], speed: float = JOINT_SPEED, stop: Callable[[], bool] | None = None) -> float:
+        """Track the joint path (waypoints, 7 each) at ``speed``; returns the final tracking error (rad).
+
+        ``stop``: checked after every simulation step; when it says so the arm
+        holds where it is and the error is measured to that configuration.
+        """
         q = np.asarray(path[0], float)
         for nxt in path[1:]:
             nxt = np.asarray(nxt, float)
@@ -84,6 +94,11 @@ class PandaArm:
             for k in range(1, n + 1):
                 self._command(q + (nxt - q) * (k / n))
                 self._step()
+                if stop is not None and stop():
+                    q = self.q()
+                    self._command(q)
+                    self.stopped = True
+                    return 0.0
             q = nxt
         for _ in range(60):  # let the controller catch up
             if np.abs(self.q() - q).max() < 0.01:
@@ -100,10 +115,15 @@ class PandaArm:
             self._step()
         if grasp is None:
             return True
-        touching = {pt[3] for pt in p.getContactPoints(bodyA=self.body, bodyB=grasp, physicsClientId=c)}
+        # a finger holds where it presses along the closing axis (the hand's y); one that came down on the object presses on its top
+        axis = np.asarray(p.getMatrixFromQuaternion(p.getLinkState(self.body, self.hand, physicsClientId=c)[1])).reshape(3, 3)[:, 1]
+        contacts = p.getContactPoints(bodyA=self.body, bodyB=grasp, physicsClientId=c)
+        touching = {pt[3] for pt in contacts}
+        squeezing = {pt[3] for pt in contacts if abs(float(np.dot(pt[7], axis))) > SQUEEZE_COS}
         self.last_grasp = {"fingers_touching": int(len(set(self.fingers) & touching)),
+                           "fingers_squeezing": int(len(set(self.fingers) & squeezing)),
                            "opening": float(sum(p.getJointState(self.body, j, physicsClientId=c)[0] for j in self.fingers))}
-        if not set(self.fingers) <= touching:
+        if not set(self.fingers) <= squeezing:
             return False
         hs = p.getLinkState(self.body, self.hand, physicsClientId=c)
         hp, ho = hs[0], hs[1]  # the hand's centre-of-mass frame: a constraint's parent frame is relative to it, not to the URDF link frame
@@ -115,6 +135,31 @@ class PandaArm:
         p.changeConstraint(self.grasp_cid, maxForce=500.0, physicsClientId=c)
         self.held = grasp
         return True
+
+    def _head_on(self, body: int, path: list[np.ndarray]) -> Callable[[], bool]:
+        """A stop test for the way into a grasp: the hand meets ``body`` head on.
+
+        True once a contact of the hand or a finger with the body pushes back
+        along the tool's motion (its normal within ``HEAD_ON_COS`` of the way
+        in) harder than ``HEAD_ON_FORCE``: the fingers came down on its top or
+        the hand ran into its face, where a grasp would have had the object
+        pass between the fingers. The Panda's own collision reflex stops it
+        the same way.
+        """
+        way = self.kin.fk(np.asarray(path[-1], float))[:3, 3] - self.kin.fk(np.asarray(path[0], float))[:3, 3]
+        n = float(np.linalg.norm(way))
+        if n < 1e-6:
+            return lambda: False
+        way = way / n
+        c = self.client
+
+        def hit() -> bool:
+            for pt in p.getContactPoints(bodyA=self.body, bodyB=body, physicsClientId=c):
+                if pt[9] > HEAD_ON_FORCE and abs(float(np.dot(pt[7], way))) > HEAD_ON_COS:
+                    return True
+            return False
+
+        return hit
 
     def open(self) -> None:
         c = self.client
@@ -130,13 +175,22 @@ class PandaArm:
         """Carry out a reachable candidate's motion plan (``Verdict.segments``); returns what happened."""
         grasped = None
         err = 0.0
+        done: list[list[np.ndarray]] = []  # the paths followed so far
         for seg in verdict.segments:
-            err = max(err, self.follow([self.q(), *seg["path"][1:]] if len(seg["path"]) > 1 else [self.q(), *seg["path"]]))
+            path = [self.q(), *seg["path"][1:]] if len(seg["path"]) > 1 else [self.q(), *seg["path"]]
+            self.stopped = False
+            guard = self._head_on(target_body, path) if seg["gripper"] == "close" else None
+            err = max(err, self.follow(path, stop=guard))
+            done.append(path)
+            if self.stopped:  # the way in ran into the object: let go of nothing, back out
+                self.last_grasp = {"blocked": True}
             if seg["gripper"] == "close":
-                grasped = self.close(target_body)
+                grasped = not self.stopped and self.close(target_body)
                 if not grasped:
                     self.open()
-                    self.follow([self.q(), self.home])
+                    # back out the way it came: those paths were checked against the scene, a straight line home was not
+                    for back in reversed(done):
+                        self.follow([self.q(), *back[::-1][1:]])
                     return {"ok": False, "reason": "grasp_failed", "tracking_error": err, **self.last_grasp}
             elif seg["gripper"] == "shut":
                 self.close(None)
