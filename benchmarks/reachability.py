@@ -1,7 +1,7 @@
 """How often the arm reaches the skills' key poses: IK per key pose, then whole motions (IK + OMPL paths).
 
     python benchmarks/reachability.py [--domains table shelf] [--scenes 20] [--per-object 5] [--seed 9100]
-                                      [--isolated] [--json OUT]
+                                      [--isolated | --execute] [--json OUT]
 
 For seeded test scenes of each family (the arm placed by ``tamp.motion.placement``),
 every movable object whose centre lies inside the documented workspace gets
@@ -23,6 +23,16 @@ are counted apart: they are the skill's limit, not the arm's. ``--isolated``
 leaves the other movable objects out of the collision scene (the fixtures
 stay): the arm's reach in the workspace, without the clutter that blocks some
 grasps.
+
+``--execute`` also carries out, for each object and skill, the first candidate
+whose whole motion was found, with the Panda in the simulated world (which is
+then put back), and judges what happened: a pick is "ok" when the object
+rests within 3 cm of where the hand, holding it rigidly from the grasp to the
+release, would have put it; a push when it moved at least half its length
+along its direction; "disturbed" when it did, but another object moved more
+than 2 cm; "grasp failed" when the hand did not hold it (``PandaArm.run``).
+This measures the chain from the camera's view to the motion, which IK and
+paths alone do not: the boxes the arm plans against are what the camera saw.
 """
 
 from __future__ import annotations
@@ -49,8 +59,12 @@ def main() -> None:
     ap.add_argument("--per-object", type=int, default=5)
     ap.add_argument("--seed", type=int, default=9100)
     ap.add_argument("--isolated", action="store_true", help="check each object with the other movables left out")
+    ap.add_argument("--execute", action="store_true",
+                    help="carry out each object's first reachable candidate of each skill with the arm, and judge the outcome")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
+    if args.execute and args.isolated:
+        ap.error("--execute carries motions out in the whole scene: they must be planned against it (leave out --isolated)")
     rows = []
     for domain in args.domains:
         cfg = GenerationConfig(domain=domain, carry_out_of_view=False)
@@ -62,6 +76,7 @@ def main() -> None:
         fails = Counter()
         ungraspable = 0
         turned_down = Counter()
+        executed = Counter()  # (skill, outcome) of the executed candidates (--execute)
         t0 = time.perf_counter()
         scenes = 0
         attempt = 0
@@ -74,7 +89,7 @@ def main() -> None:
             scenes += 1
             spec = world.spec
             base = robot_base(spec)
-            PandaArm(world, base)
+            arm = PandaArm(world, base)
             world.settle()
             per = perceive(world)
             g = per.geometry()
@@ -90,6 +105,7 @@ def main() -> None:
                         g.movable = np.arange(len(world.names)) == t
                     under_board = bool(covered_by_board(g, t, 0.5 * (g.lo[t:t + 1, :2] + g.hi[t:t + 1, :2]), g.hi[t:t + 1, 2])[0])
                     for name in ("pick_place", "push"):
+                        done = False  # with --execute: this object's first reachable candidate of the skill has run
                         sk = get_skill(name)
                         th = sk.repair(g, t, sk.propose(g, t, rng, 20 * args.per_object))
                         inside = in_workspace(base, sk.reach_points(g, t, th, reach.context)).all(axis=1)
@@ -115,6 +131,9 @@ def main() -> None:
                                 motions[(name, "under" if under_board else "open", v.ok)] += 1
                             if not v.ok:
                                 fails[(name, v.stage, v.failed_pose, v.reason.split(":")[0])] += 1
+                            elif args.execute and not done:
+                                done = True
+                                executed[(name, execute_and_judge(world, arm, sk, g, t, theta, v))] += 1
             finally:
                 reach.close()
                 world.close()
@@ -142,16 +161,74 @@ def main() -> None:
                      if f"candidates_{where}" in r]
             if parts:
                 print(f"  {r['skill']} whole motions: " + ", ".join(parts))
+        if args.execute:
+            for name in ("pick_place", "push"):
+                n_x = sum(k for (sk_name, _), k in executed.items() if sk_name == name)
+                rows[-2 if name == "pick_place" else -1]["executed"] = {o: k for (sk_name, o), k in executed.items() if sk_name == name}
+                print(f"  {name} executed ({n_x}, each object's first reachable candidate): " + ", ".join(
+                    f"{o} {k / max(1, n_x):.1%}" for (sk_name, o), k in sorted(executed.items()) if sk_name == name))
     print()
     print("| domain | skill | key poses | IK found | key poses | IK and the path into it found | candidates | whole motions (IK + every path, home included) |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['domain']} | {r['skill']} | {r['key_poses']} | {r['ik_rate']:.1%} | {r['pose_path_poses']} | {r['pose_path_rate']:.1%} "
               f"| {r['candidates']} | {r['motion_rate']:.1%} |")
+    if args.execute:
+        outcomes = sorted({o for r in rows for o in r.get("executed", {})})
+        print()
+        print("| domain | skill | executed | " + " | ".join(outcomes) + " |")
+        print("|---|---|---|" + "---|" * len(outcomes))
+        for r in rows:
+            n_x = sum(r.get("executed", {}).values())
+            print(f"| {r['domain']} | {r['skill']} | {n_x} | " + " | ".join(f"{r['executed'].get(o, 0) / max(1, n_x):.1%}" for o in outcomes) + " |")
     if args.json:
         from tamp.io import atomic_write_json
 
         atomic_write_json(args.json, {"rows": rows, "args": vars(args)})
+
+
+PLACE_TOLERANCE = 0.03  # m: a placed object's box centre within this of the goal, horizontally and in height
+PUSH_FRACTION = 0.5  # a push moved the object at least this fraction of its length along its direction
+DISTURB = 0.02  # m: another object moved more than this
+
+
+def execute_and_judge(world, arm, skill, geometry, target: int, theta: np.ndarray, verdict) -> str:
+    """Carry out a reachable candidate with the arm; the world and the arm are put back afterwards.
+
+    Outcomes: "grasp failed" (the hand did not hold it: ``PandaArm.run``), "misplaced" (held,
+    but the object's centre rests more than PLACE_TOLERANCE from the goal),
+    "short" (a push moved it less than PUSH_FRACTION of its length along its
+    direction), "disturbed" (the motion did its job but moved another object
+    more than DISTURB), else "ok".
+    """
+    before = world.snapshot()
+    others = [k for k in np.nonzero(world.movable)[0] if k != target]
+    try:
+        run = arm.run(verdict, world.segments[target].body_id)
+        world.settle()
+        after = world.poses()
+        if not run["ok"]:
+            return run["reason"].replace("_", " ")
+        moved = after[target, :3] - before[target, :3]
+        if skill.name == "pick_place":
+            # where the object would rest, held rigidly from the grasp to the release: the tool's motion applied to its pose
+            end = {seg["to"]: np.asarray(seg["path"][-1], float) for seg in verdict.segments}
+            tool = arm.kin.fk(end["place"]) @ np.linalg.inv(arm.kin.fk(end["grasp"]))
+            goal = tool[:3, :3] @ before[target, :3] + tool[:3, 3]
+            if np.abs(after[target, :3] - goal).max() > PLACE_TOLERANCE:
+                return "misplaced"
+        else:
+            direction = np.array([np.cos(theta[2]), np.sin(theta[2]), 0.0])
+            if float(moved @ direction) < PUSH_FRACTION * float(theta[3]):
+                return "short"
+        if others and np.linalg.norm(after[others, :3] - before[others, :3], axis=1).max() > DISTURB:
+            return "disturbed"
+        return "ok"
+    finally:
+        if arm.grasp_cid is not None:
+            arm.open()
+        arm.reset(arm.home)
+        world.restore(before)
 
 
 if __name__ == "__main__":
