@@ -705,3 +705,32 @@ def test_a_finger_that_comes_down_on_the_object_holds_nothing_and_the_arm_backs_
     finally:
         reach.close()
         world.close()
+
+
+def test_a_finger_on_the_objects_edge_moves_the_hand_over_and_the_grasp_holds(monkeypatch):
+    """Planned 1.6 cm off the block along both axes, the near finger comes down on the block's edge: the hand backs up,
+    moves 1 cm to that finger's side, comes in again and holds the block, which ends near its planned release."""
+    from tamp.skills.registry import get_skill
+
+    world, arm, reach, k, geometry, start = _three_blocks_with_arm()
+    try:
+        geometry.shift(k, np.array([0.016, 0.016, 0.0]))
+        c = 0.5 * (geometry.lo[k] + geometry.hi[k])
+        theta = np.array([c[0] - 0.05, c[1] - 0.12, c[2] + 0.005, 0.0])
+        verdict = reach.check(get_skill("pick_place"), geometry, k, theta, paths=True)
+        assert verdict.ok, verdict
+        moves, away = [], arm._away_from_touch
+
+        def counted(body, path):
+            out = away(body, path)
+            moves.append(out is not None)
+            return out
+
+        monkeypatch.setattr(arm, "_away_from_touch", counted)
+        run = arm.run(verdict, world.segments[k].body_id)
+        assert run["ok"] and any(moves)
+        world.settle()
+        assert np.linalg.norm(world.poses()[k, :2] - (start[:2] + [-0.05, -0.12])) < 0.03
+    finally:
+        reach.close()
+        world.close()

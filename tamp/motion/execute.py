@@ -6,7 +6,10 @@ control at a bounded joint speed (the physics acts on whatever the arm
 touches), closes the fingers and attaches a grasped object with a fixed
 constraint (when both fingers press on it along the closing axis; a finger
 that came down on the object presses on its top and holds nothing), and opens them to
-release it. After a failed grasp it backs out along the paths it came by.
+release it. The way into a grasp stops where the hand meets the object head
+on; when a finger met its top, the hand backs up, moves 1 cm to that finger's
+side and comes in again (twice at most), as a hand that feels the object's
+edge would. After a failed grasp it backs out along the paths it came by.
 Between steps it rests in the stow pose, out of the camera's way.
 """
 
@@ -23,6 +26,8 @@ from tamp.world.sim import TIME_STEP, World
 JOINT_SPEED = 1.2  # rad/s, largest joint speed along a trajectory
 FORCES = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]) * 3.0  # N m: position-control torque limits
 GRIP_FORCE = 40.0  # N per finger
+TOUCH_RETRIES = 2  # a way into a grasp stopped by a finger on the object's top is tried again this often, moved
+TOUCH_STEP = 0.01  # m each time, along the closing axis towards the finger that touched
 HEAD_ON_COS = 0.7  # a contact pushing back within 45 deg of the way into a grasp stops it
 HEAD_ON_FORCE = 2.0  # N: a touch lighter than this does not stop the way in
 SQUEEZE_COS = 0.5  # a finger's contact holds the object when its normal lies within 60 deg of the closing axis
@@ -161,6 +166,33 @@ class PandaArm:
 
         return hit
 
+    def _away_from_touch(self, body: int, path: list[np.ndarray]) -> list[np.ndarray] | None:
+        """The way in (joint path) moved ``TOUCH_STEP`` along the closing axis, away from where a finger touched ``body``.
+
+        The touching finger lies on the object's edge, so the hand moves to that
+        finger's side: the object then passes inside it. Each configuration is
+        the IK solution of its tool pose shifted, seeded by the original; None
+        when a finger is not what touched, or IK fails.
+        """
+        c = self.client
+        touches = [pt for pt in p.getContactPoints(bodyA=self.body, bodyB=body, physicsClientId=c) if pt[3] in self.fingers]
+        if not touches:
+            return None
+        hand = p.getLinkState(self.body, self.hand, physicsClientId=c)
+        axis = np.asarray(p.getMatrixFromQuaternion(hand[1])).reshape(3, 3)[:, 1]
+        mid = 0.5 * sum(np.asarray(p.getLinkState(self.body, j, physicsClientId=c)[0]) for j in self.fingers)
+        side = float(np.dot(np.asarray(touches[0][5]) - mid, axis))
+        shift = np.sign(side) * TOUCH_STEP * axis
+        out = []
+        for q in path:
+            t = self.kin.fk(np.asarray(q, float))
+            t[:3, 3] += shift
+            r = self.kin.ik(t, seeds=[np.asarray(q, float)])
+            if r.q is None:
+                return None
+            out.append(r.q)
+        return out
+
     def open(self) -> None:
         c = self.client
         if self.grasp_cid is not None:
@@ -181,6 +213,15 @@ class PandaArm:
             self.stopped = False
             guard = self._head_on(target_body, path) if seg["gripper"] == "close" else None
             err = max(err, self.follow(path, stop=guard))
+            for _ in range(TOUCH_RETRIES if guard is not None else 0):
+                # a finger came down on the object's top: back up, move the hand outwards along the closing axis, again
+                shifted = self._away_from_touch(target_body, path)
+                if shifted is None or not self.stopped:
+                    break
+                self.follow([self.q(), path[0]])
+                self.stopped = False
+                path = shifted
+                err = max(err, self.follow(path, stop=self._head_on(target_body, path)))
             done.append(path)
             if self.stopped:  # the way in ran into the object: let go of nothing, back out
                 self.last_grasp = {"blocked": True}
