@@ -215,8 +215,8 @@ class PandaArm:
             err = max(err, self.follow(path, stop=guard))
             for _ in range(TOUCH_RETRIES if guard is not None else 0):
                 # a finger came down on the object's top: back up, move the hand outwards along the closing axis, again
-                shifted = self._away_from_touch(target_body, path)
-                if shifted is None or not self.stopped:
+                shifted = self._away_from_touch(target_body, path) if self.stopped else None
+                if shifted is None:
                     break
                 self.follow([self.q(), path[0]])
                 self.stopped = False
