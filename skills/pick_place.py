@@ -277,10 +277,10 @@ class PickPlace(Skill):
     def key_poses(self, geometry, target: int, theta: np.ndarray, context):
         """Tool poses for the Panda: alternatives (one per way to hold the object), or a reason it cannot be grasped.
 
-        Top approach: grasp from above at the object's centre (no deeper than
-        3 cm below its top, so the palm stays clear), closing across a side of
-        the observed footprint's minimum-area rectangle narrower than the hand
-        opens; lift 10 cm, carry, lower to the release pose (the grasp turned by
+        Top approach: grasp from above at the centre of the footprint's
+        rectangle (``Geometry.footprint``, fitted to the observed points; no
+        deeper than 3 cm below the top, so the palm stays clear), closing
+        across a side of it narrower than the hand opens; lift 10 cm, carry, lower to the release pose (the grasp turned by
         the yaw change), open, retreat up. Front approach (shelves): the same
         with the tool horizontal, square to a face of the object, entering and
         leaving through the open side; grasps from above follow as alternatives
