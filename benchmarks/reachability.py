@@ -146,6 +146,8 @@ def main() -> None:
                 "pose_path_rate": paths_ok[name] / max(1, paths_n[name]), "pose_path_poses": paths_n[name],
                 "candidates": n_m, "motion_rate": motions[(name, True)] / max(1, n_m), "turned_down_by_rule": turned_down[name],
             })
+            if args.execute:  # outcome -> count of the executed candidates
+                rows[-1]["executed"] = {o: k for (sk_name, o), k in sorted(executed.items()) if sk_name == name}
             for where in ("under", "open"):  # a shelf's candidates split by where the object stands
                 n_w = motions[(name, where, True)] + motions[(name, where, False)]
                 if n_w:
@@ -161,12 +163,6 @@ def main() -> None:
                      if f"candidates_{where}" in r]
             if parts:
                 print(f"  {r['skill']} whole motions: " + ", ".join(parts))
-        if args.execute:
-            for name in ("pick_place", "push"):
-                n_x = sum(k for (sk_name, _), k in executed.items() if sk_name == name)
-                rows[-2 if name == "pick_place" else -1]["executed"] = {o: k for (sk_name, o), k in executed.items() if sk_name == name}
-                print(f"  {name} executed ({n_x}, each object's first reachable candidate): " + ", ".join(
-                    f"{o} {k / max(1, n_x):.1%}" for (sk_name, o), k in sorted(executed.items()) if sk_name == name))
     print()
     print("| domain | skill | key poses | IK found | key poses | IK and the path into it found | candidates | whole motions (IK + every path, home included) |")
     print("|---|---|---|---|---|---|---|---|")
@@ -174,12 +170,12 @@ def main() -> None:
         print(f"| {r['domain']} | {r['skill']} | {r['key_poses']} | {r['ik_rate']:.1%} | {r['pose_path_poses']} | {r['pose_path_rate']:.1%} "
               f"| {r['candidates']} | {r['motion_rate']:.1%} |")
     if args.execute:
-        outcomes = sorted({o for r in rows for o in r.get("executed", {})})
+        outcomes = sorted({o for r in rows for o in r["executed"]})
         print()
         print("| domain | skill | executed | " + " | ".join(outcomes) + " |")
         print("|---|---|---|" + "---|" * len(outcomes))
         for r in rows:
-            n_x = sum(r.get("executed", {}).values())
+            n_x = sum(r["executed"].values())
             print(f"| {r['domain']} | {r['skill']} | {n_x} | " + " | ".join(f"{r['executed'].get(o, 0) / max(1, n_x):.1%}" for o in outcomes) + " |")
     if args.json:
         from tamp.io import atomic_write_json

@@ -150,7 +150,11 @@ def min_area_rect(hull: np.ndarray) -> tuple[float, float, float]:
     w = hull @ np.stack([-s, c])
     lu, lw = u.max(0) - u.min(0), w.max(0) - w.min(0)
     k = int(np.argmin(lu * lw))
-    a, su, sw = float(ang[k]), float(lu[k]), float(lw[k])
+    return _quarter_turned(float(ang[k]), float(lu[k]), float(lw[k]))
+
+
+def _quarter_turned(a: float, su: float, sw: float) -> tuple[float, float, float]:
+    """The rectangle (angle, side along it, side across) with its angle turned by quarter turns into [-pi/4, pi/4)."""
     turns = int(np.floor((a + np.pi / 4) / (np.pi / 2)))
     a -= turns * np.pi / 2
     return (a, su, sw) if turns % 2 == 0 else (a, sw, su)
@@ -167,7 +171,7 @@ def _rect_along(points: np.ndarray, a: float) -> tuple[float, float, np.ndarray]
     return float(u.max() - u.min()), float(w.max() - w.min()), np.array([c * mu - s * mw, s * mu + c * mw])
 
 
-def footprint_rect(points: np.ndarray) -> tuple[float, float, float, np.ndarray]:
+def footprint_rect(points: np.ndarray, hull: np.ndarray | None = None) -> tuple[float, float, float, np.ndarray]:
     """(angle, side along angle, side across, centre (2,)) of a box's footprint from the points seen on it (P, 2).
 
     The minimum-area rectangle of the points' convex hull, except where
@@ -179,10 +183,10 @@ def footprint_rect(points: np.ndarray) -> tuple[float, float, float, np.ndarray]
     and min-area alone picks either (a block 8.1 by 6.8 cm was read as 5.0 by
     10.5 cm, turned 50 degrees). The points lie on the box's sides, so the
     closeness test picks the box. The angle lies in [-pi/4, pi/4), as
-    ``min_area_rect``'s.
+    ``min_area_rect``'s. ``hull``: the points' convex hull, if already known.
     """
     pts = np.asarray(points, float)
-    hull = convex_hull_2d(pts)
+    hull = convex_hull_2d(pts) if hull is None else np.asarray(hull, float)
     if len(hull) < 3:
         a, su, sw = min_area_rect(hull)
         return a, su, sw, (0.5 * (pts.max(0) + pts.min(0)) if len(pts) else np.zeros(2))
@@ -193,9 +197,7 @@ def footprint_rect(points: np.ndarray) -> tuple[float, float, float, np.ndarray]
     near = np.nonzero(areas <= (1.0 + FOOTPRINT_TIE) * areas.min())[0]
     best = int(near[0]) if len(near) == 1 else min(near, key=lambda k: _side_distance(pts, *rects[k]))
     a, su, sw, centre = rects[best]
-    turns = int(np.floor((a + np.pi / 4) / (np.pi / 2)))
-    a -= turns * np.pi / 2
-    return (float(a), su, sw, centre) if turns % 2 == 0 else (float(a), sw, su, centre)
+    return (*_quarter_turned(float(a), su, sw), centre)
 
 
 def _side_distance(points: np.ndarray, a: float, su: float, sw: float, centre: np.ndarray) -> float:
@@ -211,11 +213,7 @@ def min_area_rect_centre(hull: np.ndarray) -> np.ndarray:
     hull = np.asarray(hull, float)
     if len(hull) == 0:
         return np.zeros(2)
-    a = min_area_rect(hull)[0]
-    c, s = np.cos(a), np.sin(a)
-    u, w = hull @ [c, s], hull @ [-s, c]
-    mu, mw = 0.5 * (u.max() + u.min()), 0.5 * (w.max() + w.min())
-    return np.array([c * mu - s * mw, s * mu + c * mw])
+    return _rect_along(hull, min_area_rect(hull)[0])[2]
 
 
 def min_area_rect_angle(hull: np.ndarray) -> float:

@@ -58,7 +58,7 @@ class Perceived:
         tops, rects = [], []
         for i in range(len(self.names)):
             hull = convex_hull_2d(pts[i, :, :2])  # the footprint as seen (a side view may show no top face)
-            rects.append(footprint_rect(pts[i, :, :2]) if len(hull) >= 3 else None)
+            rects.append(footprint_rect(pts[i, :, :2], hull) if len(hull) >= 3 else None)
             if len(hull) < 3:  # a sliver: fall back on the box outline
                 hull = np.array([[lo[i, 0], lo[i, 1]], [hi[i, 0], lo[i, 1]], [hi[i, 0], hi[i, 1]], [lo[i, 0], hi[i, 1]]])
             tops.append(hull)

@@ -120,8 +120,8 @@ class PandaArm:
             self._step()
         if grasp is None:
             return True
-        # a finger holds where it presses along the closing axis (the hand's y); one that came down on the object presses on its top
-        axis = np.asarray(p.getMatrixFromQuaternion(p.getLinkState(self.body, self.hand, physicsClientId=c)[1])).reshape(3, 3)[:, 1]
+        # a finger holds where it presses along the closing axis; one that came down on the object presses on its top
+        axis = self._closing_axis()
         contacts = p.getContactPoints(bodyA=self.body, bodyB=grasp, physicsClientId=c)
         touching = {pt[3] for pt in contacts}
         squeezing = {pt[3] for pt in contacts if abs(float(np.dot(pt[7], axis))) > SQUEEZE_COS}
@@ -140,6 +140,11 @@ class PandaArm:
         p.changeConstraint(self.grasp_cid, maxForce=500.0, physicsClientId=c)
         self.held = grasp
         return True
+
+    def _closing_axis(self) -> np.ndarray:
+        """(3,) the fingers' closing axis in the world: the hand's y axis."""
+        orn = p.getLinkState(self.body, self.hand, physicsClientId=self.client)[1]
+        return np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)[:, 1]
 
     def _head_on(self, body: int, path: list[np.ndarray]) -> Callable[[], bool]:
         """A stop test for the way into a grasp: the hand meets ``body`` head on.
@@ -178,8 +183,7 @@ class PandaArm:
         touches = [pt for pt in p.getContactPoints(bodyA=self.body, bodyB=body, physicsClientId=c) if pt[3] in self.fingers]
         if not touches:
             return None
-        hand = p.getLinkState(self.body, self.hand, physicsClientId=c)
-        axis = np.asarray(p.getMatrixFromQuaternion(hand[1])).reshape(3, 3)[:, 1]
+        axis = self._closing_axis()
         mid = 0.5 * sum(np.asarray(p.getLinkState(self.body, j, physicsClientId=c)[0]) for j in self.fingers)
         side = float(np.dot(np.asarray(touches[0][5]) - mid, axis))
         shift = np.sign(side) * TOUCH_STEP * axis
