@@ -318,6 +318,10 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
     (the literals the plan expected to hold after it) and, for the record, with
     ground truth. A step the arm cannot reach or whose subgoal does not hold
     triggers a replan from the new observation, at most ``max_replans`` times.
+    The goal counts as achieved by the rule the planner applies to an
+    observation: every literal above the hold threshold (``config.hold_threshold``).
+    A plan carried out to its end whose goal is observed below that (a literal
+    between the planning threshold and the hold threshold) is replanned too.
     """
     from tamp.observation import perceive
 
@@ -331,6 +335,8 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
     replans, executed = 0, 0
     replan_log: list[dict[str, Any]] = []
     latent = planner.encode(perceived)  # of the latest observation
+    # the goal is achieved by the rule the planner applies to an observation: every literal above the hold threshold
+    done_at = max(config.hold_threshold, config.threshold)
 
     def replan(reason: str) -> bool:
         nonlocal steps, replans
@@ -383,11 +389,13 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
             f"{'holds' if ok_learned else 'does NOT hold'} (learned; goal literals planned "
             f"{', '.join(f'{p:.2f}' for p in s.probs)}, observed {', '.join(f'{p:.2f}' for p in probs)}), "
             f"goal literals true: {sum(truth.values())}/{len(truth)}")
-        if all(probs > config.threshold):
+        if all(probs > done_at):
             break
         if not (ok_learned and run["ok"]):
             if not replan(f"step {executed} {'subgoal not verified' if run['ok'] else run['reason']}"):
                 break
+        elif not steps and not replan(f"plan carried out, goal not verified (a literal at or below {done_at})"):
+            break
     truth = true_literals(world, outcome.goal)
     final = grounding.probabilities(latent, compiled)[0].numpy() if executed else outcome.result.initial_probs
     return {

@@ -593,6 +593,38 @@ def test_closed_loop_replans_after_a_failed_step(monkeypatch):
         world.close()
 
 
+def test_closed_loop_takes_the_goal_as_achieved_only_above_the_hold_threshold(monkeypatch):
+    """After the last step, a goal literal observed at 0.7 (above the planning threshold 0.5, below the hold
+    threshold 0.8) is not yet achieved: the loop replans from that observation, as the planner would treat it."""
+    import tamp.planner as tp
+    from tamp.observation import perceive
+    from tamp.planner import PlanConfig, Planner, execute_with_robot
+    from tamp.problem import read_problem
+    from tamp.scenefile import load_scene
+    from tamp.search.cem import CEMConfig
+    from tamp.training.checkpoint import load_checkpoint, resolve_checkpoint
+
+    problem = read_problem(SHELF / "problems" / "to_top_board.pddl")
+    model, _ = load_checkpoint(resolve_checkpoint("erdt-shelf"))
+    world, arm, reach = _world_with_arm(load_scene(problem.scene))
+    try:
+        planner = Planner(model)
+        cfg = PlanConfig(cem=CEMConfig(samples=100))
+        out = planner.plan(problem, perceive(world), cfg, reach)
+        assert out.result.solved and len(out.result.steps) == 1
+        seen = []  # what the learned predicates report after each executed step: first unsure, then sure
+        monkeypatch.setattr(tp, "observed_probabilities",
+                            lambda *a, **k: (seen.append(1), np.full(len(out.goal), 0.7 if len(seen) == 1 else 0.95))[1])
+        monkeypatch.setattr(arm, "run", lambda verdict, body: {"ok": True, "reason": "", "tracking_error": 0.0})
+        monkeypatch.setattr(planner, "plan", lambda *a, **k: out)  # the replan: the same one step again
+        res = execute_with_robot(world, planner, problem, out, cfg, reach, arm, max_replans=2)
+        assert res["replans"] == 1 and "goal not verified" in res["replan_log"][0]["reason"]
+        assert res["executed_steps"] == 2 and len(seen) == 2
+    finally:
+        reach.close()
+        world.close()
+
+
 def test_unreachable_goal_exits_2_naming_skill_and_pose(tmp_path):
     scene = tmp_path / "far.yaml"
     src = (SHELF / "scenes" / "two_boards.yaml").read_text()
