@@ -625,6 +625,44 @@ def test_closed_loop_takes_the_goal_as_achieved_only_above_the_hold_threshold(mo
         world.close()
 
 
+def test_a_grasp_that_ran_into_the_object_is_not_planned_again(monkeypatch):
+    """A pick whose way in met the object head on is left out of the replans (Planner.plan's ``exclude``), and
+    the planner then plans no step with that pair."""
+    from tamp.observation import perceive
+    from tamp.planner import PlanConfig, Planner, execute_with_robot
+    from tamp.problem import read_problem
+    from tamp.scenefile import load_scene
+    from tamp.search.cem import CEMConfig
+    from tamp.training.checkpoint import load_checkpoint, resolve_checkpoint
+
+    problem = read_problem(SHELF / "problems" / "to_top_board.pddl")
+    model, _ = load_checkpoint(resolve_checkpoint("erdt-shelf"))
+    world, arm, reach = _world_with_arm(load_scene(problem.scene))
+    try:
+        planner = Planner(model)
+        cfg = PlanConfig(cem=CEMConfig(samples=100), timeout=20.0)
+        out = planner.plan(problem, perceive(world), cfg, reach)
+        assert out.result.solved and out.result.steps[0].skill == "pick_place"
+        first = (out.result.steps[0].skill, world.names[out.result.steps[0].target])
+        monkeypatch.setattr(arm, "run", lambda verdict, body: {"ok": False, "reason": "grasp_failed", "tracking_error": 0.0,
+                                                              "blocked": True})
+        plan, asked = planner.plan, []
+
+        def replan(*a, **k):
+            asked.append(k.get("exclude", frozenset()))
+            return plan(*a, **k)
+
+        monkeypatch.setattr(planner, "plan", replan)
+        res = execute_with_robot(world, planner, problem, out, cfg, reach, arm, max_replans=1)
+        assert asked and first in asked[0] and res["replan_log"][0]["excluded"] == [list(first)]
+        assert all((e["skill"], e["object"]) != first for e in res["execution"][1:])
+        direct = plan(problem, perceive(world), cfg, reach, exclude=frozenset({first}))
+        assert all((s.skill, world.names[s.target]) != first for s in direct.result.steps)
+    finally:
+        reach.close()
+        world.close()
+
+
 def test_unreachable_goal_exits_2_naming_skill_and_pose(tmp_path):
     scene = tmp_path / "far.yaml"
     src = (SHELF / "scenes" / "two_boards.yaml").read_text()

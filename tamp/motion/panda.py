@@ -23,7 +23,7 @@ ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 TOOL_FRAME = "panda_grasptarget"
 FINGER_OPEN = 0.04  # m per finger (8 cm opening)
-MAX_GRASP_WIDTH = 0.075  # m: widest object side the fingers close on with margin
+MAX_GRASP_WIDTH = 0.072  # m: widest seen object side the fingers close on: they open 7.8 cm between their pads, 3 mm each side for what the camera misses
 # Joint configurations (rad): 'ready' above the base, tool pointing down; 'stow' folded low to the side, out of the camera's way.
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 STOW = np.array([1.57, 0.3, 0.0, -2.6, 0.0, 2.9, 0.785])  # folded down to the base's left; placement mirrors it away from the camera
