@@ -135,16 +135,13 @@ class Planner:
         with torch.no_grad():
             return self.model.encode(torch.from_numpy(np.ascontiguousarray(pts, np.float32)), mask, ids)
 
-    def plan(self, problem: Problem, perceived: Perceived, config: PlanConfig = PlanConfig(), reach=None, simulator=None,
-             exclude: frozenset = frozenset()) -> PlanOutcome:
+    def plan(self, problem: Problem, perceived: Perceived, config: PlanConfig = PlanConfig(), reach=None, simulator=None) -> PlanOutcome:
         """Search a plan; with ``reach`` (a ``tamp.motion.reach.Reachability``) every step is one the arm can carry out.
 
         ``simulator`` (a ``tamp.search.physics.PhysicsRollout``) swaps the learned
         dynamics for physics in the loop: the same candidates (the model still
         perceives, prunes and proposes) are simulated in pybullet and judged by
         ground truth. It is the speed benchmark's baseline, not a planner to use.
-        ``exclude``: (action, object name) pairs no step may use (the closed loop
-        leaves out a pick whose grasp ran into the object).
         """
         t0 = time.perf_counter()
         torch.manual_seed(config.seed)
@@ -177,8 +174,7 @@ class Planner:
             if config.prune and pm is not None and float(pm[i]) <= 0.5:
                 pruned.append(n)
                 continue
-            admissible = [op for a, op in ops.items() if (typ == "segment" or problem.domain.is_a(typ, problem.domain.actions[a].param_type))
-                          and (a, n) not in exclude]
+            admissible = [op for a, op in ops.items() if typ == "segment" or problem.domain.is_a(typ, problem.domain.actions[a].param_type)]
             if admissible:
                 cands.append(n)
             pairs += [(op, i) for op in admissible]
@@ -338,7 +334,6 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
     report: list[dict[str, Any]] = []
     replans, executed = 0, 0
     replan_log: list[dict[str, Any]] = []
-    blocked: set[tuple[str, str]] = set()  # (skill, object) whose grasp ran into the object head on: not tried again
     latent = planner.encode(perceived)  # of the latest observation
     # the goal is achieved by the rule the planner applies to an observation: every literal above the hold threshold
     done_at = max(config.hold_threshold, config.threshold)
@@ -350,8 +345,8 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
             return False
         replans += 1
         say(f"replanning ({reason}), attempt {replans} of {max_replans}")
-        current = planner.plan(problem, perceived, config, reach, exclude=frozenset(blocked))
-        replan_log.append({"after_step": executed, "reason": reason, "status": current.status, "excluded": sorted(map(list, blocked)),
+        current = planner.plan(problem, perceived, config, reach)
+        replan_log.append({"after_step": executed, "reason": reason, "status": current.status,
                            "plan": [{"skill": s.skill, "object": perceived.names[s.target]} for s in current.result.steps]})
         steps = list(current.result.steps) if current.result.solved else []
         say(f"replan: {current.status}, {len(steps)} step(s)")
@@ -376,8 +371,6 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
         if verdict.stage == "unchecked":
             raise ValueError(f"skill {s.skill} names no key poses; the robot cannot carry it out (run without --robot)")
         run = arm.run(verdict, world.segments[s.target].body_id)
-        if run.get("blocked"):  # the same grasp of what the camera sees now would meet it the same way
-            blocked.add((s.skill, name))
         if not run["ok"]:  # for the record: where the camera put the object, and where it was
             run["perceived_centre"] = [round(float(v), 4) for v in 0.5 * (geometry.lo[s.target] + geometry.hi[s.target])]
             run["true_centre"] = [round(float(v), 4) for v in world.poses()[s.target, :3]]

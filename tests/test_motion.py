@@ -328,6 +328,34 @@ def test_reachability_accepts_a_near_candidate_and_rejects_a_far_one():
         reach.close()
 
 
+def test_the_widest_graspable_side_leaves_room_between_the_open_finger_pads():
+    """MAX_GRASP_WIDTH against the URDF: the open fingers' collision shapes stand more than 5 mm wider apart, so a
+    side the camera reads a few millimetres short still passes between them; a 7.4 cm block is not grasped."""
+    import pybullet as p
+
+    from tamp.motion.panda import FINGER_JOINTS, FINGER_OPEN, MAX_GRASP_WIDTH, urdf_path
+    from tamp.skills.registry import get_skill
+
+    c = p.connect(p.DIRECT)
+    try:
+        robot = p.loadURDF(urdf_path(), useFixedBase=True, physicsClientId=c)
+        idx = {p.getJointInfo(robot, j, physicsClientId=c)[1].decode(): j for j in range(p.getNumJoints(robot, physicsClientId=c))}
+        for n in FINGER_JOINTS:
+            p.resetJointState(robot, idx[n], FINGER_OPEN, physicsClientId=c)
+        a, b = (idx[n] for n in FINGER_JOINTS)
+        gap = min(pt[8] for pt in p.getClosestPoints(robot, robot, 0.2, linkIndexA=a, linkIndexB=b, physicsClientId=c))
+    finally:
+        p.disconnect(c)
+    assert 0.07 < gap < 0.09 and gap - MAX_GRASP_WIDTH > 0.005
+    reach = Reachability(RobotBase((0.0, 0.0, 0.3)), MotionContext("top"))
+    try:
+        square = _block_geometry(0.5, 0.0, size=(0.074, 0.074, 0.05))
+        v = reach.check(get_skill("pick_place"), square, 1, np.array([0.5, 0.1, 0.431, 0.0]), paths=False)
+        assert not v.ok and "exceeds" in v.reason
+    finally:
+        reach.close()
+
+
 def test_alternatives_whose_hand_meets_the_scene_no_further_than_the_best_failure_get_no_ik(monkeypatch):
     """A block boxed in by four neighbours: every way to hold it puts a finger into one of them at the grasp. After the
     first alternative has failed there, the others (whose hands meet the neighbours at the same pose) are not solved,
@@ -620,44 +648,6 @@ def test_closed_loop_takes_the_goal_as_achieved_only_above_the_hold_threshold(mo
         res = execute_with_robot(world, planner, problem, out, cfg, reach, arm, max_replans=2)
         assert res["replans"] == 1 and "goal not verified" in res["replan_log"][0]["reason"]
         assert res["executed_steps"] == 2 and len(seen) == 2
-    finally:
-        reach.close()
-        world.close()
-
-
-def test_a_grasp_that_ran_into_the_object_is_not_planned_again(monkeypatch):
-    """A pick whose way in met the object head on is left out of the replans (Planner.plan's ``exclude``), and
-    the planner then plans no step with that pair."""
-    from tamp.observation import perceive
-    from tamp.planner import PlanConfig, Planner, execute_with_robot
-    from tamp.problem import read_problem
-    from tamp.scenefile import load_scene
-    from tamp.search.cem import CEMConfig
-    from tamp.training.checkpoint import load_checkpoint, resolve_checkpoint
-
-    problem = read_problem(SHELF / "problems" / "to_top_board.pddl")
-    model, _ = load_checkpoint(resolve_checkpoint("erdt-shelf"))
-    world, arm, reach = _world_with_arm(load_scene(problem.scene))
-    try:
-        planner = Planner(model)
-        cfg = PlanConfig(cem=CEMConfig(samples=100), timeout=20.0)
-        out = planner.plan(problem, perceive(world), cfg, reach)
-        assert out.result.solved and out.result.steps[0].skill == "pick_place"
-        first = (out.result.steps[0].skill, world.names[out.result.steps[0].target])
-        monkeypatch.setattr(arm, "run", lambda verdict, body: {"ok": False, "reason": "grasp_failed", "tracking_error": 0.0,
-                                                              "blocked": True})
-        plan, asked = planner.plan, []
-
-        def replan(*a, **k):
-            asked.append(k.get("exclude", frozenset()))
-            return plan(*a, **k)
-
-        monkeypatch.setattr(planner, "plan", replan)
-        res = execute_with_robot(world, planner, problem, out, cfg, reach, arm, max_replans=1)
-        assert asked and first in asked[0] and res["replan_log"][0]["excluded"] == [list(first)]
-        assert all((e["skill"], e["object"]) != first for e in res["execution"][1:])
-        direct = plan(problem, perceive(world), cfg, reach, exclude=frozenset({first}))
-        assert all((s.skill, world.names[s.target]) != first for s in direct.result.steps)
     finally:
         reach.close()
         world.close()
