@@ -586,10 +586,11 @@ def test_the_arm_carries_a_grasped_object_where_the_motion_plan_puts_it(monkeypa
         world.close()
 
 
-def test_closed_loop_replans_after_a_failed_step(monkeypatch):
-    """A grasp that slips (forced here) is caught by verification and the planner replans from the new observation."""
+def _planned_to_top_board():
+    """The shelf's to_top_board problem planned with the shipped checkpoint and the arm's reachability:
+    (problem, planner, config, outcome, world, arm, reach); the caller closes ``reach`` and ``world``."""
     from tamp.observation import perceive
-    from tamp.planner import PlanConfig, Planner, execute_with_robot
+    from tamp.planner import PlanConfig, Planner
     from tamp.problem import read_problem
     from tamp.scenefile import load_scene
     from tamp.search.cem import CEMConfig
@@ -603,6 +604,19 @@ def test_closed_loop_replans_after_a_failed_step(monkeypatch):
         cfg = PlanConfig(cem=CEMConfig(samples=100))
         out = planner.plan(problem, perceive(world), cfg, reach)
         assert out.result.solved
+    except BaseException:
+        reach.close()
+        world.close()
+        raise
+    return problem, planner, cfg, out, world, arm, reach
+
+
+def test_closed_loop_replans_after_a_failed_step(monkeypatch):
+    """A grasp that slips (forced here) is caught by verification and the planner replans from the new observation."""
+    from tamp.planner import execute_with_robot
+
+    problem, planner, cfg, out, world, arm, reach = _planned_to_top_board()
+    try:
         real_run, calls = arm.run, []
 
         def flaky(verdict, body):
@@ -625,21 +639,11 @@ def test_closed_loop_takes_the_goal_as_achieved_only_above_the_hold_threshold(mo
     """After the last step, a goal literal observed at 0.7 (above the planning threshold 0.5, below the hold
     threshold 0.8) is not yet achieved: the loop replans from that observation, as the planner would treat it."""
     import tamp.planner as tp
-    from tamp.observation import perceive
-    from tamp.planner import PlanConfig, Planner, execute_with_robot
-    from tamp.problem import read_problem
-    from tamp.scenefile import load_scene
-    from tamp.search.cem import CEMConfig
-    from tamp.training.checkpoint import load_checkpoint, resolve_checkpoint
+    from tamp.planner import execute_with_robot
 
-    problem = read_problem(SHELF / "problems" / "to_top_board.pddl")
-    model, _ = load_checkpoint(resolve_checkpoint("erdt-shelf"))
-    world, arm, reach = _world_with_arm(load_scene(problem.scene))
+    problem, planner, cfg, out, world, arm, reach = _planned_to_top_board()
     try:
-        planner = Planner(model)
-        cfg = PlanConfig(cem=CEMConfig(samples=100))
-        out = planner.plan(problem, perceive(world), cfg, reach)
-        assert out.result.solved and len(out.result.steps) == 1
+        assert len(out.result.steps) == 1
         seen = []  # what the learned predicates report after each executed step: first unsure, then sure
         monkeypatch.setattr(tp, "observed_probabilities",
                             lambda *a, **k: (seen.append(1), np.full(len(out.goal), 0.7 if len(seen) == 1 else 0.95))[1])
