@@ -80,6 +80,13 @@ class _Timeout(Exception):
     pass
 
 
+def held_above(config) -> float:
+    """The probability above which an observed literal holds without a step aiming at it: the hold threshold
+    (``config.hold_threshold``, never below ``config.threshold``). The planner judges its root by it, and the closed
+    loop (``tamp.planner.execute_with_robot``) the goal after a step."""
+    return max(config.hold_threshold, config.threshold)
+
+
 class SubgoalSearch:
     def __init__(
         self,
@@ -275,5 +282,4 @@ class SubgoalSearch:
 
     def _held(self, probs: np.ndarray) -> frozenset:
         """Literals that hold without a step aiming at them: above the hold threshold."""
-        t = max(self.config.hold_threshold, self.config.threshold)
-        return frozenset(int(i) for i in np.nonzero(probs > t)[0])
+        return frozenset(int(i) for i in np.nonzero(probs > held_above(self.config))[0])

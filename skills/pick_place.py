@@ -235,7 +235,7 @@ class PickPlace(Skill):
         if context.approach != "front" or not grasps:
             return np.full(len(theta), any(mode == "top" for mode, _ in grasps))
         here, there = _under_boards(geometry, target, theta)
-        turn = theta[:, 3] - _footprint(geometry, target)[0]
+        turn = theta[:, 3] - geometry.footprint(target)[0]
         ok = np.zeros(len(theta), bool)
         for mode, e in grasps:
             ok |= _holdable(mode, e, here, there, turn, context)
@@ -244,7 +244,7 @@ class PickPlace(Skill):
     def why_infeasible(self, geometry, target: int, theta: np.ndarray, context) -> str:
         """The reason ``feasible`` turns the candidate down, in words."""
         if not self.grasp_options(geometry, target, context):
-            _, su, sw = _footprint(geometry, target)
+            _, su, sw, _ = geometry.footprint(target)
             from tamp.motion.panda import MAX_GRASP_WIDTH
 
             if min(su, sw) < MIN_SEEN_SIDE:
@@ -260,7 +260,7 @@ class PickPlace(Skill):
         """(mode, approach direction (3,)) of every grasp the hand can close: "front" ones in a shelf, then "top" ones."""
         from tamp.motion.panda import MAX_GRASP_WIDTH
 
-        h0, side_u, side_w = _footprint(geometry, target)
+        h0, side_u, side_w, _ = geometry.footprint(target)
         if min(side_u, side_w) < MIN_SEEN_SIDE:  # a sliver of an object hidden behind others: where its sides are is a guess
             return []
         out = [("front", e) for e, _, _ in _front_faces(h0, side_u, side_w, context)]
@@ -359,11 +359,6 @@ class PickPlace(Skill):
                     ]
                 out.append(wps)
         return out
-
-
-def _footprint(geometry, target: int) -> tuple[float, float, float]:
-    """(heading, side_u, side_w) of the rectangle of the target's observed footprint (``Geometry.footprint``)."""
-    return geometry.footprint(target)[:3]
 
 
 def _front_faces(h0: float, side_u: float, side_w: float, context) -> list[tuple[np.ndarray, float, float]]:

@@ -24,7 +24,7 @@ from tamp.predicates.grounding import MOVABLE, Grounding
 from tamp.problem import FIXTURE_TYPE, Problem, ProblemError
 from tamp.relations import RELATIONS
 from tamp.search.cem import CEMConfig, LatentRollout, operators
-from tamp.search.graph import SearchConfig, SearchResult, SubgoalSearch
+from tamp.search.graph import SearchConfig, SearchResult, SubgoalSearch, held_above
 
 log = logging.getLogger(__name__)
 
@@ -335,8 +335,7 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
     replans, executed = 0, 0
     replan_log: list[dict[str, Any]] = []
     latent = planner.encode(perceived)  # of the latest observation
-    # the goal is achieved by the rule the planner applies to an observation: every literal above the hold threshold
-    done_at = max(config.hold_threshold, config.threshold)
+    done_at = held_above(config)  # the goal is achieved by the rule the planner applies to an observation
 
     def replan(reason: str) -> bool:
         nonlocal steps, replans
