@@ -28,6 +28,7 @@ PADDLE = (0.01, 0.025, 0.015)  # half extents (m)
 CLEARANCE = 0.015  # m between paddle and face at the start
 HAND_STEP_BACK = 0.025  # m: the Panda hand reaches this much further towards the target than its closed fingertips
 FRONT_POKE_MAX = np.deg2rad(60.0)  # in a shelf the hand points along the push, turned at most this far from straight in
+UPRIGHT_TILTS = np.deg2rad([0.0, 30.0, 45.0, 60.0, 75.0])  # in a shelf, after the flat hand: the hand upright, tilted down by these
 # In a shelf, a push whose direction lies within this angle of straight out (through the open side) is turned down
 # before any IK: the fingers would have to get behind the object, through it. Measured on 20 test scenes
 # (whole motions, IK and paths): 8% of such pushes pass; 44% within 37-53 deg of straight out and 53% within
@@ -157,7 +158,8 @@ class Push(Skill):
         Top approach: tool pointing down, down onto the start, along the line,
         up. Front approach (shelves): tool horizontal through the open side,
         pointing along the push as far as ``FRONT_POKE_MAX`` allows, then less
-        turned, then straight in.
+        turned, then straight in; each tilted down by ``FRONT_PITCH``; then each
+        pointing with the hand upright, level and tilted by ``UPRIGHT_TILTS``.
         The fingers may touch the target on the stroke (that is the push); the
         rest of the arm must clear everything else.
         """
@@ -195,12 +197,21 @@ class Push(Skill):
             fd = lambda p: f * max(0.05, context.outside(p, 0.06))  # noqa: E731  out past the front plane
         else:
             aims = [-up]
+        aims = [(a, False) for a in aims]
+        if context.approach == "front":
+            # then each pointing with the hand upright (the fingers one above the other), level and tilted down by
+            # each of UPRIGHT_TILTS: its 6 cm thickness, not its 20 cm width, then lies across the way in, where a
+            # side panel or the target stands beside the stroke
+            aims += [(pitch_down(a, tilt), True) for tilt in UPRIGHT_TILTS for a in flat]
         out = []
-        for a in aims:
+        for a, upright in aims:
             for s_pt, e_pt in lines:
                 for sign in (1.0, -1.0):
                     if context.approach == "front":
-                        s0 = tool_pose(s_pt, a, sign * np.array([-a[1], a[0], 0.0]))  # fingers side by side, horizontally
+                        if upright:  # the closing axis in the vertical plane of the approach
+                            s0 = tool_pose(s_pt, a, sign * np.cross(np.cross(a, up), a))
+                        else:
+                            s0 = tool_pose(s_pt, a, sign * np.array([-a[1], a[0], 0.0]))  # fingers side by side, horizontally
                         pre, back = fd(s_pt), fd(e_pt)
                     else:
                         s0 = tool_pose(s_pt, a, sign * v)

@@ -73,6 +73,80 @@ def test_posture_seeds_reach_the_way_the_target_does():
         assert kin.ik(target, seeds=seeds, max_iter=300).ok
 
 
+def _elbow(scene: CollisionScene, q: np.ndarray) -> np.ndarray:
+    """World position of link4's frame (the elbow) at ``q``."""
+    import pybullet as pb
+
+    scene.set_q(q)
+    return np.array(pb.getLinkState(scene.robot, 3, physicsClientId=scene.client)[0])
+
+
+def test_the_self_motion_holds_the_tool_still_and_swings_the_elbow():
+    scene = CollisionScene(RobotBase())
+    try:
+        pose = tool_pose([0.6, 0.0, 0.1], [0, 0, -1], [0, 1, 0])
+        q = scene.kin.ik(pose, seeds=[READY]).q
+        walk = list(scene.kin.self_motion(q, pose, step=0.15, steps=10))
+        assert len(walk) >= 10  # both sides, until a joint limit
+        for x in walk:
+            t = scene.kin.fk(x)
+            assert np.linalg.norm(t[:3, 3] - pose[:3, 3]) < 2e-3 and np.abs(t[:3, :3] - pose[:3, :3]).max() < 2e-2
+            assert scene.kin.within_limits(x)
+        swing = max(float(np.linalg.norm(_elbow(scene, x) - _elbow(scene, q))) for x in walk)
+        assert swing > 0.05  # m
+    finally:
+        scene.close()
+
+
+def test_ik_swings_the_elbow_clear_when_every_solution_found_collides(monkeypatch):
+    """A box over the elbow of the solution IK converges to, from every seed: the pose is reached with the elbow swung."""
+    from tamp.motion import collision
+
+    scene = CollisionScene(RobotBase())
+    try:
+        pose = tool_pose([0.6, 0.0, 0.1], [0, 0, -1], [0, 1, 0])
+        q = scene.kin.ik(pose, seeds=[READY]).q
+        c = _elbow(scene, q) + [0.0, 0.0, 0.06]
+        scene.set_boxes(np.array([c - 0.03]), np.array([c + 0.03]), [0])
+        assert not scene.valid(q)
+        monkeypatch.setattr(collision, "SWING_STARTS", 0)
+        none, why = scene.solve(pose, [q], np.random.default_rng(0), restarts=0)
+        assert none is None and why == "collision: segment 0"
+        monkeypatch.setattr(collision, "SWING_STARTS", 3)
+        got, why = scene.solve(pose, [q], np.random.default_rng(0), restarts=0)
+        assert got is not None and why == "" and scene.valid(got)
+        assert np.linalg.norm(scene.kin.fk(got)[:3, 3] - pose[:3, 3]) < 2e-3
+    finally:
+        scene.close()
+
+
+def test_a_line_whose_elbow_is_barred_on_one_side_is_tracked_with_the_elbow_swung(monkeypatch):
+    """Every configuration whose elbow lies less than 5 mm to the side of everywhere straight tracking puts it is
+    refused: the line is still carried out, the elbow swung aside, the tool on the line, no joint jumping."""
+    from tamp.motion import paths
+
+    scene = CollisionScene(RobotBase())
+    try:
+        goal = tool_pose([0.6, 0.0, 0.1], [0, 0, -1], [0, 1, 0])
+        start = tool_pose([0.7, 0.0, 0.1], [0, 0, -1], [0, 1, 0])
+        q0 = scene.kin.ik(start, seeds=[READY]).q
+        free = plan_linear(scene, q0, goal)
+        assert free.ok
+        limit = min(float(_elbow(scene, x)[1]) for x in free.path) - 0.005  # the elbow's world y
+        monkeypatch.setattr(scene, "valid", lambda q, *a, **k: float(_elbow(scene, q)[1]) < limit)
+        monkeypatch.setattr(paths, "SWING_STEPS", 0)
+        assert not plan_linear(scene, q0, goal).ok
+        monkeypatch.setattr(paths, "SWING_STEPS", 6)
+        r = plan_linear(scene, q0, goal)
+        assert r.ok
+        assert all(float(_elbow(scene, x)[1]) < limit for x in r.path[1:])
+        assert max(float(np.abs(b - a).max()) for a, b in zip(r.path[:-1], r.path[1:])) <= paths.MAX_JUMP
+        pts = np.array([scene.kin.fk(x)[:3, 3] for x in r.path])
+        assert np.abs(pts[:, 1:] - [0.0, 0.1]).max() < 3e-3 and pts[-1, 0] == pytest.approx(0.6, abs=2e-3)
+    finally:
+        scene.close()
+
+
 def test_ik_fails_out_of_reach():
     kin = PandaKinematics()
     r = kin.ik(tool_pose([1.6, 0.0, 0.3], [0, 0, -1], [0, 1, 0]), rng=np.random.default_rng(0))
@@ -210,8 +284,9 @@ def test_a_sideways_push_in_a_shelf_leads_with_the_fingertips():
     aims = [dict((w.name, w.pose) for w in alt)["push_start"][:3, 2] for alt in alts]
     heads = sorted({round(float(np.degrees(np.arctan2(a[1], a[0]))), 1) for a in aims}, reverse=True)
     assert heads == pytest.approx([np.degrees(FRONT_POKE_MAX), np.degrees(FRONT_POKE_MAX) / 2, 0.0])  # the first turned the most
-    flat = [alt for alt, a in zip(alts, aims) if abs(a[2]) < 1e-9]  # the hand horizontal (the tilted-down fallbacks follow)
-    assert len(flat) == len(alts) // 2 and all(abs(a[2]) < 1e-9 for a in aims[: len(flat)])
+    level = [abs(dict((w.name, w.pose) for w in alt)["push_start"][2, 1]) < 1e-9 for alt in alts]  # fingers side by side
+    flat = [alt for alt, a, lv in zip(alts, aims, level) if abs(a[2]) < 1e-9 and lv]  # the hand flat and horizontal
+    assert all(abs(a[2]) < 1e-9 and lv for a, lv in zip(aims[: len(flat)], level))  # first; tilted, then upright, follow
     alts = flat
     # the hand's far edge (10 cm from the fingertips across the approach, the hand's body from 4.5 cm behind them)
     # crosses the target's face (y = -0.025) pointing straight in, and stays behind it turned towards the push
@@ -279,6 +354,7 @@ def test_a_push_of_a_low_object_in_a_shelf_tilts_the_hand_over_the_board():
     theta = np.array([0.5, 0.0, 0.0, 0.1])  # straight in, 10 cm
     alts = push.key_poses(geo, 1, theta, ctx)
     starts = [dict((w.name, w.pose) for w in alt)["push_start"] for alt in alts]
+    starts = [t for t in starts if abs(t[2, 1]) < 1e-9]  # the hand flat (the upright hand follows: see below)
     tilt = [float(np.arcsin(-t[2, 2])) for t in starts]  # how far the approach points down
     assert tilt[0] == pytest.approx(0.0) and tilt[-1] == pytest.approx(FRONT_PITCH)  # flat first, tilted as the fallback
     reach = Reachability(RobotBase(), ctx)
@@ -289,6 +365,36 @@ def test_a_push_of_a_low_object_in_a_shelf_tilts_the_hand_over_the_board():
         assert ["segment 0"] in flat_hits and not any(tilted_hits)  # the board, under the flat hand's wrist
         v = reach.check(push, geo, 1, theta, paths=True)
         assert v.ok, v
+    finally:
+        reach.close()
+
+
+def test_a_sideways_push_beside_a_panel_under_a_board_is_reached_with_the_hand_upright():
+    """8 cm between a block and a side panel, a board 28 cm above: the flat hand (20 cm across) meets the panel at the
+    push's start however it points; upright (6 cm across), the hand fits, and the whole motion is found."""
+    from tamp.skills.push import UPRIGHT_TILTS
+    from tamp.skills.registry import get_skill
+
+    push = get_skill("push")
+    ctx = MotionContext("front", front=(-1.0, 0.0), front_plane=(0.5, 0.0))  # straight in is +x
+    lo = np.array([[0.5, -0.4, 0.38], [0.5, -0.4, 0.68], [0.5, -0.16, 0.40], [0.62, -0.06, 0.40]])
+    hi = np.array([[0.9, 0.3, 0.40], [0.9, 0.3, 0.70], [0.9, -0.14, 0.68], [0.68, 0.0, 0.48]])
+    geo = Geometry(["board", "board_above", "panel", "block"], lo, hi, movable=np.array([False, False, False, True]))
+    theta = np.array([0.5, 0.0, np.pi / 2, 0.08])  # 8 cm towards +y, away from the panel
+    alts = push.key_poses(geo, 3, theta, ctx)
+    starts = [dict((w.name, w.pose) for w in alt)["push_start"] for alt in alts]
+    upright = [abs(t[2, 1]) > 1e-6 for t in starts]  # the closing axis out of the horizontal
+    assert sum(upright) == len(UPRIGHT_TILTS) * (len(alts) - sum(upright)) // 2  # each flat pointing, upright at each tilt
+    assert not any(upright[: upright.index(True)]) and all(upright[upright.index(True):])  # after every flat one
+    reach = Reachability(RobotBase(), ctx)
+    try:
+        reach.scene.set_geometry(geo)
+        hits = [bool(reach.scene.hand_hits(t, ignore={3}, fingers_only=True)) for t in starts]
+        assert all(h for h, u in zip(hits, upright) if not u) and not all(h for h, u in zip(hits, upright) if u)
+        v = reach.check(push, geo, 3, theta, paths=True)
+        assert v.ok, v
+        q = dict((s["to"], s["path"][-1]) for s in v.segments)["push_start"]
+        assert abs(reach.scene.kin.fk(np.asarray(q))[2, 1]) > 0.5  # carried out with the fingers one above the other
     finally:
         reach.close()
 

@@ -18,6 +18,7 @@ import pybullet as p
 from tamp.motion.panda import ARM_JOINTS, FINGER_JOINTS, FINGER_OPEN, READY, PandaKinematics, RobotBase, check_joint_tables, urdf_path
 
 CLEARANCE = 0.003  # m: a contact closer than this (or penetrating) is a collision
+SWING_STARTS = 3  # colliding IK solutions whose self-motion ``solve`` walks before it gives up on a pose
 PROBE_PARK = [0.0, 0.0, 100.0]  # m: where the hand probe waits between checks, out of reach of everything
 
 
@@ -252,7 +253,9 @@ class CollisionScene:
 
     def solve(self, pose: np.ndarray, seeds: list[np.ndarray], rng: np.random.Generator, restarts: int = 6,
               ignore: set[int] = frozenset(), held: Held | None = None, fingers_only: bool = False):
-        """A collision-free IK solution for the tool pose (4, 4): each seed, the nearest postures of the library, then random restarts.
+        """A collision-free IK solution for the tool pose (4, 4): each seed, the nearest postures of the library, then random restarts;
+        when every solution found collides, the first ``SWING_STARTS`` of them walked along their self-motion
+        (``PandaKinematics.self_motion``: the elbow swung, the tool held still).
 
         Returns (q or None, reason) with reason "" | "ik" (no solution within the
         joint limits) | "collision: <what>" (every solution collides). A pose
@@ -264,14 +267,20 @@ class CollisionScene:
                 return None, "collision: " + ", ".join(hand)
         hit: list[str] = []
         starts = list(seeds) + self.kin.posture_seeds(pose) + [rng.uniform(self.kin.lower, self.kin.upper) for _ in range(restarts)]
+        colliding = []
         for s in starts:
             r = self.kin.ik(pose, seeds=[s])
             if not r.ok:
                 continue
             if self.valid(r.q, ignore, held, fingers_only):
                 return r.q, ""
+            colliding.append(r.q)
             if not hit:
                 hit = self.collisions(r.q, ignore=set() if fingers_only else ignore) or ["held object"]
+        for q0 in colliding[:SWING_STARTS]:  # the elbow swung about the shoulder-wrist line, the tool held still
+            for q in self.kin.self_motion(q0, pose):
+                if self.valid(q, ignore, held, fingers_only):
+                    return q, ""
         return None, ("collision: " + ", ".join(hit)) if hit else "ik"
 
     def collisions(self, q: np.ndarray, names: list[str] | None = None, ignore: set[int] = frozenset()) -> list[str]:

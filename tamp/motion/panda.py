@@ -172,6 +172,38 @@ class PandaKinematics:
                 best = (ep, er, total)
         return IKResult(None, best[0], best[1], total)
 
+    def self_motion(self, q: np.ndarray, target: np.ndarray, step: float = 0.15, steps: int = 10):
+        """Configurations along the arm's self-motion through ``q`` (7,), which keeps the tool at ``target`` (4, 4, world).
+
+        The Panda has one joint more than a tool pose fixes: the elbow can
+        swing about the line from shoulder to wrist with the tool held still.
+        From ``q``, steps of ``step`` rad along the null space of the tool's
+        Jacobian, each put back on the pose by a few DLS iterations, are
+        yielded alternately on either side, ``steps`` each way at most (a side
+        ends at a joint limit or where the pose is lost).
+        """
+        pin = self.pin
+        sides = []
+        for sign in (1.0, -1.0):
+            sides.append({"q": np.asarray(q, float).copy(), "n": None, "sign": sign, "alive": True})
+        for _ in range(steps):
+            for sd in sides:
+                if not sd["alive"]:
+                    continue
+                jac = pin.computeFrameJacobian(self.model, self.data, sd["q"], self.tool, pin.LOCAL)
+                n = np.linalg.svd(jac)[2][-1]
+                if sd["n"] is None:
+                    n = sd["sign"] * n * (1.0 if n[2] >= 0 else -1.0)
+                elif n @ sd["n"] < 0:
+                    n = -n
+                sd["n"] = n
+                r = self.ik(target, seeds=[sd["q"] + step * n], max_iter=30)
+                if not r.ok or not self.within_limits(r.q):
+                    sd["alive"] = False
+                    continue
+                sd["q"] = r.q
+                yield r.q
+
     def posture_seeds(self, target: np.ndarray, k: int = 3) -> list[np.ndarray]:
         """The ``k`` postures (``posture_library``) whose tool poses lie nearest ``target`` (4, 4, world): IK seeds.
 

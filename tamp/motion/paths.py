@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -108,6 +109,11 @@ def plan_free(
     return done(path, "ok")
 
 
+MAX_JUMP = 0.3  # rad: a joint moving further between neighbouring poses of a line is a branch switch
+SWING_STEP = 0.05  # rad along the self-motion per try, where a line's tracked configuration collides
+SWING_STEPS = 6  # tries each way (so at most SWING_STEP * SWING_STEPS = MAX_JUMP from the tracked configuration)
+
+
 def plan_linear(
     scene: CollisionScene,
     q0: np.ndarray,
@@ -119,9 +125,13 @@ def plan_linear(
 ) -> PathResult:
     """Joint path moving the tool in a straight line (position lerp, fixed rotation) to ``target`` (4, 4).
 
-    Each intermediate pose is solved by IK seeded with the previous solution; a
-    joint jump larger than 0.3 rad between neighbours (a branch switch) or a
-    collision fails the move.
+    Each intermediate pose is solved by IK seeded with the previous solution.
+    Where that solution collides, or IK loses the pose (a joint at its limit),
+    the elbow is swung along the arm's self-motion (``PandaKinematics.self_motion``,
+    the tool held still) up to ``MAX_JUMP`` from it, nearest first, and the
+    line goes on from the first configuration that is free; a joint jump larger
+    than ``MAX_JUMP`` between neighbours (a branch switch) or no free
+    configuration fails the move.
     """
     t0 = time.perf_counter()
     c0 = scene.checks
@@ -131,12 +141,29 @@ def plan_linear(
     n = max(1, int(np.ceil(np.linalg.norm(d) / step)))
     q = np.asarray(q0, float)
     path = [q]
+    prev = start
     for k in range(1, n + 1):
         pose = target.copy()
         pose[:3, 3] = start[:3, 3] + d * (k / n)
         r = kin.ik(pose, seeds=[q], max_iter=40)
-        if not r.ok or np.abs(r.q - q).max() > 0.3 or not scene.valid(r.q, ignore, held, fingers_only):
+        ok = partial(_next_ok, scene, q, ignore, held, fingers_only)
+        nxt = r.q if r.ok and ok(r.q) else None
+        if nxt is None and SWING_STEPS:
+            # the elbow may swing clear with the tool held where it is (the self-motion nearest first); where tracking
+            # lost the pose (a joint at its limit), the last configuration swung along the last pose seeds it again
+            for x in kin.self_motion(r.q if r.ok else q, pose if r.ok else prev, step=SWING_STEP, steps=SWING_STEPS):
+                if not r.ok:
+                    x = kin.ik(pose, seeds=[x], max_iter=40).q
+                if x is not None and ok(x):
+                    nxt = x
+                    break
+        if nxt is None:
             return PathResult(None, "no_path", time.perf_counter() - t0, scene.checks - c0)
-        q = r.q
+        q, prev = nxt, pose
         path.append(q)
     return PathResult(path, "ok", time.perf_counter() - t0, scene.checks - c0)
+
+
+def _next_ok(scene: CollisionScene, q: np.ndarray, ignore, held, fingers_only: bool, x: np.ndarray) -> bool:
+    """A line's next configuration ``x``: no joint further than ``MAX_JUMP`` from the last, ``q``, and free."""
+    return float(np.abs(x - q).max()) <= MAX_JUMP and scene.valid(x, ignore, held, fingers_only)
