@@ -28,12 +28,13 @@ PADDLE = (0.01, 0.025, 0.015)  # half extents (m)
 CLEARANCE = 0.015  # m between paddle and face at the start
 HAND_STEP_BACK = 0.025  # m: the Panda hand reaches this much further towards the target than its closed fingertips
 FRONT_POKE_MAX = np.deg2rad(60.0)  # in a shelf the hand points along the push, turned at most this far from straight in
-UPRIGHT_TILTS = np.deg2rad([0.0, 30.0, 45.0, 60.0, 75.0])  # in a shelf, after the flat hand: the hand upright, tilted down by these
+UPRIGHT_TILTS = np.deg2rad([45.0, 75.0])  # in a shelf, after the flat hand: the hand upright, tilted down by these
 # In a shelf, a push whose direction lies within this angle of straight out (through the open side) is turned down
 # before any IK: the fingers would have to get behind the object, through it. Measured on 20 test scenes
 # (whole motions, IK and paths): 8% of such pushes pass; 44% within 37-53 deg of straight out and 53% within
 # 53-66 deg, as often as sideways pushes (59-65%), so the rule stops at 37 deg (until this release: 69 deg).
 FRONT_OUTWARD_CONE = np.arccos(0.8)
+FROM_ABOVE = 0.05  # m: a push whose way in would cross the target comes down onto its start from this far above the target's top
 SPEED = 0.2  # m/s
 
 
@@ -159,7 +160,7 @@ class Push(Skill):
         up. Front approach (shelves): tool horizontal through the open side,
         pointing along the push as far as ``FRONT_POKE_MAX`` allows, then less
         turned, then straight in; each tilted down by ``FRONT_PITCH``; then each
-        pointing with the hand upright, level and tilted by ``UPRIGHT_TILTS``.
+        pointing with the hand upright, tilted down by ``UPRIGHT_TILTS``.
         The fingers may touch the target on the stroke (that is the push); the
         rest of the arm must clear everything else.
         """
@@ -195,24 +196,32 @@ class Push(Skill):
             flat = [np.array([np.cos(h), np.sin(h), 0.0]) for h in heads]
             aims = flat + [pitch_down(a, FRONT_PITCH) for a in flat]  # then tilted down: the wrist clears a low object's board
             fd = lambda p: f * max(0.05, context.outside(p, 0.06))  # noqa: E731  out past the front plane
+            after = self.imagine(geometry, target, np.asarray(theta, float))  # where the target ends, for the way out
         else:
             aims = [-up]
         aims = [(a, False) for a in aims]
         if context.approach == "front":
-            # then each pointing with the hand upright (the fingers one above the other), level and tilted down by
-            # each of UPRIGHT_TILTS: its 6 cm thickness, not its 20 cm width, then lies across the way in, where a
-            # side panel or the target stands beside the stroke
+            # then each pointing with the hand upright (the fingers one above the other), tilted down by each of
+            # UPRIGHT_TILTS: its 6 cm thickness, not its 20 cm width, then lies across the way in, where a side
+            # panel or the target stands beside the stroke
             aims += [(pitch_down(a, tilt), True) for tilt in UPRIGHT_TILTS for a in flat]
         out = []
         for a, upright in aims:
-            for s_pt, e_pt in lines:
-                for sign in (1.0, -1.0):
+            # upright, one stroke and one way round only: each alternative costs IK in every failing candidate
+            for s_pt, e_pt in (lines[:1] if upright else lines):
+                for sign in ((1.0,) if upright else (1.0, -1.0)):
                     if context.approach == "front":
                         if upright:  # the closing axis in the vertical plane of the approach
                             s0 = tool_pose(s_pt, a, sign * np.cross(np.cross(a, up), a))
                         else:
                             s0 = tool_pose(s_pt, a, sign * np.array([-a[1], a[0], 0.0]))  # fingers side by side, horizontally
                         pre, back = fd(s_pt), fd(e_pt)
+                        if _crosses(geometry, target, s_pt + pre, s_pt):
+                            # the way in would pass the fingers through the target (a push with an outward part,
+                            # the start behind the object): come down onto the start from above it instead
+                            pre = np.array([0.0, 0.0, geometry.hi[target, 2] + FROM_ABOVE - s_pt[2]])
+                        if _crosses(after, target, e_pt, e_pt + back, grow=-0.005):  # the fingers end against its face
+                            back = np.array([0.0, 0.0, after.hi[target, 2] + FROM_ABOVE - e_pt[2]])  # and leaves upwards
                     else:
                         s0 = tool_pose(s_pt, a, sign * v)
                         pre, back = 0.10 * up, 0.10 * up
@@ -224,3 +233,29 @@ class Push(Skill):
                         Waypoint("retreat", _moved(e0, back), "linear", "target"),
                     ])
         return out
+
+
+def _crosses(geometry, target: int, p0: np.ndarray, p1: np.ndarray, grow: float = 0.01) -> bool:
+    """True when the segment p0-p1 (3,) of the tool point passes through the target's observed box (its footprint
+    rectangle over its height) grown by ``grow`` on every side, for the closed fingers' thickness about the tool point
+    (a push's start, 2.5 cm off the face, stays outside it)."""
+    a, su, sw, centre = geometry.footprint(target)
+    c, s = np.cos(a), np.sin(a)
+    rot = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # world to the rectangle's frame
+    mid = np.array([centre[0], centre[1], 0.5 * (geometry.lo[target, 2] + geometry.hi[target, 2])])
+    half = np.array([0.5 * su, 0.5 * sw, 0.5 * (geometry.hi[target, 2] - geometry.lo[target, 2])]) + grow
+    if np.any(half <= 0.0):
+        return False
+    q0, q1 = rot @ (np.asarray(p0, float) - mid), rot @ (np.asarray(p1, float) - mid)
+    d = q1 - q0
+    t_lo, t_hi = 0.0, 1.0
+    for k in range(3):  # slabs
+        if abs(d[k]) < 1e-12:
+            if abs(q0[k]) > half[k]:
+                return False
+            continue
+        t0, t1 = sorted(((-half[k] - q0[k]) / d[k], (half[k] - q0[k]) / d[k]))
+        t_lo, t_hi = max(t_lo, t0), min(t_hi, t1)
+        if t_lo > t_hi:
+            return False
+    return True

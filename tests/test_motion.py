@@ -263,7 +263,8 @@ def test_a_push_falls_back_to_the_same_stroke_started_further_back():
     geo = _block_geometry(0.65, 0.0, size=(0.12, 0.05, 0.08))
     for direction in (np.pi / 2, 0.0):  # across the shelf, straight in
         alts = push.key_poses(geo, 1, np.array([0.5, 0.0, direction, 0.1]), ctx)
-        # per way of pointing the hand: the model's stroke, then the same started further back; each with the hand either way up
+        alts = [a for a in alts if abs(dict((w.name, w.pose) for w in a)["push_start"][2, 1]) < 1e-9]  # the flat hand
+        # per way of pointing the flat hand: the model's stroke, then the same started further back; each either way up
         assert len(alts) % 4 == 0
         start = [dict((w.name, w.pose[:3, 3]) for w in alt)["push_start"] for alt in alts]
         end = [dict((w.name, w.pose[:3, 3]) for w in alt)["push_end"] for alt in alts]
@@ -310,6 +311,33 @@ def test_a_shelf_push_may_leave_diagonally_but_not_straight_out():
     theta = np.stack([np.full(5, 0.5), np.zeros(5), dirs, np.full(5, 0.1)], axis=1)
     assert push.feasible(geo, 1, theta, ctx).tolist() == [False, False, True, True, True]
     assert push.feasible(geo, 1, theta, MotionContext("top")).all()  # on a table any direction
+
+
+def test_a_push_whose_way_in_would_cross_the_target_comes_down_onto_its_start_from_above():
+    """A diagonal push outwards starts behind the block: straight in from the front plane, the fingers would plough
+    through it (as carried out, they pushed a block 4 cm deeper instead of out). No way in passes through the block
+    (grown by the fingers' 1 cm): those that would come down onto the start from above instead."""
+    from tamp.skills.push import FROM_ABOVE
+    from tamp.skills.registry import get_skill
+
+    push = get_skill("push")
+    ctx = MotionContext("front", front=(-1.0, 0.0), front_plane=(0.5, 0.0))  # out of the shelf is -x
+    geo = _block_geometry(0.65, 0.0, size=(0.05, 0.12, 0.06))  # x 0.625-0.675, y -0.06-0.06, top at 0.46 m
+    lo, hi = geo.lo[1] - 0.01, geo.hi[1] + 0.01
+
+    def through(a, b):  # the tool point's straight way from a to b enters the grown block
+        pts = a + np.linspace(0.0, 1.0, 200)[:, None] * (b - a)
+        return bool(np.all((pts > lo) & (pts < hi), axis=1).any())
+
+    for direction, from_above in ((np.deg2rad(140.0), True), (0.0, False)):  # diagonally out; straight in
+        above = 0
+        for alt in push.key_poses(geo, 1, np.array([0.5, 0.0, direction, 0.1]), ctx):
+            p = dict((w.name, w.pose[:3, 3]) for w in alt)
+            assert not through(p["pre_push"], p["push_start"])
+            if p["pre_push"][0] > 0.5:  # not from outside the front plane: straight above the start
+                assert p["pre_push"][:2] == pytest.approx(p["push_start"][:2]) and p["pre_push"][2] == pytest.approx(0.46 + FROM_ABOVE)
+                above += 1
+        assert (above > 0) == from_above
 
 
 def test_the_wide_prefilter_measures_to_the_hand_flange_behind_the_reach_points():
@@ -370,21 +398,22 @@ def test_a_push_of_a_low_object_in_a_shelf_tilts_the_hand_over_the_board():
 
 
 def test_a_sideways_push_beside_a_panel_under_a_board_is_reached_with_the_hand_upright():
-    """8 cm between a block and a side panel, a board 28 cm above: the flat hand (20 cm across) meets the panel at the
+    """9 cm between a block and a side panel, a board 28 cm above: the flat hand (20 cm across) meets the panel at the
     push's start however it points; upright (6 cm across), the hand fits, and the whole motion is found."""
     from tamp.skills.push import UPRIGHT_TILTS
     from tamp.skills.registry import get_skill
 
     push = get_skill("push")
     ctx = MotionContext("front", front=(-1.0, 0.0), front_plane=(0.5, 0.0))  # straight in is +x
-    lo = np.array([[0.5, -0.4, 0.38], [0.5, -0.4, 0.68], [0.5, -0.16, 0.40], [0.62, -0.06, 0.40]])
-    hi = np.array([[0.9, 0.3, 0.40], [0.9, 0.3, 0.70], [0.9, -0.14, 0.68], [0.68, 0.0, 0.48]])
+    lo = np.array([[0.5, -0.4, 0.38], [0.5, -0.4, 0.68], [0.5, -0.17, 0.40], [0.62, -0.06, 0.40]])
+    hi = np.array([[0.9, 0.3, 0.40], [0.9, 0.3, 0.70], [0.9, -0.15, 0.68], [0.68, 0.0, 0.48]])
     geo = Geometry(["board", "board_above", "panel", "block"], lo, hi, movable=np.array([False, False, False, True]))
     theta = np.array([0.5, 0.0, np.pi / 2, 0.08])  # 8 cm towards +y, away from the panel
     alts = push.key_poses(geo, 3, theta, ctx)
     starts = [dict((w.name, w.pose) for w in alt)["push_start"] for alt in alts]
     upright = [abs(t[2, 1]) > 1e-6 for t in starts]  # the closing axis out of the horizontal
-    assert sum(upright) == len(UPRIGHT_TILTS) * (len(alts) - sum(upright)) // 2  # each flat pointing, upright at each tilt
+    # each level pointing (two strokes, two ways round, flat and tilted 25 deg: 8 each) once upright at each tilt
+    assert sum(upright) == len(UPRIGHT_TILTS) * (len(alts) - sum(upright)) // 8
     assert not any(upright[: upright.index(True)]) and all(upright[upright.index(True):])  # after every flat one
     reach = Reachability(RobotBase(), ctx)
     try:
