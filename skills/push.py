@@ -205,26 +205,30 @@ class Push(Skill):
             # UPRIGHT_TILTS: its 6 cm thickness, not its 20 cm width, then lies across the way in, where a side
             # panel or the target stands beside the stroke
             aims += [(pitch_down(a, tilt), True) for tilt in UPRIGHT_TILTS for a in flat]
+        ways = []  # per line: the tool's offsets from the start to pre_push and from the end to the retreat
+        for s_pt, e_pt in lines:
+            if context.approach != "front":
+                ways.append((0.10 * up, 0.10 * up))
+                continue
+            pre, back = fd(s_pt), fd(e_pt)
+            if _crosses(geometry, target, s_pt + pre, s_pt):
+                # the way in would pass the fingers through the target (a push with an outward part, the start
+                # behind the object): come down onto the start from above it instead
+                pre = np.array([0.0, 0.0, geometry.hi[target, 2] + FROM_ABOVE - s_pt[2]])
+            if _crosses(after, target, e_pt, e_pt + back, grow=-0.005):  # the fingers end against its face
+                back = np.array([0.0, 0.0, after.hi[target, 2] + FROM_ABOVE - e_pt[2]])  # and leave upwards
+            ways.append((pre, back))
         out = []
         for a, upright in aims:
             # upright, one stroke and one way round only: each alternative costs IK in every failing candidate
-            for s_pt, e_pt in (lines[:1] if upright else lines):
+            for (s_pt, e_pt), (pre, back) in list(zip(lines, ways))[: 1 if upright else None]:
                 for sign in ((1.0,) if upright else (1.0, -1.0)):
-                    if context.approach == "front":
-                        if upright:  # the closing axis in the vertical plane of the approach
-                            s0 = tool_pose(s_pt, a, sign * np.cross(np.cross(a, up), a))
-                        else:
-                            s0 = tool_pose(s_pt, a, sign * np.array([-a[1], a[0], 0.0]))  # fingers side by side, horizontally
-                        pre, back = fd(s_pt), fd(e_pt)
-                        if _crosses(geometry, target, s_pt + pre, s_pt):
-                            # the way in would pass the fingers through the target (a push with an outward part,
-                            # the start behind the object): come down onto the start from above it instead
-                            pre = np.array([0.0, 0.0, geometry.hi[target, 2] + FROM_ABOVE - s_pt[2]])
-                        if _crosses(after, target, e_pt, e_pt + back, grow=-0.005):  # the fingers end against its face
-                            back = np.array([0.0, 0.0, after.hi[target, 2] + FROM_ABOVE - e_pt[2]])  # and leaves upwards
-                    else:
+                    if context.approach != "front":
                         s0 = tool_pose(s_pt, a, sign * v)
-                        pre, back = 0.10 * up, 0.10 * up
+                    elif upright:  # the closing axis in the vertical plane of the approach
+                        s0 = tool_pose(s_pt, a, sign * np.cross(np.cross(a, up), a))
+                    else:
+                        s0 = tool_pose(s_pt, a, sign * np.array([-a[1], a[0], 0.0]))  # fingers side by side, horizontally
                     e0 = _moved(s0, e_pt - s_pt)
                     out.append([
                         Waypoint("pre_push", _moved(s0, pre), gripper="shut"),

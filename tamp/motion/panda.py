@@ -183,26 +183,30 @@ class PandaKinematics:
         ends at a joint limit or where the pose is lost).
         """
         pin = self.pin
-        sides = []
-        for sign in (1.0, -1.0):
-            sides.append({"q": np.asarray(q, float).copy(), "n": None, "sign": sign, "alive": True})
-        for _ in range(steps):
-            for sd in sides:
-                if not sd["alive"]:
-                    continue
-                jac = pin.computeFrameJacobian(self.model, self.data, sd["q"], self.tool, pin.LOCAL)
-                n = np.linalg.svd(jac)[2][-1]
-                if sd["n"] is None:
-                    n = sd["sign"] * n * (1.0 if n[2] >= 0 else -1.0)
-                elif n @ sd["n"] < 0:
+
+        def walk(sign):
+            qc, prev = np.asarray(q, float).copy(), None
+            for _ in range(steps):
+                jac = pin.computeFrameJacobian(self.model, self.data, qc, self.tool, pin.LOCAL)
+                n = np.linalg.svd(jac)[2][-1]  # the null direction; its sign is fixed by the side, then kept
+                if prev is None:
+                    n = sign * n * (1.0 if n[2] >= 0 else -1.0)
+                elif n @ prev < 0:
                     n = -n
-                sd["n"] = n
-                r = self.ik(target, seeds=[sd["q"] + step * n], max_iter=30)
+                prev = n
+                r = self.ik(target, seeds=[qc + step * n], max_iter=30)
                 if not r.ok or not self.within_limits(r.q):
-                    sd["alive"] = False
-                    continue
-                sd["q"] = r.q
-                yield r.q
+                    return
+                qc = r.q
+                yield qc
+
+        walks = [walk(1.0), walk(-1.0)]
+        while walks:  # alternately, until both sides have ended
+            for w in list(walks):
+                try:
+                    yield next(w)
+                except StopIteration:
+                    walks.remove(w)
 
     def posture_seeds(self, target: np.ndarray, k: int = 3) -> list[np.ndarray]:
         """The ``k`` postures (``posture_library``) whose tool poses lie nearest ``target`` (4, 4, world): IK seeds.
