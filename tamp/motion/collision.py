@@ -19,7 +19,7 @@ from tamp.motion.panda import ARM_JOINTS, FINGER_JOINTS, FINGER_OPEN, READY, Pan
 
 CLEARANCE = 0.003  # m: a contact closer than this (or penetrating) is a collision
 SWING_STARTS = 3  # colliding IK solutions whose self-motion ``solve`` walks before it gives up on a pose
-SWING_WALK = (0.25, 6)  # rad per step, steps each way: the walk (1.5 rad each way; 0.15 rad x 10 reached as many poses for 17% more planning CPU)
+SWING_WALK = (0.25, 6)  # rad per step, steps each way: the walk (1.5 rad each way; 0.15 rad x 10 reached as many poses for 21% more planning CPU)
 PROBE_PARK = [0.0, 0.0, 100.0]  # m: where the hand probe waits between checks, out of reach of everything
 
 
