@@ -130,6 +130,11 @@ def test_bench_quick_writes_table_plot_and_json(quick_benches, name):
         assert {x["model"] for x in data["models"]} == {"erdt", "ergnn", "erdt-mlp-dyn"}  # compared from the f1 runs
         assert {x["reach"] for x in data["reachability"]} == {True, False}
         assert {x["goals"] for x in data["reachability"]} == {"gripper", "arm"}
+        for row in data["by_steps"] + data["reachability"]:  # each trial named, so a failure can be rerun alone
+            per = row["per_trial"]
+            assert len(per) == row["trials"] and len({t["trial"] for t in per}) == len(per)
+            assert sum(t["success"] for t in per) == round(row["success"] * row["trials"])
+            assert all(t["trial"].startswith(f"{row['domain']}-{row['steps']}-") for t in per)
     elif name == "generalisation":
         from tamp.bench.generalisation import VARIATIONS
 

@@ -38,6 +38,8 @@ MODES = {
 }
 GOAL_SOURCES = {"gripper": "floating-gripper skills", "arm": "arm-achievable skills"}
 COMPARE_ROWS = ("erdt", "ergnn", "erdt-mlp-dyn")
+TRIAL_FIELDS = ("trial", "episode", "goal", "success", "status", "plan_length", "planning_time_s", "replans",
+                "unreachable_at_execution", "unreachable")  # each trial's record in the JSON's rows
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -91,7 +93,8 @@ def _summary(rs: list[dict[str, Any]]) -> dict[str, Any]:
     return {"trials": len(rs), "success": float(np.mean([r["success"] for r in rs])) if rs else float("nan"),
             "median_time_s": _median([r["planning_time_s"] for r in rs]),
             "mean_length": float(np.mean([r["plan_length"] for r in rs])) if rs else float("nan"),
-            "replans": sum(r["replans"] for r in rs), "unreachable_at_execution": sum(r["unreachable_at_execution"] for r in rs)}
+            "replans": sum(r["replans"] for r in rs), "unreachable_at_execution": sum(r["unreachable_at_execution"] for r in rs),
+            "per_trial": [{k: r[k] for k in TRIAL_FIELDS} for r in rs]}  # which trials failed, and how, to rerun them alone
 
 
 def run(args: argparse.Namespace) -> Path:
