@@ -2,7 +2,8 @@
 
     python benchmarks/planning.py [--domains table shelf] [--trials 20] [--steps 1 3] [--seed 70000]
                                   [--checkpoint NAME] [--samples 200] [--no-prune] [--json OUT]
-                                  [--robot [--no-reach] [--max-replans 2] [--arm-goals]]
+                                  [--robot [--no-reach] [--max-replans 2] [--arm-goals] [--verbose]]
+                                  [--episodes E ...]
 
 Trials are drawn so that every goal is achievable: a seeded scene of the
 domain's family (test seeds, never used for training) is run through ``steps``
@@ -23,7 +24,10 @@ plans without reachability (the ablation): execution then finds out.
 ``--arm-goals`` draws the goals from random skills the arm itself can carry
 out (``tamp.bench.trials.ArmActionFilter``: each drawn action checked with IK +
 OMPL paths, redrawn when it fails), so that every goal is one the arm can
-achieve, not only the floating gripper.
+achieve, not only the floating gripper. ``--episodes`` runs only the trials
+of the episodes named (each trial prints its episode; the JSON's trials carry
+it too), drawn from the same stream, so one failure can be rerun alone with
+``--verbose``.
 """
 
 from __future__ import annotations
@@ -58,6 +62,8 @@ def main() -> None:
     ap.add_argument("--no-enabling", action="store_true", help="with --robot: no enabling steps in planning (ablation)")
     ap.add_argument("--arm-goals", action="store_true", help="with --robot: only goals the arm's own motions can achieve")
     ap.add_argument("--verbose", action="store_true", help="with --robot: print each executed step and replan")
+    ap.add_argument("--episodes", type=int, nargs="+", metavar="E",
+                    help="only the trials of these episodes (a JSON row's per_trial 'episode'), to rerun them alone")
     args = ap.parse_args()
     if (args.no_reach or args.arm_goals) and not args.robot:
         ap.error("--no-reach and --arm-goals need --robot")
@@ -69,8 +75,10 @@ def main() -> None:
             done: list[dict] = []
             skipped = 0
             for t in trials(domain, steps, args.seed, literals=args.literals, max_episodes=10 * args.trials, arm=args.arm_goals):
-                if len(done) >= args.trials:
+                if len(done) >= args.trials or (args.episodes and t.episode > max(args.episodes)):
                     break
+                if args.episodes and t.episode not in args.episodes:
+                    continue
                 pc = PlanConfig(seed=t.index, timeout=args.timeout, max_depth=max(3, steps), prune=not args.no_prune,
                                 cem=CEMConfig(samples=args.samples), enabling=not args.no_enabling)
                 r = run_trial(t, planner, pc, robot=args.robot, reach=not args.no_reach, max_replans=args.max_replans,
@@ -80,7 +88,7 @@ def main() -> None:
                     continue
                 done.append(r)
                 results.append(r)
-                print(f"{domain} steps={steps} trial {len(done):2d}: {'ok  ' if r['success'] else 'FAIL'} {r['status']:8s} "
+                print(f"{domain} steps={steps} trial {len(done):2d} (episode {t.episode}): {'ok  ' if r['success'] else 'FAIL'} {r['status']:8s} "
                       f"{r['plan_length']} step(s) {r['planning_time_s']:5.2f} s  {' '.join(r['goal'])}", flush=True)
                 if r["unreachable"] is not None:
                     u = r["unreachable"]

@@ -202,3 +202,24 @@ def test_arm_goals_come_from_actions_the_arm_can_carry_out(monkeypatch):
     name, target, theta, _ = accepted[-1]
     assert t.record.action_skill == [name] and int(t.record.action_target[0]) == target
     np.testing.assert_allclose(t.record.action_params[0, : len(theta)], theta, rtol=1e-5, atol=1e-6)
+
+
+def test_the_planning_script_reruns_chosen_episodes_with_the_same_goals(tmp_path):
+    """``--episodes`` picks trials out of the same seeded stream: their goals and outcomes are those of the full run."""
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "planning.py"
+
+    def run(*extra):
+        out = tmp_path / f"run{len(extra)}.json"
+        r = subprocess.run([sys.executable, str(script), "--domains", "table", "--steps", "1", "--json", str(out), *extra],
+                           capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr[-2000:]
+        return json.loads(out.read_text())["trials"]
+
+    full = run("--trials", "3")
+    chosen = [t["episode"] for t in full[1:]]
+    again = run("--episodes", *map(str, chosen))
+    assert [t["episode"] for t in again] == chosen
+    assert [(t["goal"], t["success"]) for t in again] == [(t["goal"], t["success"]) for t in full[1:]]
