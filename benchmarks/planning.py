@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
 
 import numpy as np
@@ -74,7 +75,7 @@ def main() -> None:
         for steps in args.steps:
             done: list[dict] = []
             skipped = 0
-            for t in trials(domain, steps, args.seed, literals=args.literals, max_episodes=10 * args.trials, arm=args.arm_goals):
+            for t in trials(domain, steps, args.seed, literals=args.literals, max_episodes=max(10 * args.trials, max(args.episodes or [0]) + 1), arm=args.arm_goals):
                 if len(done) >= args.trials or (args.episodes and t.episode > max(args.episodes)):
                     break
                 if args.episodes and t.episode not in args.episodes:
@@ -93,6 +94,10 @@ def main() -> None:
                 if r["unreachable"] is not None:
                     u = r["unreachable"]
                     print(f"    unreachable: {u['skill']}({u['object']}) at {u['failed_pose']}: {u['reason']}", flush=True)
+            missing = sorted(set(args.episodes or ()) - {r["episode"] for r in done})
+            if missing:
+                print(f"{domain} steps={steps}: episodes {', '.join(map(str, missing))} gave no trial (no goal drawn, or the "
+                      f"goal outside the arm's workspace)", file=sys.stderr)
             rows.append((domain, steps, len(done), float(np.mean([r["success"] for r in done])) if done else float("nan"),
                          statistics.median([r["planning_time_s"] for r in done]) if done else float("nan"),
                          float(np.mean([r["plan_length"] for r in done])) if done else float("nan"), skipped,
