@@ -69,14 +69,15 @@ def main() -> None:
     if (args.no_reach or args.arm_goals) and not args.robot:
         ap.error("--no-reach and --arm-goals need --robot")
     rows, results = [], []
+    last = max(args.episodes) if args.episodes else 10 * args.trials - 1  # the last episode a trial may come from
     for domain in args.domains:
         model, _ = load_checkpoint(args.checkpoint or f"erdt-{domain}")
         planner = Planner(model)
         for steps in args.steps:
             done: list[dict] = []
             skipped = 0
-            for t in trials(domain, steps, args.seed, literals=args.literals, max_episodes=max(10 * args.trials, max(args.episodes or [0]) + 1), arm=args.arm_goals):
-                if len(done) >= args.trials or (args.episodes and t.episode > max(args.episodes)):
+            for t in trials(domain, steps, args.seed, literals=args.literals, max_episodes=max(10 * args.trials, last + 1), arm=args.arm_goals):
+                if len(done) >= args.trials or t.episode > last:
                     break
                 if args.episodes and t.episode not in args.episodes:
                     continue

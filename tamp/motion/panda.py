@@ -195,7 +195,7 @@ class PandaKinematics:
                     n = -n
                 prev = n
                 r = self.ik(target, seeds=[qc + step * n], max_iter=30)
-                if not r.ok or not self.within_limits(r.q):
+                if not r.ok:  # IK clips to the joint limits: at one the pose is lost
                     return
                 qc = r.q
                 yield qc
