@@ -48,7 +48,7 @@ from tamp.motion.execute import PandaArm
 from tamp.motion.placement import in_workspace, robot_base
 from tamp.motion.reach import MotionContext, Reachability
 from tamp.observation import perceive
-from tamp.skills.pick_place import covered_by_board
+from tamp.skills.pick_place import OVERHEAD, covered_by_board
 from tamp.skills.registry import get_skill
 
 
@@ -103,7 +103,7 @@ def main() -> None:
                     if args.isolated:
                         g = per.geometry()
                         g.movable = np.arange(len(world.names)) == t
-                    under_board = bool(covered_by_board(g, t, 0.5 * (g.lo[t:t + 1, :2] + g.hi[t:t + 1, :2]), g.hi[t:t + 1, 2])[0])
+                    under_board = bool(covered_by_board(g, t, 0.5 * (g.lo[t:t + 1, :2] + g.hi[t:t + 1, :2]), g.hi[t:t + 1, 2], reach.context)[0])
                     for name in ("pick_place", "push"):
                         done = False  # with --execute: this object's first reachable candidate of the skill has run
                         sk = get_skill(name)
@@ -159,7 +159,7 @@ def main() -> None:
             print(f"  {k:4d} x {name} {stage} at {pose}: {reason}")
         for r in rows[-2:]:
             parts = [f"{words} {r[f'motion_rate_{where}']:.1%} of {r[f'candidates_{where}']}"
-                     for where, words in (("under", "objects under a board"), ("open", "objects with no board less than 25 cm above them"))
+                     for where, words in (("under", "objects under a board"), ("open", f"objects with no board less than {OVERHEAD * 100:.0f} cm above them"))
                      if f"candidates_{where}" in r]
             if parts:
                 print(f"  {r['skill']} whole motions: " + ", ".join(parts))

@@ -33,9 +33,11 @@ EDGE_MARGIN = 0.02  # m: a placement's centre stays this far inside a surface's 
 SPEED = 0.4  # m/s
 SURFACE_KINDS = ("table", "shelf_board")
 FRONT_CONE = np.deg2rad(50.0)  # a front grasp is square to a face of the object within this of straight into the shelf
-OVERHEAD = 0.25  # m: a fixed surface closer than this above an object (or its goal) rules out a grasp from above
+OVERHEAD = 0.32  # m: a board closer than this above an object (or its goal) rules out a grasp from above (the hand and wrist pointing down do not fit)
 MIN_SEEN_SIDE = 0.015  # m: an object whose observed footprint is narrower than this on a side is not grasped
 PRE_GRASP_BACK = (0.08, 0.03)  # m: a front grasp's pre-grasp this far back along the approach; the shorter is the fallback
+TOP_RISE = (0.10, 0.04)  # m: the hand's way into a grasp from above starts this far above it, and it lifts and releases as high; the lower under a board less than TOP_ROOM above
+TOP_ROOM = 0.45  # m over the object's top (or its goal's) to a board above
 FRONT_PITCH = np.deg2rad(25.0)  # a front grasp or push also tried with the hand tilted this far down (the wrist rises clear of the board below)
 
 
@@ -234,7 +236,7 @@ class PickPlace(Skill):
         grasps = self.grasp_options(geometry, target, context)
         if context.approach != "front" or not grasps:
             return np.full(len(theta), any(mode == "top" for mode, _ in grasps))
-        here, there = _under_boards(geometry, target, theta)
+        here, there = _under_boards(geometry, target, theta, context)
         turn = theta[:, 3] - geometry.footprint(target)[0]
         ok = np.zeros(len(theta), bool)
         for mode, e in grasps:
@@ -317,13 +319,17 @@ class PickPlace(Skill):
         top = [("top", -up, e1, side_u, p, size[2]), ("top", -up, e2, side_w, p, size[2])]  # across the footprint's sides
         grasps += sorted([gr for gr in top if gr[3] < MAX_GRASP_WIDTH], key=lambda gr: gr[3])
         if context.approach == "front":  # the grasps the prefilter's rule allows (feasible)
-            here, there = _under_boards(geometry, target, np.asarray(theta, float)[None])
+            here, there = _under_boards(geometry, target, np.asarray(theta, float)[None], context)
             grasps = [gr for gr in grasps if _holdable(gr[0], gr[1], here, there, np.array([yaw - h0]), context)[0]]
         if not grasps:
             return self.why_infeasible(geometry, target, theta, context)
         # a front grasp horizontal, then tilted down by FRONT_PITCH (fingertips where they were, the wrist higher)
         grasps = [(*gr[:1], pitch_down(gr[1], tilt), *gr[2:]) for tilt in (0.0, FRONT_PITCH) for gr in grasps
                   if tilt == 0.0 or gr[0] == "front"]
+        # from above under a board (room to grasp from above, too little for the usual rise): the hand stays low
+        gaps = (board_gap(geometry, target, fc[None, :2], hi[2:3], context)[0],
+                board_gap(geometry, target, goal[None, :2], goal[2:3] + 0.5 * size[2], context)[0])
+        rise = tuple(TOP_RISE[1] if gap < TOP_ROOM else TOP_RISE[0] for gap in gaps)
         out = []
         # a slanted front grasp backed off 8 cm along its approach can put the hand into a side panel: every
         # front grasp again with the short back-off, after all the others
@@ -349,13 +355,14 @@ class PickPlace(Skill):
                         Waypoint("retreat", _moved(pl, -0.08 * rz @ back), "linear", "target"),
                     ]
                 else:
+                    rg, rp = rise
                     wps = [
-                        Waypoint("pre_grasp", _moved(g, 0.10 * up)),
+                        Waypoint("pre_grasp", _moved(g, rg * up)),
                         Waypoint("grasp", g, "linear", "target", touch="fingers", gripper="close"),
-                        Waypoint("lift", _moved(g, 0.10 * up), "linear", carrying=True),
-                        Waypoint("pre_place", _moved(pl, 0.10 * up), "free", carrying=True),
+                        Waypoint("lift", _moved(g, rg * up), "linear", carrying=True),
+                        Waypoint("pre_place", _moved(pl, rp * up), "free", carrying=True),
                         Waypoint("place", pl, "linear", carrying=True, gripper="open"),
-                        Waypoint("retreat", _moved(pl, 0.10 * up), "linear", "target"),
+                        Waypoint("retreat", _moved(pl, rp * up), "linear", "target"),
                     ]
                 out.append(wps)
         return out
@@ -374,12 +381,12 @@ def _front_faces(h0: float, side_u: float, side_w: float, context) -> list[tuple
     return [(e, along, across) for e, along, across in faces if float(e @ inward) >= np.cos(FRONT_CONE) and across < MAX_GRASP_WIDTH]
 
 
-def _under_boards(geometry, target: int, theta: np.ndarray) -> tuple[bool, np.ndarray]:
+def _under_boards(geometry, target: int, theta: np.ndarray, context=None) -> tuple[bool, np.ndarray]:
     """(the target is under a board, (n,) its goal in each candidate (n, 4) is)."""
     half_h = 0.5 * float(geometry.hi[target, 2] - geometry.lo[target, 2])
     c = 0.5 * (geometry.lo[target] + geometry.hi[target])
-    here = bool(covered_by_board(geometry, target, c[None, :2], geometry.hi[target, 2:3])[0])
-    return here, covered_by_board(geometry, target, theta[:, :2], theta[:, 2] + half_h)
+    here = bool(covered_by_board(geometry, target, c[None, :2], geometry.hi[target, 2:3], context)[0])
+    return here, covered_by_board(geometry, target, theta[:, :2], theta[:, 2] + half_h, context)
 
 
 def _holdable(mode: str, e: np.ndarray, here: bool, there: np.ndarray, turn: np.ndarray, context) -> np.ndarray:
@@ -399,21 +406,31 @@ def _points_in_at_release(e: np.ndarray, turn: np.ndarray, context) -> np.ndarra
     return turned @ -np.asarray(context.front, float) >= np.cos(FRONT_CONE)
 
 
-def covered_by_board(geometry, target: int, xy: np.ndarray, top: np.ndarray) -> np.ndarray:
-    """(n,) bool: a fixed, board-like segment (under 10 cm thick) lies over ``xy`` (n, 2), less than ``OVERHEAD`` above ``top`` (n,)."""
+def covered_by_board(geometry, target: int, xy: np.ndarray, top: np.ndarray, context=None) -> np.ndarray:
+    """(n,) bool: a board (``board_gap``) lies over ``xy`` (n, 2), less than ``OVERHEAD`` above ``top`` (n,)."""
+    return board_gap(geometry, target, xy, top, context) < OVERHEAD
+
+
+def board_gap(geometry, target: int, xy: np.ndarray, top: np.ndarray, context=None) -> np.ndarray:
+    """(n,) m from ``top`` (n,) up to the underside of the lowest board over ``xy`` (n, 2) and not below ``top`` (1 cm
+    of overlap allowed); inf where there is none. Boards: the fixed, board-like segments seen (under 10 cm thick),
+    and the ``context``'s known ones (``MotionContext.boards``), of which the camera may have seen only an edge."""
     from tamp.geometry import inside_depth
 
     mov = geometry.movable_mask()
-    out = np.zeros(len(xy), bool)
+    xy, top = np.atleast_2d(np.asarray(xy, float)), np.asarray(top, float).reshape(-1)
+    boards = [(np.asarray(outline, float), z) for outline, z in (getattr(context, "boards", ()) or ())]
     for k in range(len(geometry.names)):
         if mov[k] or k == target or geometry.hi[k, 2] - geometry.lo[k, 2] > 0.10:
             continue
         outline = geometry.top_outline(k)
-        if len(outline) < 3:
-            continue
+        if len(outline) >= 3:
+            boards.append((outline, float(geometry.lo[k, 2])))
+    out = np.full(len(xy), np.inf)
+    for outline, z in boards:
         over = inside_depth(xy, outline) >= 0.0
-        gap = geometry.lo[k, 2] - top
-        out |= over & (gap > -0.01) & (gap < OVERHEAD)
+        gap = z - top
+        out = np.where(over & (gap > -0.01), np.minimum(out, gap), out)
     return out
 
 

@@ -884,6 +884,51 @@ def test_a_pick_under_a_board_needs_a_grasp_through_the_open_side():
     assert alts and all(dict((w.name, w.pose) for w in alt)["grasp"][:3, 2] @ [1.0, 0.0, 0.0] > 0.6 for alt in alts)
 
 
+def _lower_compartment(gap: float, board_seen: bool = True):
+    """A block 5 cm deep and 9.3 cm across the opening (no front grasp: too wide) on a board, a board ``gap`` over its top
+    (in the geometry, or known only to the context), the arm's base 13 cm above the block's centre, 45 cm from the opening."""
+    top = 0.37
+    above = ([0.45, -0.4, top + gap], [0.85, 0.4, top + gap + 0.02])
+    lo = [[0.45, -0.4, 0.25], [0.605, -0.0465, 0.27]] + ([above[0]] if board_seen else [])
+    hi = [[0.85, 0.4, 0.27], [0.655, 0.0465, top]] + ([above[1]] if board_seen else [])
+    geo = Geometry(["board", "block", "above"][: len(lo)], np.array(lo), np.array(hi), movable=np.array([False, True, False][: len(lo)]))
+    corners = ((0.45, -0.4), (0.85, -0.4), (0.85, 0.4), (0.45, 0.4))
+    ctx = MotionContext("front", front=(-1.0, 0.0), front_plane=(0.45, 0.0), boards=((corners, top + gap),))
+    return geo, ctx, RobotBase((0.0, 0.0, 0.45), 0.0)
+
+
+def test_a_grasp_from_above_under_a_board_needs_room_for_the_hand_and_stays_low(monkeypatch):
+    """Pointing down, the hand and wrist need about 30 cm over the block's top: less, the rule turns the pick down,
+    whether the camera saw the board above or only the arm knows it; with 36 cm, the grasp is reached with the hand's
+    way in, lift and release 4 cm above the block (10 cm above, the arm cannot get there)."""
+    import tamp.skills.pick_place as pick_place
+    from tamp.skills.registry import get_skill
+
+    pick = get_skill("pick_place")
+    stay = np.array([0.63, 0.0, 0.33, 0.0])
+    for seen in (True, False):
+        geo, ctx, _ = _lower_compartment(0.26, board_seen=seen)
+        assert not pick.feasible(geo, 1, stay[None], ctx).any()
+        assert "under a board" in pick.key_poses(geo, 1, stay, ctx)
+    geo, ctx, base = _lower_compartment(0.36)
+    assert pick.feasible(geo, 1, stay[None], ctx).all()
+    alts = pick.key_poses(geo, 1, stay, ctx)
+    for alt in alts:
+        d = {w.name: w.pose[:3, 3] for w in alt}
+        for a, b in (("pre_grasp", "grasp"), ("lift", "grasp"), ("pre_place", "place"), ("retreat", "place")):
+            assert d[a] - d[b] == pytest.approx([0.0, 0.0, pick_place.TOP_RISE[1]])
+    reach = Reachability(base, ctx, seed=0)
+    try:
+        v = reach.check(pick, geo, 1, stay, paths=True)
+        assert v.ok, v
+        monkeypatch.setattr(pick_place, "TOP_RISE", (0.10, 0.10))
+        reach.cache.clear()
+        v = reach.check(pick, geo, 1, stay, paths=True)
+        assert not v.ok and v.failed_pose in ("pre_grasp", "lift"), v  # the hand 10 cm above the block
+    finally:
+        reach.close()
+
+
 def test_a_finger_that_comes_down_on_the_object_holds_nothing_and_the_arm_backs_out():
     """A grasp planned 3.5 cm off the block along both axes (a bad view): a finger comes down on its top. The way in
     stops there, the grasp fails, and the arm backs out the way it came, leaving the block upright where it stood."""

@@ -54,12 +54,23 @@ class MotionContext:
     approach: str = "top"
     front: tuple[float, float] = (-1.0, 0.0)
     front_plane: tuple[float, float] = (0.0, 0.0)
+    boards: tuple = ()  # the known fixed boards: (outline ((x, y) corners), underside z), from the scene's fixtures
 
     @classmethod
     def from_spec(cls, spec) -> "MotionContext":
+        from tamp.geometry import quat_to_matrix
+
         f = np.asarray(spec.front, float)
         plane = np.asarray(spec.front_origin, float) + spec.front_offset * f
-        return cls(spec.approach, tuple(map(float, f)), tuple(map(float, plane)))
+        boards = []
+        for b in spec.bodies:  # the camera may see little of a board above an object (its front edge): the arm knows the shelf
+            if b.movable or b.kind != "shelf_board":
+                continue
+            r = quat_to_matrix(np.asarray(b.orientation, float))[:2, :2]
+            half = 0.5 * np.asarray(b.size[:2], float)
+            corners = np.asarray(b.position[:2], float) + np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half @ r.T
+            boards.append((tuple(map(tuple, corners.tolist())), float(b.position[2] - 0.5 * b.size[2])))
+        return cls(spec.approach, tuple(map(float, f)), tuple(map(float, plane)), tuple(boards))
 
     def outside(self, point: np.ndarray, margin: float) -> float:
         """Distance (m) to move ``point`` along ``front`` so it lies ``margin`` beyond the front plane."""
