@@ -33,7 +33,8 @@ EDGE_MARGIN = 0.02  # m: a placement's centre stays this far inside a surface's 
 SPEED = 0.4  # m/s
 SURFACE_KINDS = ("table", "shelf_board")
 FRONT_CONE = np.deg2rad(50.0)  # a front grasp is square to a face of the object within this of straight into the shelf
-OVERHEAD = 0.32  # m: a board closer than this above an object (or its goal) rules out a grasp from above (the hand and wrist pointing down do not fit)
+OVERHEAD = 0.25  # m: an object (or its goal) with a board closer than this above it stands under the board: a front grasp must point in there
+TOP_OVERHEAD = 0.32  # m: a board closer than this above an object (or its goal) rules out a grasp from above (the hand and wrist pointing down do not fit)
 MIN_SEEN_SIDE = 0.015  # m: an object whose observed footprint is narrower than this on a side is not grasped
 PRE_GRASP_BACK = (0.08, 0.03)  # m: a front grasp's pre-grasp this far back along the approach; the shorter is the fallback
 TOP_RISE = (0.10, 0.04)  # m: the hand's way into a grasp from above starts this far above it, and it lifts and releases as high; the lower under a board less than TOP_ROOM above
@@ -224,19 +225,21 @@ class PickPlace(Skill):
         """(n,) bool, vectorised: the hand can hold the target some way that both its grasp and its release allow.
 
         Everywhere the hand must close across a side of the observed footprint
-        narrower than it opens. In a shelf, a grasp or a release under a board
-        (a fixed surface less than ``OVERHEAD`` above the object's top, there or
-        at the goal) cannot come from above: it needs a front grasp (the tool
-        horizontal, square to a face within ``FRONT_CONE`` of straight in), and
-        at the release that grasp turned by the yaw change must still point
-        within ``FRONT_CONE`` of straight in. Checked in the prefilter, so that
+        narrower than it opens. In a shelf, a grasp or a release with a board
+        less than ``TOP_OVERHEAD`` above the object's top, there or at the
+        goal (``board_gap``: the boards seen and those the context knows), cannot
+        come from above, as the hand and wrist pointing down do not fit: it
+        needs a front grasp (the tool horizontal, square to a face within
+        ``FRONT_CONE`` of straight in), and at a release under a board (less
+        than ``OVERHEAD`` above) that grasp turned by the yaw change must still
+        point within ``FRONT_CONE`` of straight in. Checked in the prefilter, so that
         CEM spends its elites on other yaws, segments and skills (a push).
         """
         theta = np.atleast_2d(np.asarray(theta, float))
         grasps = self.grasp_options(geometry, target, context)
         if context.approach != "front" or not grasps:
             return np.full(len(theta), any(mode == "top" for mode, _ in grasps))
-        here, there = _under_boards(geometry, target, theta, context)
+        here, there = _board_gaps(geometry, target, theta, context)
         turn = theta[:, 3] - geometry.footprint(target)[0]
         ok = np.zeros(len(theta), bool)
         for mode, e in grasps:
@@ -283,7 +286,10 @@ class PickPlace(Skill):
         rectangle (``Geometry.footprint``, fitted to the observed points; no
         deeper than 3 cm below the top, so the palm stays clear), closing
         across a side of it narrower than the hand opens; lift 10 cm, carry, lower to the release pose (the grasp turned by
-        the yaw change), open, retreat up. Front approach (shelves): the same
+        the yaw change), open, retreat up. Under a board less than ``TOP_ROOM``
+        above the object (``board_gap``), the way in and the lift stay 4 cm
+        over the grasp (``TOP_RISE``), and under one above its goal the way
+        down to the release and the retreat: 10 cm up, the forearm meets the board. Front approach (shelves): the same
         with the tool horizontal, square to a face of the object, entering and
         leaving through the open side; grasps from above follow as alternatives
         (an object on top of the shelf, or with room overhead). The yaw change
@@ -318,8 +324,8 @@ class PickPlace(Skill):
         p[2] = hi[2] - min(0.5 * size[2], GRASP_DEPTH)
         top = [("top", -up, e1, side_u, p, size[2]), ("top", -up, e2, side_w, p, size[2])]  # across the footprint's sides
         grasps += sorted([gr for gr in top if gr[3] < MAX_GRASP_WIDTH], key=lambda gr: gr[3])
+        here, there = _board_gaps(geometry, target, np.asarray(theta, float)[None], context)
         if context.approach == "front":  # the grasps the prefilter's rule allows (feasible)
-            here, there = _under_boards(geometry, target, np.asarray(theta, float)[None], context)
             grasps = [gr for gr in grasps if _holdable(gr[0], gr[1], here, there, np.array([yaw - h0]), context)[0]]
         if not grasps:
             return self.why_infeasible(geometry, target, theta, context)
@@ -327,9 +333,7 @@ class PickPlace(Skill):
         grasps = [(*gr[:1], pitch_down(gr[1], tilt), *gr[2:]) for tilt in (0.0, FRONT_PITCH) for gr in grasps
                   if tilt == 0.0 or gr[0] == "front"]
         # from above under a board (room to grasp from above, too little for the usual rise): the hand stays low
-        gaps = (board_gap(geometry, target, fc[None, :2], hi[2:3], context)[0],
-                board_gap(geometry, target, goal[None, :2], goal[2:3] + 0.5 * size[2], context)[0])
-        rise = tuple(TOP_RISE[1] if gap < TOP_ROOM else TOP_RISE[0] for gap in gaps)
+        rise = tuple(TOP_RISE[1] if gap < TOP_ROOM else TOP_RISE[0] for gap in (here, float(there[0])))
         out = []
         # a slanted front grasp backed off 8 cm along its approach can put the hand into a side panel: every
         # front grasp again with the short back-off, after all the others
@@ -381,21 +385,22 @@ def _front_faces(h0: float, side_u: float, side_w: float, context) -> list[tuple
     return [(e, along, across) for e, along, across in faces if float(e @ inward) >= np.cos(FRONT_CONE) and across < MAX_GRASP_WIDTH]
 
 
-def _under_boards(geometry, target: int, theta: np.ndarray, context=None) -> tuple[bool, np.ndarray]:
-    """(the target is under a board, (n,) its goal in each candidate (n, 4) is)."""
+def _board_gaps(geometry, target: int, theta: np.ndarray, context=None) -> tuple[float, np.ndarray]:
+    """(m from the target's top up to a board over it, (n,) the same at its goal in each candidate (n, 4)): ``board_gap``."""
     half_h = 0.5 * float(geometry.hi[target, 2] - geometry.lo[target, 2])
     c = 0.5 * (geometry.lo[target] + geometry.hi[target])
-    here = bool(covered_by_board(geometry, target, c[None, :2], geometry.hi[target, 2:3], context)[0])
-    return here, covered_by_board(geometry, target, theta[:, :2], theta[:, 2] + half_h, context)
+    here = float(board_gap(geometry, target, c[None, :2], geometry.hi[target, 2:3], context)[0])
+    return here, board_gap(geometry, target, theta[:, :2], theta[:, 2] + half_h, context)
 
 
-def _holdable(mode: str, e: np.ndarray, here: bool, there: np.ndarray, turn: np.ndarray, context) -> np.ndarray:
-    """(n,) bool: a grasp (``mode`` "top" or "front", approach ``e``) serves both the grasp and the release in a shelf:
-    from above only with no board over the object or its goal; from the front, at a goal under a board, only if it
-    still points in there (``turn``: the yaw change, (n,))."""
+def _holdable(mode: str, e: np.ndarray, here: float, there: np.ndarray, turn: np.ndarray, context) -> np.ndarray:
+    """(n,) bool: a grasp (``mode`` "top" or "front", approach ``e``) serves both the grasp and the release in a shelf,
+    given the room over the object (``here``) and over its goal (``there``, (n,)): from above only with at least
+    ``TOP_OVERHEAD`` at both; from the front, at a goal under a board (less than ``OVERHEAD``), only if it still points
+    in there (``turn``: the yaw change, (n,))."""
     if mode == "top":
-        return ~there & (not here)
-    return ~there | _points_in_at_release(e, turn, context)
+        return (there >= TOP_OVERHEAD) & (here >= TOP_OVERHEAD)
+    return (there >= OVERHEAD) | _points_in_at_release(e, turn, context)
 
 
 def _points_in_at_release(e: np.ndarray, turn: np.ndarray, context) -> np.ndarray:
