@@ -16,8 +16,9 @@ it stopped at as not found (``Verdict.reached``): with IK alone, and with IK
 and the path into each pose (the way home counts in whole motions only).
 Candidates the skill's own rule turns down
 before any IK, as CEM's prefilter does (``Skill.feasible``: a pick of an object
-wider than the hand opens on every side, or one under a shelf's board with no
-grasp through the open side that serves both the grasp and the release; a push
+wider than the hand opens on every side, or one with a shelf's board less than
+32 cm above it or its goal, too little for the hand pointing down, and no grasp
+through the open side that serves both the grasp and the release; a push
 out of a shelf from behind, within 37 degrees of straight out),
 are counted apart: they are the skill's limit, not the arm's. ``--isolated``
 leaves the other movable objects out of the collision scene (the fixtures
@@ -153,8 +154,8 @@ def main() -> None:
                 if n_w:
                     rows[-1][f"motion_rate_{where}"], rows[-1][f"candidates_{where}"] = motions[(name, where, True)] / n_w, n_w
         print(f"{domain}{' (isolated)' if args.isolated else ''}: {scenes} scenes in {el:.0f} s; not counted, as the skills' rules turn them down: "
-              f"{ungraspable + turned_down['pick_place']} picks (too wide for the gripper, or under a board with no grasp through the open side "
-              f"at both the grasp and the release), {turned_down['push']} pushes (out of a shelf from behind)")
+              f"{ungraspable + turned_down['pick_place']} picks (too wide for the gripper, or with a board too close above for a grasp from above "
+              f"and no grasp through the open side that serves both the grasp and the release), {turned_down['push']} pushes (out of a shelf from behind)")
         for (name, stage, pose, reason), k in fails.most_common(6):
             print(f"  {k:4d} x {name} {stage} at {pose}: {reason}")
         for r in rows[-2:]:
