@@ -257,7 +257,7 @@ class PickPlace(Skill):
                         f"a side under {MIN_SEEN_SIDE} m)")
             return (f"{geometry.names[target]} footprint {su:.3f} x {sw:.3f} m: every side the fingers could close on "
                     f"{'from the open side ' if context.approach == 'front' else ''}exceeds {MAX_GRASP_WIDTH} m")
-        return (f"{geometry.names[target]}: under a board (at the object or at the goal) the hand must come in through the "
+        return (f"{geometry.names[target]}: under a board (less than {TOP_OVERHEAD} m above, at the object or at the goal) the hand must come in through the "
                 f"open side, and no grasp from there is square to the object within {np.rad2deg(FRONT_CONE):.0f} deg of "
                 f"straight in at both the grasp and the release (yaw {float(np.atleast_2d(theta)[0, 3]):.2f} rad)")
 
