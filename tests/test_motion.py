@@ -897,6 +897,20 @@ def _lower_compartment(gap: float, board_seen: bool = True):
     return geo, ctx, RobotBase((0.0, 0.0, 0.45), 0.0)
 
 
+def test_the_motion_context_knows_the_shelfs_boards_from_the_scene():
+    """Each board of a scene's shelf, at its underside, its outline over every object on the shelf; a table scene has none."""
+    from tamp.geometry import inside_depth
+    from tamp.world.sampling import BOARD_THICKNESS, sample_shelf_scene, sample_table_scene
+
+    spec = sample_shelf_scene(np.random.default_rng(3))
+    ctx = MotionContext.from_spec(spec)
+    tops = spec.meta["board_tops"]
+    assert [z for _, z in ctx.boards] == pytest.approx([t - BOARD_THICKNESS for t in tops])
+    for b in (b for b in spec.bodies if b.movable):
+        assert all(inside_depth(np.array([b.position[:2]]), np.array(outline))[0] > 0.0 for outline, _ in ctx.boards)
+    assert MotionContext.from_spec(sample_table_scene(np.random.default_rng(3))).boards == ()
+
+
 def test_a_grasp_from_above_under_a_board_needs_room_for_the_hand_and_stays_low(monkeypatch):
     """Pointing down, the hand and wrist need about 30 cm over the block's top: less, the rule turns the pick down,
     whether the camera saw the board above or only the arm knows it; with 36 cm, the grasp is reached with the hand's
