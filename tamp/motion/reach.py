@@ -58,7 +58,7 @@ class MotionContext:
 
     @classmethod
     def from_spec(cls, spec) -> "MotionContext":
-        from tamp.geometry import quat_to_matrix
+        from tamp.geometry import box_corners, convex_hull_2d, quat_to_matrix
 
         f = np.asarray(spec.front, float)
         plane = np.asarray(spec.front_origin, float) + spec.front_offset * f
@@ -66,10 +66,8 @@ class MotionContext:
         for b in spec.bodies:  # the camera may see little of a board above an object (its front edge): the arm knows the shelf
             if b.movable or b.kind != "shelf_board":
                 continue
-            r = quat_to_matrix(np.asarray(b.orientation, float))[:2, :2]
-            half = 0.5 * np.asarray(b.size[:2], float)
-            corners = np.asarray(b.position[:2], float) + np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half @ r.T
-            boards.append((tuple(map(tuple, corners.tolist())), float(b.position[2] - 0.5 * b.size[2])))
+            c = box_corners(np.asarray(b.position, float), 0.5 * np.asarray(b.size, float), quat_to_matrix(np.asarray(b.orientation, float)))
+            boards.append((tuple(map(tuple, convex_hull_2d(c[:, :2]).tolist())), float(c[:, 2].min())))
         return cls(spec.approach, tuple(map(float, f)), tuple(map(float, plane)), tuple(boards))
 
     def outside(self, point: np.ndarray, margin: float) -> float:
