@@ -337,7 +337,10 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
     latent = planner.encode(perceived)  # of the latest observation
     done_at = held_above(config)  # the goal is achieved by the rule the planner applies to an observation
 
-    def replan(reason: str) -> bool:
+    def replan(reason: str, observed: np.ndarray | None = None) -> bool:
+        """Plan again from the latest observation. ``observed``: the goal's observed literal probabilities after a
+        carried-out plan; when each is above the planning threshold, the new steps run only if the model predicts
+        they verify the goal (every literal above the hold threshold): otherwise the robot stops where it is."""
         nonlocal steps, replans
         if replans >= max_replans:
             say(f"replan needed ({reason}) but --max-replans {max_replans} is spent")
@@ -345,11 +348,18 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
         replans += 1
         say(f"replanning ({reason}), attempt {replans} of {max_replans}")
         current = planner.plan(problem, perceived, config, reach)
-        replan_log.append({"after_step": executed, "reason": reason, "status": current.status,
-                           "plan": [{"skill": s.skill, "object": perceived.names[s.target]} for s in current.result.steps]})
         steps = list(current.result.steps) if current.result.solved else []
-        say(f"replan: {current.status}, {len(steps)} step(s)")
-        return current.result.solved
+        status = current.status
+        if steps and observed is not None and np.all(observed > config.threshold) and not np.all(steps[-1].probs > done_at):
+            # the goal is likely (not verified) as it is; a step the model does not expect to verify it risks undoing it
+            say(f"replan: {status}, {len(steps)} step(s), predicted {', '.join(f'{p:.2f}' for p in steps[-1].probs)}: "
+                f"not expected to verify the goal (a literal at or below {done_at}), so not carried out")
+            status, steps = "declined", []
+        replan_log.append({"after_step": executed, "reason": reason, "status": status,
+                           "plan": [{"skill": s.skill, "object": perceived.names[s.target]} for s in current.result.steps]})
+        if status != "declined":
+            say(f"replan: {status}, {len(steps)} step(s)")
+        return current.result.solved and status != "declined"
 
     while steps:
         s = steps.pop(0)
@@ -393,7 +403,7 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
         if not (ok_learned and run["ok"]):
             if not replan(f"step {executed} {'subgoal not verified' if run['ok'] else run['reason']}"):
                 break
-        elif not steps and not replan(f"plan carried out, goal not verified (a literal at or below {done_at})"):
+        elif not steps and not replan(f"plan carried out, goal not verified (a literal at or below {done_at})", observed=probs):
             break
     truth = true_literals(world, outcome.goal)
     final = grounding.probabilities(latent, compiled)[0].numpy() if executed else outcome.result.initial_probs

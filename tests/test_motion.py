@@ -792,6 +792,41 @@ def test_closed_loop_takes_the_goal_as_achieved_only_above_the_hold_threshold(mo
         world.close()
 
 
+def test_after_a_carried_out_plan_a_replan_that_does_not_expect_to_verify_the_goal_is_not_run(monkeypatch):
+    """The plan is carried out and every goal literal is observed above the planning threshold but one is below the
+    hold threshold: a replan whose steps the model expects to leave a literal at 0.7 is declined (the robot stops,
+    the goal likely as it is); with a literal observed at 0.3, the same replan is carried out."""
+    import dataclasses
+
+    import tamp.planner as tp
+    from tamp.planner import execute_with_robot
+
+    problem, planner, cfg, out, world, arm, reach = _planned_to_top_board()
+    try:
+        assert len(out.result.steps) == 1
+
+        def with_probs(probs):  # the outcome with its one step predicting these literal probabilities
+            step = dataclasses.replace(out.result.steps[0], probs=np.asarray(probs, float))
+            return dataclasses.replace(out, result=dataclasses.replace(out.result, steps=[step]))
+
+        rest = [0.95] * (len(out.goal) - 1)
+        planned = with_probs([0.4, *rest])  # the first literal not among those the step expects to hold
+        replanned = with_probs([0.7] * len(out.goal))
+        monkeypatch.setattr(arm, "run", lambda verdict, body: {"ok": True, "reason": "", "tracking_error": 0.0})
+        monkeypatch.setattr(planner, "plan", lambda *a, **k: replanned)
+        for first, ran in ((0.7, 1), (0.3, 2)):  # what the predicates observe after the first step; then 0.95
+            seen = []
+            monkeypatch.setattr(tp, "observed_probabilities", lambda *a, **k: (
+                seen.append(1), np.r_[first, np.full(len(out.goal) - 1, 0.95)] if len(seen) == 1 else np.full(len(out.goal), 0.95))[1])
+            res = execute_with_robot(world, planner, problem, planned, cfg, reach, arm, max_replans=2)
+            assert res["replans"] == 1 and res["executed_steps"] == ran, (first, res["replan_log"])
+            assert "goal not verified" in res["replan_log"][0]["reason"]
+            assert (res["replan_log"][0]["status"] == "declined") == (ran == 1)
+    finally:
+        reach.close()
+        world.close()
+
+
 def test_unreachable_goal_exits_2_naming_skill_and_pose(tmp_path):
     scene = tmp_path / "far.yaml"
     src = (SHELF / "scenes" / "two_boards.yaml").read_text()

@@ -26,8 +26,12 @@ from tamp.world.sim import TIME_STEP, World
 JOINT_SPEED = 1.2  # rad/s, largest joint speed along a trajectory
 FORCES = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]) * 3.0  # N m: position-control torque limits
 GRIP_FORCE = 40.0  # N per finger
-TOUCH_RETRIES = 2  # a way into a grasp stopped by a finger on the object's top is tried again this often, moved
-TOUCH_STEP = 0.01  # m each time, along the closing axis towards the finger that touched
+# a way into a grasp stopped by a finger on the object's top is tried again this often, moved TOUCH_STEP (m) each time
+# along the closing axis towards the finger that touched: at most 4 cm, about half the open fingers' 7.8 cm (further,
+# the other finger would pass the object's middle). A box read from a partial view can lie that far off (2 retries, 2 cm,
+# left a shelf grasp blocked whose box was 4 cm off: trial 19 of the 3-step goals of --seed 71000)
+TOUCH_RETRIES = 4
+TOUCH_STEP = 0.01
 HEAD_ON_COS = 0.7  # a contact pushing back within 45 deg of the way into a grasp stops it
 HEAD_ON_FORCE = 2.0  # N: a touch lighter than this does not stop the way in
 SQUEEZE_COS = 0.5  # a finger's contact holds the object when its normal lies within 60 deg of the closing axis
