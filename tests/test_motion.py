@@ -978,10 +978,14 @@ def test_a_grasp_from_above_under_a_board_needs_room_for_the_hand_and_stays_low(
         reach.close()
 
 
-def test_a_finger_that_comes_down_on_the_object_holds_nothing_and_the_arm_backs_out():
+def test_a_finger_that_comes_down_on_the_object_holds_nothing_and_the_arm_backs_out(monkeypatch):
     """A grasp planned 3.5 cm off the block along both axes (a bad view): a finger comes down on its top. The way in
-    stops there, the grasp fails, and the arm backs out the way it came, leaving the block upright where it stood."""
+    stops there, the grasp fails, and the arm backs out the way it came, leaving the block upright where it stood
+    (the retries moved along the closing axis are turned off: they find a way in, and a grasp that fails to squeeze)."""
+    import tamp.motion.execute as execute
     from tamp.skills.registry import get_skill
+
+    monkeypatch.setattr(execute, "TOUCH_RETRIES", 0)
 
     world, arm, reach, k, geometry, start = _three_blocks_with_arm()
     try:
@@ -1000,6 +1004,38 @@ def test_a_finger_that_comes_down_on_the_object_holds_nothing_and_the_arm_backs_
         world.close()
 
 
+def test_the_retries_of_a_blocked_grasp_halve_their_step_when_the_other_finger_touches(monkeypatch):
+    """A way in stopped each time (forced here): the hand moves 1 cm towards the touching finger while the same finger
+    touches, and each time the touching side changes the step halves; after the last retry the grasp is blocked."""
+    import tamp.motion.execute as execute
+    from tamp.skills.registry import get_skill
+
+    world, arm, reach, k, geometry, start = _three_blocks_with_arm()
+    try:
+        c = 0.5 * (geometry.lo[k] + geometry.hi[k])
+        verdict = reach.check(get_skill("pick_place"), geometry, k, np.array([c[0] - 0.05, c[1] - 0.12, c[2] + 0.005, 0.0]), paths=True)
+        assert verdict.ok, verdict
+        sides = iter([1.0, 1.0, -1.0, 1.0, 1.0, -1.0])
+        shifts = []
+
+        def stopped(path, speed=None, stop=None):
+            arm.stopped = stop is not None  # every guarded way in meets the object
+            return 0.0
+
+        monkeypatch.setattr(arm, "follow", stopped)
+        monkeypatch.setattr(arm, "_touch_side", lambda body: next(sides))
+        monkeypatch.setattr(arm, "_shifted", lambda path, d: (shifts.append(d), path)[1])
+        run = arm.run(verdict, world.segments[k].body_id)
+        assert not run["ok"] and run["blocked"]
+        assert len(shifts) == execute.TOUCH_RETRIES == 6
+        axis = arm._closing_axis()
+        signed = [float(np.dot(d, axis)) for d in shifts]
+        assert signed == pytest.approx([0.01, 0.01, -0.005, 0.0025, 0.0025, -0.00125], abs=1e-4)
+    finally:
+        reach.close()
+        world.close()
+
+
 def test_a_finger_on_the_objects_edge_moves_the_hand_over_and_the_grasp_holds(monkeypatch):
     """Planned 1.6 cm off the block along both axes, the near finger comes down on the block's edge: the hand backs up,
     moves 1 cm to that finger's side, comes in again and holds the block, which ends near its planned release."""
@@ -1012,14 +1048,14 @@ def test_a_finger_on_the_objects_edge_moves_the_hand_over_and_the_grasp_holds(mo
         theta = np.array([c[0] - 0.05, c[1] - 0.12, c[2] + 0.005, 0.0])
         verdict = reach.check(get_skill("pick_place"), geometry, k, theta, paths=True)
         assert verdict.ok, verdict
-        moves, away = [], arm._away_from_touch
+        moves, shift = [], arm._shifted
 
-        def counted(body, path):
-            out = away(body, path)
+        def counted(path, d):
+            out = shift(path, d)
             moves.append(out is not None)
             return out
 
-        monkeypatch.setattr(arm, "_away_from_touch", counted)
+        monkeypatch.setattr(arm, "_shifted", counted)
         run = arm.run(verdict, world.segments[k].body_id)
         assert run["ok"] and any(moves)
         world.settle()

@@ -26,11 +26,12 @@ from tamp.world.sim import TIME_STEP, World
 JOINT_SPEED = 1.2  # rad/s, largest joint speed along a trajectory
 FORCES = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]) * 3.0  # N m: position-control torque limits
 GRIP_FORCE = 40.0  # N per finger
-# a way into a grasp stopped by a finger on the object's top is tried again this often, moved TOUCH_STEP (m) each time
-# along the closing axis towards the finger that touched: at most 4 cm, about half the open fingers' 7.8 cm (further,
-# the other finger would pass the object's middle). A box read from a partial view can lie that far off (2 retries, 2 cm,
-# left a shelf grasp blocked whose box was 4 cm off: trial 19 of the 3-step goals of --seed 71000)
-TOUCH_RETRIES = 4
+# a way into a grasp stopped by a finger on the object's top is tried again this often, moved TOUCH_STEP (m) along the
+# closing axis towards the finger that touched, the step halved each time the touching finger changes sides (the
+# object then lies between the last two tries). A box read from a partial view can lie 4 cm off, and such an object
+# may be nearly as wide as the opening: with 2 retries of 1 cm and no halving, a shelf grasp (trial 19 of the 3-step
+# arm goals of --seed 71000) stayed blocked; this way it went in on the 6th retry, in a window under 1 cm wide
+TOUCH_RETRIES = 6
 TOUCH_STEP = 0.01
 HEAD_ON_COS = 0.7  # a contact pushing back within 45 deg of the way into a grasp stops it
 HEAD_ON_FORCE = 2.0  # N: a touch lighter than this does not stop the way in
@@ -175,22 +176,19 @@ class PandaArm:
 
         return hit
 
-    def _away_from_touch(self, body: int, path: list[np.ndarray]) -> list[np.ndarray] | None:
-        """The way in (joint path) moved ``TOUCH_STEP`` along the closing axis, away from where a finger touched ``body``.
-
-        The touching finger lies on the object's edge, so the hand moves to that
-        finger's side: the object then passes inside it. Each configuration is
-        the IK solution of its tool pose shifted, seeded by the original; None
-        when a finger is not what touched, or IK fails.
-        """
+    def _touch_side(self, body: int) -> float | None:
+        """+1 or -1: the side, along the closing axis from the fingers' middle, of the finger touching ``body``; None
+        when no finger touches it."""
         c = self.client
         touches = [pt for pt in p.getContactPoints(bodyA=self.body, bodyB=body, physicsClientId=c) if pt[3] in self.fingers]
         if not touches:
             return None
-        axis = self._closing_axis()
         mid = 0.5 * sum(np.asarray(p.getLinkState(self.body, j, physicsClientId=c)[0]) for j in self.fingers)
-        side = float(np.dot(np.asarray(touches[0][5]) - mid, axis))
-        shift = np.sign(side) * TOUCH_STEP * axis
+        return 1.0 if float(np.dot(np.asarray(touches[0][5]) - mid, self._closing_axis())) >= 0 else -1.0
+
+    def _shifted(self, path: list[np.ndarray], shift: np.ndarray) -> list[np.ndarray] | None:
+        """The joint path with its tool poses moved by ``shift`` (3,): each configuration the IK solution of its
+        shifted tool pose, seeded by the original; None when IK fails."""
         out = []
         for q in path:
             t = self.kin.fk(np.asarray(q, float))
@@ -221,9 +219,18 @@ class PandaArm:
             self.stopped = False
             guard = self._head_on(target_body, path) if seg["gripper"] == "close" else None
             err = max(err, self.follow(path, stop=guard))
+            step, before = TOUCH_STEP, 0.0
             for _ in range(TOUCH_RETRIES if guard is not None else 0):
-                # a finger came down on the object's top: back up, move the hand outwards along the closing axis, again
-                shifted = self._away_from_touch(target_body, path) if self.stopped else None
+                # a finger came down on the object's top: it lies on the object's edge, so back up, move the hand
+                # towards that finger's side along the closing axis, and come in again. Once the other finger
+                # touches instead, the object lies between the last two tries: the step halves (a bisection)
+                side = self._touch_side(target_body) if self.stopped else None
+                if side is None:
+                    break
+                if before and side != before:
+                    step /= 2
+                before = side
+                shifted = self._shifted(path, side * step * self._closing_axis())
                 if shifted is None:
                     break
                 self.follow([self.q(), path[0]])

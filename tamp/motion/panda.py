@@ -14,6 +14,7 @@ and yaw (rad) about world z.
 from __future__ import annotations
 
 import functools
+import math
 import os
 from dataclasses import dataclass
 
@@ -117,7 +118,9 @@ class PandaKinematics:
         return self.T_world_base @ t
 
     def within_limits(self, q: np.ndarray, margin: float = 0.0) -> bool:
-        return bool(np.all(q >= self.lower + margin) and np.all(q <= self.upper - margin))
+        if margin == 0.0:  # the collision checks' case, many thousand times a plan
+            return bool((q >= self.lower).all() and (q <= self.upper).all())
+        return bool((q >= self.lower + margin).all() and (q <= self.upper - margin).all())
 
     def ik(
         self,
@@ -149,24 +152,29 @@ class PandaKinematics:
             starts += [rng.uniform(self.lower, self.upper) for _ in range(restarts)]
         best = (np.inf, np.inf, 0)
         total = 0
-        eye = np.eye(6)
+        damp = damping**2 * np.eye(6)
+        model, data, tool, lower, upper = self.model, self.data, self.tool, self.lower, self.upper
+        local, sqrt = pin.LOCAL, math.sqrt
         for q0 in starts:
-            q = np.clip(q0, self.lower, self.upper)
+            q = np.minimum(np.maximum(q0, lower), upper)
             low, since = np.inf, 0  # the start's lowest error so far, and iterations since it last fell by 2%
             for it in range(max_iter):
-                pin.framesForwardKinematics(self.model, self.data, q)
-                err = pin.log6(self.data.oMf[self.tool].actInv(goal)).vector  # tool-frame twist to the goal
-                ep, er = float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
+                # one pass gives the joint placements and Jacobians; the tool frame's placement follows from them
+                pin.computeJointJacobians(model, data, q)
+                pin.updateFramePlacements(model, data)
+                err = pin.log6(data.oMf[tool].actInv(goal)).vector  # tool-frame twist to the goal
+                ev, ew = err[:3], err[3:]
+                ep, er = sqrt(float(ev @ ev)), sqrt(float(ew @ ew))
                 if ep < pos_tol and er < rot_tol:
                     return IKResult(q, ep, er, total + it)
                 e = ep + 0.1 * er
                 low, since = (e, 0) if e < 0.98 * low else (low, since + 1)
                 if since >= stall:
                     break
-                jac = pin.computeFrameJacobian(self.model, self.data, q, self.tool, pin.LOCAL)
-                dq = jac.T @ np.linalg.solve(jac @ jac.T + damping**2 * eye, err)
+                jac = pin.getFrameJacobian(model, data, tool, local)
+                dq = jac.T @ np.linalg.solve(jac @ jac.T + damp, err)
                 step = min(1.0, 0.5 / max(1e-9, float(np.abs(dq).max())))  # at most 0.5 rad per joint per iteration
-                q = np.clip(q + step * dq, self.lower, self.upper)
+                q = np.minimum(np.maximum(q + step * dq, lower), upper)
             total += it + 1
             if ep + 0.1 * er < best[0] + 0.1 * best[1]:
                 best = (ep, er, total)
