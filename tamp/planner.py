@@ -282,6 +282,9 @@ class FrameRecorder:
 # On the shelf's 1-step arm-achievable goals (40 trials) 8 won one trial and lost none against 1; 3 steps (20): the same.
 VERIFY_SAMPLES = 8
 VERIFY_JITTER = 0.002  # m: standard deviation of the noise added to the resampled points
+# The share of executed steps whose subgoal the closed loop verified: 85 of 143 on the shelf's 3-step arm goals (seeds
+# 70000 and 71000, two runs each). A replan after a carried-out plan weighs its predicted chance by this per step.
+STEP_RELIABILITY = 0.6
 
 
 def observed_probabilities(planner, grounding, perceived, compiled, samples: int = VERIFY_SAMPLES, seed: int = 0) -> np.ndarray:
@@ -339,8 +342,9 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
 
     def replan(reason: str, observed: np.ndarray | None = None) -> bool:
         """Plan again from the latest observation. ``observed``: the goal's observed literal probabilities after a
-        carried-out plan; when each is above the planning threshold, the new steps run only if the model predicts
-        they verify the goal (every literal above the hold threshold): otherwise the robot stops where it is."""
+        carried-out plan; when each is above the planning threshold, the new steps run only if they promise more
+        than stopping: ``STEP_RELIABILITY`` per step times the product of their predicted literal probabilities
+        must exceed the product of the observed ones. Otherwise the robot stops where it is."""
         nonlocal steps, replans
         if replans >= max_replans:
             say(f"replan needed ({reason}) but --max-replans {max_replans} is spent")
@@ -350,11 +354,15 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
         current = planner.plan(problem, perceived, config, reach)
         steps = list(current.result.steps) if current.result.solved else []
         status = current.status
-        if steps and observed is not None and np.all(observed > config.threshold) and not np.all(steps[-1].probs > done_at):
-            # the goal is likely (not verified) as it is; a step the model does not expect to verify it risks undoing it
-            say(f"replan: {status}, {len(steps)} step(s), predicted {', '.join(f'{p:.2f}' for p in steps[-1].probs)}: "
-                f"not expected to verify the goal (a literal at or below {done_at}), so not carried out")
-            status, steps = "declined", []
+        if steps and observed is not None and np.all(observed > config.threshold):
+            # the goal is likely (not verified) as it is, and a step can undo it: go on only for a better chance
+            stay = float(np.sum(np.log(np.clip(observed, 1e-9, 1.0))))
+            act = len(steps) * float(np.log(STEP_RELIABILITY)) + float(np.sum(np.log(np.clip(steps[-1].probs, 1e-9, 1.0))))
+            if act <= stay:
+                say(f"replan: {status}, {len(steps)} step(s), predicted {', '.join(f'{p:.2f}' for p in steps[-1].probs)}: "
+                    f"{np.exp(act):.2f} with {STEP_RELIABILITY:.0%} of steps as predicted, against {np.exp(stay):.2f} "
+                    f"as observed, so not carried out")
+                status, steps = "declined", []
         replan_log.append({"after_step": executed, "reason": reason, "status": status,
                            "plan": [{"skill": s.skill, "object": perceived.names[s.target]} for s in current.result.steps]})
         if status != "declined":

@@ -771,8 +771,11 @@ def test_closed_loop_replans_after_a_failed_step(monkeypatch):
 
 
 def test_closed_loop_takes_the_goal_as_achieved_only_above_the_hold_threshold(monkeypatch):
-    """After the last step, a goal literal observed at 0.7 (above the planning threshold 0.5, below the hold
-    threshold 0.8) is not yet achieved: the loop replans from that observation, as the planner would treat it."""
+    """After the last step, goal literals observed at 0.55 (above the planning threshold 0.5, below the hold
+    threshold 0.8) are not yet achieved: the loop replans from that observation, as the planner would treat it, and
+    runs the replan's step, which predicts 0.99 (0.6 of that beats 0.55 as observed)."""
+    import dataclasses
+
     import tamp.planner as tp
     from tamp.planner import execute_with_robot
 
@@ -781,9 +784,11 @@ def test_closed_loop_takes_the_goal_as_achieved_only_above_the_hold_threshold(mo
         assert len(out.result.steps) == 1
         seen = []  # what the learned predicates report after each executed step: first unsure, then sure
         monkeypatch.setattr(tp, "observed_probabilities",
-                            lambda *a, **k: (seen.append(1), np.full(len(out.goal), 0.7 if len(seen) == 1 else 0.95))[1])
+                            lambda *a, **k: (seen.append(1), np.full(len(out.goal), 0.55 if len(seen) == 1 else 0.95))[1])
         monkeypatch.setattr(arm, "run", lambda verdict, body: {"ok": True, "reason": "", "tracking_error": 0.0})
-        monkeypatch.setattr(planner, "plan", lambda *a, **k: out)  # the replan: the same one step again
+        sure = dataclasses.replace(out.result.steps[0], probs=np.full(len(out.goal), 0.99))
+        again = dataclasses.replace(out, result=dataclasses.replace(out.result, steps=[sure]))
+        monkeypatch.setattr(planner, "plan", lambda *a, **k: again)  # the replan: the same one step again
         res = execute_with_robot(world, planner, problem, out, cfg, reach, arm, max_replans=2)
         assert res["replans"] == 1 and "goal not verified" in res["replan_log"][0]["reason"]
         assert res["executed_steps"] == 2 and len(seen) == 2
@@ -792,10 +797,11 @@ def test_closed_loop_takes_the_goal_as_achieved_only_above_the_hold_threshold(mo
         world.close()
 
 
-def test_after_a_carried_out_plan_a_replan_that_does_not_expect_to_verify_the_goal_is_not_run(monkeypatch):
+def test_after_a_carried_out_plan_a_replan_that_promises_less_than_stopping_is_not_run(monkeypatch):
     """The plan is carried out and every goal literal is observed above the planning threshold but one is below the
-    hold threshold: a replan whose steps the model expects to leave a literal at 0.7 is declined (the robot stops,
-    the goal likely as it is); with a literal observed at 0.3, the same replan is carried out."""
+    hold threshold: a replan whose step the model expects to leave every literal at 0.7 (times the share of steps
+    that go as predicted, less than the chance as observed) is declined, and the robot stops, the goal likely as it
+    is; with a literal observed at 0.3, the goal unlikely, the same replan is carried out."""
     import dataclasses
 
     import tamp.planner as tp
