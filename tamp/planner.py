@@ -282,9 +282,6 @@ class FrameRecorder:
 # On the shelf's 1-step arm-achievable goals (40 trials) 8 won one trial and lost none against 1; 3 steps (20): the same.
 VERIFY_SAMPLES = 8
 VERIFY_JITTER = 0.002  # m: standard deviation of the noise added to the resampled points
-# The share of executed steps whose subgoal the closed loop verified: 85 of 143 on the shelf's 3-step arm goals (seeds
-# 70000 and 71000, two runs each). A replan after a carried-out plan weighs its predicted chance by this per step.
-STEP_RELIABILITY = 0.6
 
 
 def observed_probabilities(planner, grounding, perceived, compiled, samples: int = VERIFY_SAMPLES, seed: int = 0) -> np.ndarray:
@@ -322,9 +319,13 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
     ground truth. A step the arm cannot reach or whose subgoal does not hold
     triggers a replan from the new observation, at most ``max_replans`` times.
     The goal counts as achieved by the rule the planner applies to an
-    observation: every literal above the hold threshold (``config.hold_threshold``).
-    A plan carried out to its end whose goal is observed below that (a literal
-    between the planning threshold and the hold threshold) is replanned too.
+    observation: every literal above the hold threshold (``config.hold_threshold``);
+    the loop then stops, even with steps left. A plan carried out to its end
+    whose goal is observed with a literal at or below the planning threshold
+    is replanned; with every literal above it, but not all above the hold
+    threshold, the loop stops: on the shelf's 3-step arm goals such a replan's
+    step undid a goal that held in two of the four trials where one ran, and
+    won none (docs/motion.md).
     """
     from tamp.observation import perceive
 
@@ -340,11 +341,7 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
     latent = planner.encode(perceived)  # of the latest observation
     done_at = held_above(config)  # the goal is achieved by the rule the planner applies to an observation
 
-    def replan(reason: str, observed: np.ndarray | None = None) -> bool:
-        """Plan again from the latest observation. ``observed``: the goal's observed literal probabilities after a
-        carried-out plan; when each is above the planning threshold, the new steps run only if they promise more
-        than stopping: ``STEP_RELIABILITY`` per step times the product of their predicted literal probabilities
-        must exceed the product of the observed ones. Otherwise the robot stops where it is."""
+    def replan(reason: str) -> bool:
         nonlocal steps, replans
         if replans >= max_replans:
             say(f"replan needed ({reason}) but --max-replans {max_replans} is spent")
@@ -352,22 +349,11 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
         replans += 1
         say(f"replanning ({reason}), attempt {replans} of {max_replans}")
         current = planner.plan(problem, perceived, config, reach)
-        steps = list(current.result.steps) if current.result.solved else []
-        status = current.status
-        if steps and observed is not None and np.all(observed > config.threshold):
-            # the goal is likely (not verified) as it is, and a step can undo it: go on only for a better chance
-            stay = float(np.sum(np.log(np.clip(observed, 1e-9, 1.0))))
-            act = len(steps) * float(np.log(STEP_RELIABILITY)) + float(np.sum(np.log(np.clip(steps[-1].probs, 1e-9, 1.0))))
-            if act <= stay:
-                say(f"replan: {status}, {len(steps)} step(s), predicted {', '.join(f'{p:.2f}' for p in steps[-1].probs)}: "
-                    f"{np.exp(act):.2f} with {STEP_RELIABILITY:.0%} of steps as predicted, against {np.exp(stay):.2f} "
-                    f"as observed, so not carried out")
-                status, steps = "declined", []
-        replan_log.append({"after_step": executed, "reason": reason, "status": status,
+        replan_log.append({"after_step": executed, "reason": reason, "status": current.status,
                            "plan": [{"skill": s.skill, "object": perceived.names[s.target]} for s in current.result.steps]})
-        if status != "declined":
-            say(f"replan: {status}, {len(steps)} step(s)")
-        return current.result.solved and status != "declined"
+        steps = list(current.result.steps) if current.result.solved else []
+        say(f"replan: {current.status}, {len(steps)} step(s)")
+        return current.result.solved
 
     while steps:
         s = steps.pop(0)
@@ -411,8 +397,13 @@ def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: Pla
         if not (ok_learned and run["ok"]):
             if not replan(f"step {executed} {'subgoal not verified' if run['ok'] else run['reason']}"):
                 break
-        elif not steps and not replan(f"plan carried out, goal not verified (a literal at or below {done_at})", observed=probs):
-            break
+        elif not steps:
+            if np.all(probs > config.threshold):
+                # the goal is likely as observed, not verified: a further step gambles it (see the docstring)
+                say(f"plan carried out; every goal literal observed above {config.threshold}, not all above {done_at}: stopping")
+                break
+            if not replan(f"plan carried out, goal not verified (a literal at or below {config.threshold})"):
+                break
     truth = true_literals(world, outcome.goal)
     final = grounding.probabilities(latent, compiled)[0].numpy() if executed else outcome.result.initial_probs
     return {

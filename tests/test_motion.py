@@ -770,38 +770,10 @@ def test_closed_loop_replans_after_a_failed_step(monkeypatch):
         world.close()
 
 
-def test_closed_loop_takes_the_goal_as_achieved_only_above_the_hold_threshold(monkeypatch):
-    """After the last step, goal literals observed at 0.55 (above the planning threshold 0.5, below the hold
-    threshold 0.8) are not yet achieved: the loop replans from that observation, as the planner would treat it, and
-    runs the replan's step, which predicts 0.99 (0.6 of that beats 0.55 as observed)."""
-    import dataclasses
-
-    import tamp.planner as tp
-    from tamp.planner import execute_with_robot
-
-    problem, planner, cfg, out, world, arm, reach = _planned_to_top_board()
-    try:
-        assert len(out.result.steps) == 1
-        seen = []  # what the learned predicates report after each executed step: first unsure, then sure
-        monkeypatch.setattr(tp, "observed_probabilities",
-                            lambda *a, **k: (seen.append(1), np.full(len(out.goal), 0.55 if len(seen) == 1 else 0.95))[1])
-        monkeypatch.setattr(arm, "run", lambda verdict, body: {"ok": True, "reason": "", "tracking_error": 0.0})
-        sure = dataclasses.replace(out.result.steps[0], probs=np.full(len(out.goal), 0.99))
-        again = dataclasses.replace(out, result=dataclasses.replace(out.result, steps=[sure]))
-        monkeypatch.setattr(planner, "plan", lambda *a, **k: again)  # the replan: the same one step again
-        res = execute_with_robot(world, planner, problem, out, cfg, reach, arm, max_replans=2)
-        assert res["replans"] == 1 and "goal not verified" in res["replan_log"][0]["reason"]
-        assert res["executed_steps"] == 2 and len(seen) == 2
-    finally:
-        reach.close()
-        world.close()
-
-
-def test_after_a_carried_out_plan_a_replan_that_promises_less_than_stopping_is_not_run(monkeypatch):
-    """The plan is carried out and every goal literal is observed above the planning threshold but one is below the
-    hold threshold: a replan whose step the model expects to leave every literal at 0.7 (times the share of steps
-    that go as predicted, less than the chance as observed) is declined, and the robot stops, the goal likely as it
-    is; with a literal observed at 0.3, the goal unlikely, the same replan is carried out."""
+def test_after_a_carried_out_plan_the_loop_replans_only_when_a_goal_literal_is_observed_unlikely(monkeypatch):
+    """The plan is carried out. With every goal literal observed above the planning threshold 0.5 but one below the
+    hold threshold 0.8 (at 0.7), the goal is likely and the robot stops: no replan. With that literal at 0.3 it
+    replans from the observation and runs the new step; the next observation (0.95) verifies the goal."""
     import dataclasses
 
     import tamp.planner as tp
@@ -815,19 +787,18 @@ def test_after_a_carried_out_plan_a_replan_that_promises_less_than_stopping_is_n
             step = dataclasses.replace(out.result.steps[0], probs=np.asarray(probs, float))
             return dataclasses.replace(out, result=dataclasses.replace(out.result, steps=[step]))
 
-        rest = [0.95] * (len(out.goal) - 1)
-        planned = with_probs([0.4, *rest])  # the first literal not among those the step expects to hold
-        replanned = with_probs([0.7] * len(out.goal))
+        planned = with_probs([0.4] + [0.95] * (len(out.goal) - 1))  # the first literal not one the step expects to hold
         monkeypatch.setattr(arm, "run", lambda verdict, body: {"ok": True, "reason": "", "tracking_error": 0.0})
-        monkeypatch.setattr(planner, "plan", lambda *a, **k: replanned)
+        monkeypatch.setattr(planner, "plan", lambda *a, **k: with_probs([0.95] * len(out.goal)))
         for first, ran in ((0.7, 1), (0.3, 2)):  # what the predicates observe after the first step; then 0.95
             seen = []
             monkeypatch.setattr(tp, "observed_probabilities", lambda *a, **k: (
                 seen.append(1), np.r_[first, np.full(len(out.goal) - 1, 0.95)] if len(seen) == 1 else np.full(len(out.goal), 0.95))[1])
             res = execute_with_robot(world, planner, problem, planned, cfg, reach, arm, max_replans=2)
-            assert res["replans"] == 1 and res["executed_steps"] == ran, (first, res["replan_log"])
-            assert "goal not verified" in res["replan_log"][0]["reason"]
-            assert (res["replan_log"][0]["status"] == "declined") == (ran == 1)
+            assert res["executed_steps"] == ran and len(seen) == ran, (first, res["replan_log"])
+            assert res["replans"] == ran - 1
+            if ran == 2:
+                assert "goal not verified" in res["replan_log"][0]["reason"]
     finally:
         reach.close()
         world.close()
