@@ -118,9 +118,7 @@ class PandaKinematics:
         return self.T_world_base @ t
 
     def within_limits(self, q: np.ndarray, margin: float = 0.0) -> bool:
-        if margin == 0.0:  # the collision checks' case, many thousand times a plan
-            return bool((q >= self.lower).all() and (q <= self.upper).all())
-        return bool((q >= self.lower + margin).all() and (q <= self.upper - margin).all())
+        return bool((q >= self.lower + margin).all() and (q <= self.upper - margin).all())  # ndarray.all: half np.all's cost
 
     def ik(
         self,
