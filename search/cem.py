@@ -210,6 +210,8 @@ def cem(
     outside_best: Candidate | None = None  # best-scored sample before the reach prefilter
     wide_hit = False  # a sample the narrow prefilter turned down, the wide one would not, reaches the subgoal
     for it in range(config.iterations):
+        if it > 0 and _past(deadline):
+            break  # the best of the iterations done so far; one batched call past the deadline at most
         nxt, probs = rollout.rollout(state, pairs, thetas, goal)  # probs (M, L)
         score = Grounding.score(probs).reshape(len(pairs), n)  # (pairs, n)
         if reach is not None:
@@ -279,6 +281,11 @@ def _past(deadline: float | None) -> bool:
     return deadline is not None and time.perf_counter() > deadline
 
 
+def _left(deadline: float | None, budget_s: float) -> float:
+    """The path planner's wall-clock budget: its own, cut to what is left before the search's deadline."""
+    return budget_s if deadline is None else max(0.0, min(budget_s, deadline - time.perf_counter()))
+
+
 def _scaled_diff(skill, thetas: np.ndarray, b: np.ndarray) -> np.ndarray | None:
     """(n, P) differences of ``thetas`` (n, P) from ``b`` (P,) as fractions of each parameter's range (angles the
     short way round); None for a skill without bounds."""
@@ -337,10 +344,10 @@ def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig,
         if n_ik >= reach.max_ik or n_path >= reach.max_paths or _past(deadline):
             break
         n_ik += 1
-        v = reach.checker.check(sk, geometry, c.target, c.theta, paths=False)
+        v = reach.checker.check(sk, geometry, c.target, c.theta, paths=False, deadline=deadline)
         if v.ok and v.stage != "unchecked":
             n_path += 1
-            v = reach.checker.check(sk, geometry, c.target, c.theta, paths=True)
+            v = reach.checker.check(sk, geometry, c.target, c.theta, paths=True, budget_s=_left(deadline, reach.checker.path_budget_s))
         c.reach = v
         if v.ok:
             reach.failures.extend(fails.values())  # better-scored pairs the arm could not carry out: enabling cues

@@ -76,6 +76,9 @@ def _error_line(message: str) -> None:
     print(f"tamp: error: {message}", file=sys.stderr, flush=True)
 
 
+MAX_TIMEOUT_S = 86400.0  # a day: the longest --timeout or --path-budget taken
+
+
 class UsageError(Exception):
     """Bad input from the user: printed as one line, exit code 1."""
 
@@ -86,28 +89,50 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(1)
 
 
-def _int_at_least(name: str, minimum: int):
-    """argparse type: an integer >= ``minimum``, with an error naming the flag."""
+MAX_COUNT = 10**7  # the largest count any flag takes (episodes, epochs, checks): past it, a typo
+
+
+def _int_at_least(name: str, minimum: int, maximum: int = MAX_COUNT):
+    """argparse type: an integer in [``minimum``, ``maximum``], with an error naming the flag and the bound."""
 
     def parse(text: str) -> int:
         try:
             v = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text[:40]!r}") from None
         if v < minimum:
             what = "non-negative" if minimum == 0 else f"at least {minimum}"
             raise argparse.ArgumentTypeError(f"{name} must be {what}, got {v}")
+        if v > maximum:
+            raise argparse.ArgumentTypeError(f"{name} must be at most {maximum}, got {v}")
         return v
 
     return parse
 
 
-def _positive(name: str):
-    return _int_at_least(name, 1)
+def _positive(name: str, maximum: int = MAX_COUNT):
+    return _int_at_least(name, 1, maximum)
 
 
-def _nonneg(name: str):
-    return _int_at_least(name, 0)
+def _nonneg(name: str, maximum: int = 2**31 - 1):
+    return _int_at_least(name, 0, maximum)
+
+
+def _real(name: str, lo: float | None = None, hi: float | None = None, lo_open: bool = False, hi_open: bool = False):
+    """argparse type: a finite float within the bounds (NaN and infinities refused), the bound in the message."""
+    from tamp.inputs import InputError, finite_number
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text[:40]!r}") from None
+        try:
+            return finite_number(value, name, lo, hi, lo_open=lo_open, hi_open=hi_open)
+        except InputError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    return parse
 
 
 def _csv(text: str) -> tuple[str, ...]:
@@ -147,15 +172,15 @@ def _add_scene_family(p: argparse.ArgumentParser) -> None:
     p.add_argument("--viewpoint", choices=("train", "novel"), default="train", help="camera pose range (see docs/data.md)")
     p.add_argument("--shapes", choices=("cuboid", "mesh", "mixed"), default="cuboid", help="object shapes: cuboids, pybullet_data meshes, or both")
     p.add_argument("--table-shapes", type=_csv, default=("rect",), help="table top outlines to draw from: rect,round,hex")
-    p.add_argument("--boards", type=_positive("--boards"), default=2, help="shelf boards (2 in training, 3-6 for tests)")
+    p.add_argument("--boards", type=_positive("--boards", 12), default=2, help="shelf boards (2 in training, 3-6 for tests)")
     p.add_argument("--varied-boards", action="store_true", help="draw each board spacing independently (varied heights)")
     p.add_argument("--objects", type=_range("--objects"), default=None, metavar="MIN-MAX",
                    help="movable objects per scene, e.g. 7-8 (default: table 2-6, shelf 3-6, as in training)")
     p.add_argument("--image", type=_image, default=(320, 240), help="camera resolution WIDTHxHEIGHT")
-    p.add_argument("--points", type=_positive("--points"), default=128, help="points per segment K")
+    p.add_argument("--points", type=_positive("--points", 4096), default=128, help="points per segment K")
     p.add_argument("--min-points", type=_positive("--min-points"), default=20, help="fewer visible points than this flags a segment")
     p.add_argument("--skills", type=_csv, default=("push", "pick_place"), help="skills to draw from, comma separated")
-    p.add_argument("--steps", type=_positive("--steps"), default=2, help="skills per episode")
+    p.add_argument("--steps", type=_positive("--steps", 100), default=2, help="skills per episode")
     p.add_argument("--no-carry", action="store_true", help="do not carry points of segments that left the view (test data)")
     p.add_argument("--arm-actions", action="store_true",
                    help="only actions the Franka Panda could carry out (IK + OMPL paths; redrawn otherwise; slower)")
@@ -171,7 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser("generate", help="generate a dataset of random skill sequences")
     _add_scene_family(g)
     g.add_argument("--episodes", type=_positive("--episodes"), required=True)
-    g.add_argument("--workers", type=_positive("--workers"), default=1, help="worker processes (or Ray tasks in flight)")
+    g.add_argument("--workers", type=_positive("--workers", 1024), default=1, help="worker processes (or Ray tasks in flight)")
     g.add_argument("--seed", type=_nonneg("--seed"), required=True)
     g.add_argument("--out", type=Path, required=True, help="dataset folder")
     g.add_argument("--shard-size", type=_positive("--shard-size"), default=10, help="episodes per HDF5 shard")
@@ -193,17 +218,17 @@ def build_parser() -> argparse.ArgumentParser:
     t = sub.add_parser("train", help="train a model on one or more datasets")
     t.add_argument("--data", type=Path, nargs="+", required=True, help="dataset folder(s)")
     t.add_argument("--model", default="erdt", help="model row: erdt, erdt-trans-dec, erdt-mlp-dyn, ergnn, rdgnn, mlp")
-    t.add_argument("--epochs", type=_positive("--epochs"), required=True)
+    t.add_argument("--epochs", type=_positive("--epochs", 100000), required=True)
     t.add_argument("--out", type=Path, required=True, help="run folder (runs/NAME)")
     t.add_argument("--resume", action="store_true", help="continue the run in --out")
     t.add_argument("--init", metavar="CHECKPOINT", default=None,
                    help="start from these weights (a checkpoint folder or shipped name) to fine-tune; the model flags must build the same model")
-    t.add_argument("--batch-size", type=_positive("--batch-size"), default=16)
-    t.add_argument("--lr", type=float, default=3e-4)
+    t.add_argument("--batch-size", type=_positive("--batch-size", 65536), default=16)
+    t.add_argument("--lr", type=_real("--lr", 0.0, 1.0, lo_open=True), default=3e-4)
     t.add_argument("--lr-schedule", choices=("cosine", "constant"), default="cosine",
                    help="cosine: decay to 5%% of --lr over the epochs (resume with more epochs stretches it)")
     t.add_argument("--seed", type=_nonneg("--seed"), default=0)
-    t.add_argument("--val-fraction", type=float, default=0.1, help="share of episodes held out for validation")
+    t.add_argument("--val-fraction", type=_real("--val-fraction", 0.0, 0.9), default=0.1, help="share of episodes held out for validation")
     t.add_argument("--pose-loss", action="store_true", help="add the pose-regression head and loss")
     t.add_argument("--no-latent-loss", action="store_true", help="drop the latent consistency loss (ablation)")
     t.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
@@ -224,6 +249,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--which", choices=("best", "last"), default="best")
     sp.add_argument("--dest", type=Path, default=Path("checkpoints"))
     sp.add_argument("--notes", type=Path, default=None, help="Markdown file appended to the model card under Notes")
+    sp.add_argument("--force", action="store_true", help="replace a checkpoint of the same name (never done without it)")
     sp.set_defaults(func=cmd_ship)
 
     s = sub.add_parser("scene", help="render one scene: RGB with labels beside the segmented cloud")
@@ -236,13 +262,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     pl = sub.add_parser("plan", help="plan a goal conjunction from a PDDL problem (exit 0 solved, 2 no plan or unreachable, 1 bad input)")
     _add_problem_args(pl)
-    pl.add_argument("--timeout", type=float, default=60.0, help="seconds; returns the best partial plan when reached")
-    pl.add_argument("--max-depth", type=_positive("--max-depth"), default=3, help="longest plan tried (iterative deepening)")
-    pl.add_argument("--samples", type=_positive("--samples"), default=200, help="CEM samples per (skill, segment) and iteration")
-    pl.add_argument("--iterations", type=_positive("--iterations"), default=2, help="CEM iterations")
-    pl.add_argument("--elites", type=_positive("--elites"), default=3, help="CEM elites per (skill, segment)")
-    pl.add_argument("--threshold", type=float, default=0.5, help="a literal holds when its probability exceeds this")
-    pl.add_argument("--hold-threshold", type=float, default=0.8,
+    pl.add_argument("--timeout", type=_real("--timeout", 0.0, MAX_TIMEOUT_S, lo_open=True), default=60.0,
+                    help="seconds; returns the best partial plan when reached")
+    pl.add_argument("--max-depth", type=_positive("--max-depth", 20), default=3, help="longest plan tried (iterative deepening)")
+    pl.add_argument("--samples", type=_positive("--samples", 5000), default=200, help="CEM samples per (skill, segment) and iteration")
+    pl.add_argument("--iterations", type=_positive("--iterations", 50), default=2, help="CEM iterations")
+    pl.add_argument("--elites", type=_positive("--elites", 1000), default=3, help="CEM elites per (skill, segment)")
+    pl.add_argument("--threshold", type=_real("--threshold", 0.0, 1.0, True, True), default=0.5,
+                    help="a literal holds when its probability exceeds this")
+    pl.add_argument("--hold-threshold", type=_real("--hold-threshold", 0.0, 1.0, True, True), default=0.8,
                     help="a literal no step aimed at (e.g. one the scene is believed to satisfy already) holds only above this")
     pl.add_argument("--no-prune", action="store_true", help="keep segments the movable head calls immobile (ablation)")
     pl.add_argument("--execute", action="store_true", help="run the plan in simulation and judge it by ground truth")
@@ -253,14 +281,14 @@ def build_parser() -> argparse.ArgumentParser:
                     help="no enabling steps: never move an obstacle, or reposition a target, first to make a step reachable (ablation)")
     pl.add_argument("--reach-mode", choices=("reject", "penalise"), default="reject",
                     help="unreachable candidates are rejected, or penalised and kept as a last resort")
-    pl.add_argument("--path-checks", type=int, default=None,
+    pl.add_argument("--path-checks", type=_positive("--path-checks"), default=None,
                     help="collision checks of motion planning per candidate, all its paths (default: "
                          "tamp.motion.reach.PATH_CHECKS, 6000); the same seed gives the same verdicts on any machine load")
-    pl.add_argument("--path-budget", type=float, default=None,
+    pl.add_argument("--path-budget", type=_real("--path-budget", 0.0, MAX_TIMEOUT_S, lo_open=True), default=None,
                     help="wall-clock seconds of motion planning per candidate, the safety net behind --path-checks "
                          "(default: tamp.motion.reach.PATH_BUDGET_S, 5)")
     pl.add_argument("--robot", action="store_true", help="execute with the Franka Panda, closed loop (implies --execute)")
-    pl.add_argument("--max-replans", type=int, default=2, help="with --robot: replans after a failed step")
+    pl.add_argument("--max-replans", type=_nonneg("--max-replans", 50), default=2, help="with --robot: replans after a failed step")
     pl.add_argument("--record", default=None, metavar="DIR", help="with --robot: write before.png, after.png and execution.gif here")
     pl.set_defaults(func=cmd_plan)
 
@@ -278,7 +306,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     gr = sub.add_parser("ground", help="print the perceived state as PDDL :init facts with their probabilities")
     _add_problem_args(gr)
-    gr.add_argument("--min-p", type=float, default=0.5, help="print facts at least this probable")
+    gr.add_argument("--min-p", type=_real("--min-p", 0.0, 1.0), default=0.5, help="print facts at least this probable")
     gr.set_defaults(func=cmd_ground)
     return parser
 
@@ -291,6 +319,8 @@ def _add_problem_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--observation", type=Path, default=None, help="recorded segmented cloud (.npz, or .ply/.pcd with open3d)")
     p.add_argument("--save-observation", type=Path, default=None, help="write what the camera saw as .npz")
     p.add_argument("--seed", type=_nonneg("--seed"), default=0)
+    p.add_argument("--any-domain", action="store_true",
+                   help="use a checkpoint trained on another domain than the scene's (refused without it)")
 
 
 def _config(args: argparse.Namespace):
@@ -313,6 +343,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     from tamp.data.generate import generate
 
     cfg = _config(args)
+    _check_outputs(out=args.out)
     t0 = time.perf_counter()
     counts = {"transitions": 0}
     with _progress("episodes", "{task.fields[transitions]} transitions, {task.fields[rate]:.1f}/s") as bar:
@@ -404,7 +435,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     from tamp.training.train import TrainConfig, train
 
     if args.model not in MODELS:
-        raise UsageError(f"unknown model {args.model!r}; known models: {', '.join(MODELS)}")
+        raise UsageError(f"unknown model {args.model[:40]!r}; known models: {', '.join(MODELS)}")
+    _check_outputs(out=args.out)
     cfg = TrainConfig(
         data=[str(d) for d in args.data], model=args.model, epochs=args.epochs, batch_size=args.batch_size,
         lr=args.lr, lr_schedule=args.lr_schedule, seed=args.seed, val_fraction=args.val_fraction, latent_weight=0.0 if args.no_latent_loss else 1.0,
@@ -432,6 +464,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from tamp.training.data import load_sequences
     from tamp.training.train import evaluate
 
+    _check_outputs(json=args.json)
     results = []
     for c in args.checkpoint:
         model, meta = load_checkpoint(c)
@@ -459,13 +492,12 @@ def cmd_eval(args: argparse.Namespace) -> int:
 def cmd_ship(args: argparse.Namespace) -> int:
     from tamp.training.ship import ship
 
-    notes = ""
-    if args.notes is not None:
-        try:
-            notes = args.notes.read_text()
-        except OSError as exc:
-            raise UsageError(f"{args.notes}: cannot read notes ({exc.strerror})") from None
-    m = ship(args.run, args.name, [str(t) for t in args.test], dest_root=args.dest, which=args.which, notes=notes)
+    from tamp.inputs import read_text
+    from tamp.training.ship import check_destination
+
+    check_destination(args.name, args.dest, args.force)  # before the evaluation's minutes of work
+    notes = read_text(args.notes, "notes file") if args.notes is not None else ""
+    m = ship(args.run, args.name, [str(t) for t in args.test], dest_root=args.dest, which=args.which, notes=notes, force=args.force)
     env = "n/a" if m["env_f1"] is None else f"{m['env_f1']:.3f}"
     print(f"shipped {args.dest / args.name}: test prediction F1 {m['prediction_f1']:.3f}, detection F1 {m['detection_f1']:.3f}, env F1 {env}")
     return 0
@@ -482,6 +514,7 @@ def cmd_scene(args: argparse.Namespace) -> int:
     cfg = _config(args)
     if args.png is None and not args.gui:
         raise UsageError("nothing to do: give --png FILE and/or --gui")
+    _check_outputs(png=args.png)
     res = run_episode(cfg, args.seed, args.episode)
     if res.record is None:
         raise UsageError(f"episode {args.episode} of seed {args.seed}: every attempt was rejected ({dict(res.rejected)})")
@@ -525,6 +558,34 @@ def cmd_scene(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_outputs(**paths) -> None:
+    """Every file or folder the command will write, checked before any work (``record``: a folder)."""
+    from tamp.inputs import output_file, output_folder
+
+    for flag, path in paths.items():
+        if path is None:
+            continue
+        name = "--" + flag.replace("_", "-")
+        (output_folder if flag in ("record", "out") else output_file)(path, name)
+
+
+DOMAINS = ("table", "shelf")
+
+
+def _check_domains(problem, scene_domain: str | None, folder: Path, meta: dict, any_domain: bool) -> None:
+    """The scene, the problem's domain and the checkpoint's training data must be of one domain."""
+    from tamp.training.checkpoint import checkpoint_domains
+
+    pddl = problem.domain.name
+    if scene_domain is not None and pddl in DOMAINS and scene_domain != pddl:
+        raise UsageError(f"{problem.path}: domain {pddl!r}, but its scene is a {scene_domain} scene")
+    wanted = scene_domain or (pddl if pddl in DOMAINS else None)
+    trained = checkpoint_domains(meta)
+    if wanted is not None and trained and wanted not in trained and not any_domain:
+        raise UsageError(f"checkpoint {folder} was trained on {', '.join(trained)} data, not {wanted}; "
+                         f"pass --checkpoint for a {wanted} model, or --any-domain to use it anyway")
+
+
 def _load_for_planning(args: argparse.Namespace):
     """(problem, model, checkpoint folder, perceived scene, world or None)."""
     from tamp.observation import load_observation, perceive
@@ -532,22 +593,27 @@ def _load_for_planning(args: argparse.Namespace):
     from tamp.problem import read_domain, read_problem
     from tamp.training.checkpoint import load_checkpoint, resolve_checkpoint
 
+    if getattr(args, "save_observation", None) is not None:
+        _check_outputs(save_observation=args.save_observation)
     domain = read_domain(args.domain_file) if args.domain_file is not None else None
     problem = read_problem(args.problem, domain)
     ck = args.checkpoint or problem.domain.checkpoint
     if ck is None:
         raise UsageError(f"{problem.domain.path}: names no default checkpoint ('; @checkpoint NAME'); pass --checkpoint")
     folder = resolve_checkpoint(ck)
-    model, _ = load_checkpoint(folder)
     world = None
     if args.observation is not None:
         if getattr(args, "execute", False):
             raise UsageError("--execute needs a simulated scene; it cannot run a recorded --observation")
+        model, meta = load_checkpoint(folder)
+        _check_domains(problem, None, folder, meta, args.any_domain)
         perceived = load_observation(args.observation, k=model.config.points)
     else:
         from tamp.world.sim import World
 
         spec = scene_for(problem, args.scene)
+        model, meta = load_checkpoint(folder)
+        _check_domains(problem, spec.domain, folder, meta, args.any_domain)
         world = World(spec)
         if getattr(args, "robot", False):  # the arm stands in the scene (stowed) before the camera looks
             from tamp.motion.execute import PandaArm
@@ -566,25 +632,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from tamp.planner import FrameRecorder, PlanConfig, Planner, execute_plan, execute_with_robot
     from tamp.search.cem import CEMConfig
 
-    if not (0.0 < args.threshold < 1.0):
-        raise UsageError(f"--threshold must lie in (0, 1), got {args.threshold}")
-    if not (0.0 < args.hold_threshold < 1.0):
-        raise UsageError(f"--hold-threshold must lie in (0, 1), got {args.hold_threshold}")
-    if args.timeout <= 0:
-        raise UsageError(f"--timeout must be positive, got {args.timeout}")
-    if args.max_replans < 0:
-        raise UsageError(f"--max-replans must be >= 0, got {args.max_replans}")
-    if args.path_budget is not None and args.path_budget <= 0:
-        raise UsageError(f"--path-budget must be positive (seconds), got {args.path_budget}")
-    if args.path_checks is not None and args.path_checks < 1:
-        raise UsageError(f"--path-checks must be at least 1, got {args.path_checks}")
     if args.robot and not args.execute:
         args.execute = True  # --robot means: execute with the arm
     if args.record is not None and not args.robot:
         raise UsageError("--record needs --robot (it films the arm's execution)")
-    problem, model, folder, perceived, world = _load_for_planning(args)
-    if args.png is not None and world is None:
+    if args.png is not None and args.observation is not None:
         raise UsageError("--png needs a simulated scene (not --observation)")
+    _check_outputs(json=args.json, png=args.png, record=args.record)
+    problem, model, folder, perceived, world = _load_for_planning(args)
     before = world.render().rgb if (args.png is not None or args.record is not None) else None
     after = None
     checker = None
@@ -732,6 +787,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     if args.out is None:  # quick runs never land on (or reuse) a full-mode report
         args.out = Path("runs") / "bench" / (args.bench_command + ("-quick" if args.quick else ""))
+    _check_outputs(out=args.out)
     md = module(args.bench_command).run(args)
     print(f"wrote {md} and {md.with_suffix('.png')}")
     return 0
@@ -748,11 +804,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except (UsageError, DatasetError, FileNotFoundError, ValueError, KeyError, RuntimeError, OSError) as exc:
         msg = str(exc.args[0]) if isinstance(exc, KeyError) and exc.args else str(exc)
-        _error_line(msg)
+        _error_line(_one_line(msg))
         return 1
     except KeyboardInterrupt:
         err_console.print("interrupted; completed shards are kept (rerun with --resume)")
         return 130
+    except MemoryError:
+        _error_line("out of memory")
+        return 1
+    except Exception as exc:  # noqa: BLE001 - a bug, not bad input: one line, the traceback only with -v
+        if args.verbose:
+            raise
+        _error_line(_one_line(f"internal error ({type(exc).__name__}: {exc}); rerun with -v for the traceback and please report it"))
+        return 3
+
+
+ERROR_CHARS = 300  # an error line is cut to this many characters
+
+
+def _one_line(msg: str) -> str:
+    flat = " ".join(msg.split())
+    return flat if len(flat) <= ERROR_CHARS else flat[: ERROR_CHARS - 3] + "..."
 
 
 def run() -> None:

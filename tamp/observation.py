@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tamp.perception.pointcloud import PADDED, VISIBLE, farthest_point_sample
+from tamp.perception.pointcloud import FLAG_NAMES, PADDED, VISIBLE, farthest_point_sample
 
 
 class ObservationError(ValueError):
@@ -143,74 +143,133 @@ def perceive(world, k: int = 128, min_points: int = 20) -> Perceived:
 
 
 def load_observation(path: str | Path, k: int = 128) -> Perceived:
+    """A recorded observation, checked: finite points, at least one seen segment, a proper rotation."""
+    from tamp.inputs import MAX_OBSERVATION_BYTES, InputError, regular_file
+
     path = Path(path)
     suffix = path.suffix.lower()
-    if suffix == ".npz":
-        return _load_npz(path)
-    if suffix in (".ply", ".pcd"):
-        return _load_cloud(path, k)
-    raise ObservationError(f"{path}: observation must be .npz, .ply or .pcd")
+    if suffix not in (".npz", ".ply", ".pcd"):
+        raise ObservationError(f"{path}: observation must be .npz, .ply or .pcd")
+    try:
+        regular_file(path, "observation", MAX_OBSERVATION_BYTES)
+    except InputError as exc:
+        raise ObservationError(str(exc)) from None
+    out = _load_npz(path) if suffix == ".npz" else _load_cloud(path, k)
+    if not (out.flags != PADDED).any():
+        raise ObservationError(f"{path}: no segment has any observed point")
+    return out
 
 
-def _view_from_camera(t: np.ndarray) -> np.ndarray:
+def _view_from_camera(t: np.ndarray, path: Path) -> np.ndarray:
+    if t.shape != (4, 4) or not np.all(np.isfinite(t)):
+        raise ObservationError(f"{path}: camera_T_world_cam must be a finite (4, 4) matrix, got shape {t.shape}")
     fwd = t[:3, 2]
     right = np.cross(fwd, [0.0, 0.0, 1.0])
     if np.linalg.norm(right) < 1e-6:
-        raise ObservationError("camera looks straight down its up vector; give view_rotation")
+        raise ObservationError(f"{path}: camera looks straight down its up vector; give view_rotation")
     right /= np.linalg.norm(right)
     y = np.cross([0.0, 0.0, 1.0], right)
     return np.stack([right, y, [0.0, 0.0, 1.0]])
+
+
+def _rotation(view: np.ndarray, where: str) -> np.ndarray:
+    """``view`` if it is a proper (3, 3) rotation: finite, orthonormal rows, determinant +1."""
+    if view.shape != (3, 3):
+        raise ObservationError(f"{where}: view_rotation must be (3, 3), got {view.shape}")
+    if not np.all(np.isfinite(view)) or not np.allclose(view @ view.T, np.eye(3), atol=1e-3) or np.linalg.det(view) < 0:
+        raise ObservationError(f"{where}: view_rotation is not a rotation (rows must be orthonormal, determinant +1)")
+    return view
 
 
 def _load_npz(path: Path) -> Perceived:
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {key: z[key] for key in z.files}
-    except (OSError, ValueError) as exc:
-        raise ObservationError(f"{path}: not a readable .npz ({exc})") from None
+    except ValueError as exc:
+        if "pickle" in str(exc):
+            raise ObservationError(f"{path}: holds object arrays (pickled data), which are never loaded; "
+                                   "store points, names and view_rotation as plain arrays") from None
+        raise ObservationError(f"{path}: not a readable .npz ({str(exc)[:80]})") from None
+    except (OSError, EOFError) as exc:
+        raise ObservationError(f"{path}: not a readable .npz ({str(exc)[:80]})") from None
     for key in ("points", "names"):
         if key not in data:
-            raise ObservationError(f"{path}: missing array {key!r} (has {sorted(data)})")
-    pts = np.asarray(data["points"], dtype=np.float32)
+            raise ObservationError(f"{path}: missing array {key!r} (has {sorted(data)[:8]})")
+    if data["names"].dtype.kind not in "US" or data["names"].ndim != 1:
+        raise ObservationError(f"{path}: names must be a 1-D array of strings")
     names = [str(n) for n in data["names"]]
-    if pts.ndim != 3 or pts.shape[2] != 3 or pts.shape[0] != len(names):
-        raise ObservationError(f"{path}: points must be (N, K, 3) with N = len(names) = {len(names)}, got {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        raise ObservationError(f"{path}: points contain NaN or infinite values")
+    try:
+        pts = np.asarray(data["points"], dtype=np.float32)
+    except (TypeError, ValueError):
+        raise ObservationError(f"{path}: points must be numbers") from None
+    if pts.ndim != 3 or pts.shape[2] != 3 or pts.shape[0] != len(names) or pts.shape[0] == 0 or pts.shape[1] == 0:
+        raise ObservationError(f"{path}: points must be (N, K, 3) with N = len(names) = {len(names)} >= 1 and K >= 1, got {pts.shape}")
+    if len(set(names)) != len(names) or not all(names):
+        raise ObservationError(f"{path}: segment names must be non-empty and distinct")
+    bad = [names[i] for i in range(len(names)) if not np.all(np.isfinite(pts[i]))]
+    if bad:
+        raise ObservationError(f"{path}: points of segment(s) {', '.join(bad[:4])} contain NaN or infinite values")
     if "view_rotation" in data:
         view = np.asarray(data["view_rotation"], dtype=np.float64)
     elif "camera_T_world_cam" in data:
-        view = _view_from_camera(np.asarray(data["camera_T_world_cam"], dtype=np.float64))
+        view = _view_from_camera(np.asarray(data["camera_T_world_cam"], dtype=np.float64), path)
     else:
         raise ObservationError(f"{path}: needs 'view_rotation' (3, 3) or 'camera_T_world_cam' (4, 4)")
-    if view.shape != (3, 3):
-        raise ObservationError(f"{path}: view_rotation must be (3, 3), got {view.shape}")
-    flags = np.asarray(data.get("flags", np.zeros(len(names))), dtype=np.uint8)
-    return Perceived(names, pts, flags, view)
+    flags = np.asarray(data.get("flags", np.zeros(len(names))))
+    if flags.shape != (len(names),) or not np.isin(flags, list(FLAG_NAMES)).all():
+        raise ObservationError(f"{path}: flags must be ({len(names)},) of {sorted(FLAG_NAMES)}")
+    return Perceived(names, pts, flags.astype(np.uint8), _rotation(view, str(path)))
 
 
-def _load_cloud(path: Path, k: int) -> Perceived:
+OPEN3D_HINT = "open3d could not load the system library libusb-1.0 (install it: apt-get install -y libusb-1.0-0)"
+
+
+def _open3d():
     try:
         import open3d as o3d
     except ImportError as exc:
-        raise ObservationError(f"{path}: reading .ply/.pcd needs open3d (pip install 'latent-tamp[real]'): {exc}") from None
+        if "libusb" in str(exc):
+            raise ObservationError(f"reading .ply/.pcd: {OPEN3D_HINT}") from None
+        raise ObservationError(f"reading .ply/.pcd needs open3d (pip install 'latent-tamp[real]'): {exc}") from None
+    return o3d
+
+
+def _sidecar(path: Path) -> tuple[dict, Path]:
+    from tamp.inputs import InputError, read_text
+
     side = path.with_suffix(path.suffix + ".json")
     if not side.exists():
         raise ObservationError(f"{path}: missing sidecar {side.name} naming the segment colours and the view rotation")
     try:
-        meta = json.loads(side.read_text())
+        meta = json.loads(read_text(side, "observation sidecar"))
+    except InputError as exc:
+        raise ObservationError(str(exc)) from None
     except json.JSONDecodeError as exc:
         raise ObservationError(f"{side}:{exc.lineno}: invalid JSON ({exc.msg})") from None
+    segs = meta.get("segments") if isinstance(meta, dict) else None
+    if not isinstance(segs, dict) or not segs:
+        raise ObservationError(f"{side}: 'segments' must map names to [r, g, b] colours")
+    for name, colour in segs.items():
+        ok = isinstance(colour, list) and len(colour) == 3 and all(isinstance(c, int) and not isinstance(c, bool) and 0 <= c <= 255 for c in colour)
+        if not ok:
+            raise ObservationError(f"{side}: segment {name[:40]!r}: colour must be [r, g, b] integers 0-255, got {str(colour)[:40]}")
+    return meta, side
+
+
+def _load_cloud(path: Path, k: int) -> Perceived:
+    o3d = _open3d()
+    meta, side = _sidecar(path)
     cloud = o3d.io.read_point_cloud(str(path))
     xyz = np.asarray(cloud.points, dtype=np.float64)
     rgb = np.rint(np.asarray(cloud.colors) * 255.0).astype(int)
     if xyz.shape[0] == 0 or rgb.shape[0] != xyz.shape[0]:
         raise ObservationError(f"{path}: needs points with colours labelling the segments")
-    segs = meta.get("segments")
-    if not isinstance(segs, dict) or not segs:
-        raise ObservationError(f"{side}: 'segments' must map names to [r, g, b] colours")
+    finite = np.all(np.isfinite(xyz), axis=1)
+    xyz, rgb = xyz[finite], rgb[finite]
+    if xyz.shape[0] == 0:
+        raise ObservationError(f"{path}: every point is NaN or infinite")
     names, pts, flags = [], [], []
-    for name, colour in segs.items():
+    for name, colour in meta["segments"].items():
         sel = np.all(rgb == np.asarray(colour, dtype=int), axis=1)
         names.append(name)
         if sel.sum() == 0:
@@ -218,5 +277,10 @@ def _load_cloud(path: Path, k: int) -> Perceived:
             continue
         mine = xyz[sel]
         pts.append(mine[farthest_point_sample(mine, k)]), flags.append(VISIBLE)
-    view = np.asarray(meta.get("view_rotation", np.eye(3)), dtype=np.float64)
-    return Perceived(names, np.stack(pts).astype(np.float32), np.array(flags, np.uint8), view)
+    if VISIBLE not in flags:
+        raise ObservationError(f"{path}: no point has any colour {side.name} names (segments: {', '.join(names[:6])})")
+    try:
+        view = np.asarray(meta.get("view_rotation", np.eye(3).tolist()), dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ObservationError(f"{side}: view_rotation must be a (3, 3) list of numbers") from None
+    return Perceived(names, np.stack(pts).astype(np.float32), np.array(flags, np.uint8), _rotation(view, str(side)))

@@ -100,11 +100,13 @@ def directives(text: str) -> dict[str, tuple[str, int]]:
 
 def _read(path: str | Path, kind: str) -> tuple[Path, str, Node, dict[str, Node]]:
     """(path, text, top-level form, its sections by keyword) of a domain or problem file."""
+    from tamp.inputs import InputError, read_text
+
     path = Path(path)
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ProblemError(f"{path}: cannot read {kind} file ({exc.strerror})") from None
+        text = read_text(path, f"{kind} file")
+    except InputError as exc:
+        raise ProblemError(str(exc)) from None
     root = parse_sexpr(text, str(path))
     return path, text, root, _sections(root, str(path), kind)
 

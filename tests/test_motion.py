@@ -534,7 +534,7 @@ def test_cem_rejects_unreachable_candidates():
     from tamp.search.cem import ReachConfig, _reachable_first, Candidate
 
     class FakeChecker:
-        def check(self, skill, geometry, target, theta, paths=True):
+        def check(self, skill, geometry, target, theta, paths=True, **_):
             return Verdict(theta[0] < 1.0, "ok" if theta[0] < 1.0 else "ik", "place", "ik", [float(theta[0]), 0.0, 0.0])
 
         def prefilter(self, skill, geometry, target, thetas, wide=False):
@@ -566,7 +566,7 @@ def test_the_reach_walk_skips_near_copies_of_a_candidate_that_failed_ik():
     checked = []
 
     class Checker:
-        def check(self, skill, geometry, target, theta, paths=True):
+        def check(self, skill, geometry, target, theta, paths=True, **_):
             checked.append(float(theta[2]))
             ok = theta[2] < 0.0
             return Verdict(ok, "ok" if ok else "ik", "" if ok else "push_start", "" if ok else "collision: fixture", [0.0, 0.0, 0.0])

@@ -475,7 +475,7 @@ def test_a_step_blocked_by_another_object_is_enabled_by_moving_that_object_first
         def prefilter(self, skill, geometry, target, thetas, wide=False):
             return np.ones(len(thetas), bool)
 
-        def check(self, skill, geometry, target, theta, paths=True):
+        def check(self, skill, geometry, target, theta, paths=True, **_):
             self.calls += 1
             cx = 0.5 * (geometry.lo[:, 0] + geometry.hi[:, 0])
             if target == 1 and abs(cx[2] - cx[1]) < 0.2:
@@ -522,7 +522,7 @@ def test_cem_tries_the_flange_sphere_only_when_its_favourite_lay_outside_the_nar
         def explain_prefilter(self, skill, geometry, target, theta, wide=False):
             return Verdict(False, "prefilter", "object", "beyond reach", [float(theta[0]), 0.0, 0.0])
 
-        def check(self, skill, geometry, target, theta, paths=True):
+        def check(self, skill, geometry, target, theta, paths=True, **_):
             ok = theta[0] < 0.8
             return Verdict(ok, "ok" if ok else "ik", "" if ok else "place", "" if ok else "ik", [float(theta[0]), 0.0, 0.0])
 
@@ -580,7 +580,7 @@ class _ReachBelow:
     def prefilter(self, skill, geometry, target, thetas, wide=False):
         return np.ones(len(thetas), bool)
 
-    def check(self, skill, geometry, target, theta, paths=True):
+    def check(self, skill, geometry, target, theta, paths=True, **_):
         from tamp.motion.reach import Verdict
 
         self.calls += 1

@@ -17,11 +17,44 @@ from tamp.relations import RELATIONS
 
 
 def iter_episodes(root: str | Path) -> Iterator[EpisodeRecord]:
-    """Every episode of a dataset, shard by shard, in episode order."""
+    """Every episode of a dataset, shard by shard, in episode order.
+
+    A listed shard that is missing, not HDF5, empty, or holds non-finite
+    points raises ``DatasetError`` naming it (``tamp data check`` says more).
+    """
     root = Path(root)
     manifest = load_manifest(root)
-    for entry in manifest.get("shards", []):
-        yield from iter_shard(root / entry["file"])
+    shards = manifest.get("shards", [])
+    if not isinstance(shards, list):
+        raise DatasetError(f"{root / MANIFEST}: 'shards' must be a list")
+    for entry in shards:
+        yield from _checked_shard(root, entry)
+
+
+def _checked_shard(root: Path, entry: Any) -> Iterator[EpisodeRecord]:
+    from tamp.inputs import MAX_OBSERVATION_BYTES, InputError, regular_file
+
+    if not isinstance(entry, dict) or not isinstance(entry.get("file"), str) or "/" in entry["file"] or ".." in entry["file"]:
+        raise DatasetError(f"{root / MANIFEST}: bad shard entry {str(entry)[:60]}")
+    path = root / entry["file"]
+    try:
+        regular_file(path, "dataset shard", MAX_OBSERVATION_BYTES)
+    except InputError as exc:
+        raise DatasetError(f"{exc} (listed in {root / MANIFEST}; run tamp data check {root})") from None
+    n = 0
+    try:
+        for ep in iter_shard(path):
+            if not np.all(np.isfinite(ep.points_world)):
+                raise DatasetError(f"{path}: episode {ep.index} holds NaN or infinite points; regenerate the shard")
+            n += 1
+            yield ep
+    except (OSError, KeyError, ValueError, TypeError) as exc:
+        if isinstance(exc, DatasetError):
+            raise
+        first = str(exc).splitlines()[0][:100] if str(exc) else ""
+        raise DatasetError(f"{path}: unreadable shard ({type(exc).__name__}: {first}); run tamp data check {root}") from None
+    if n == 0 and int(entry.get("episodes", 1) or 0) != 0:
+        raise DatasetError(f"{path}: shard holds no episodes; run tamp data check {root}")
 
 
 def dataset_info(root: str | Path) -> dict[str, Any]:

@@ -116,15 +116,21 @@ def _manifest_base(cfg: GenerationConfig, episodes: int, seed: int, shard_size: 
 def load_manifest(out: Path) -> dict[str, Any]:
     import json
 
+    from tamp.inputs import InputError, read_text
+
     path = out / MANIFEST
+    if not out.is_dir():
+        raise DatasetError(f"{out}: no such dataset folder")
+    if not path.exists():
+        raise DatasetError(f"{out}: no {MANIFEST}; not a latent-tamp dataset folder")
     try:
-        m = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise DatasetError(f"{out}: no {MANIFEST}; not a latent-tamp dataset folder") from None
+        m = json.loads(read_text(path, "dataset manifest"))
+    except InputError as exc:
+        raise DatasetError(str(exc)) from None
     except json.JSONDecodeError as exc:
-        raise DatasetError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    if m.get("format") != DATASET_FORMAT:
-        raise DatasetError(f"{path}: format {m.get('format')!r} is not {DATASET_FORMAT!r}")
+        raise DatasetError(f"{path}:{exc.lineno}: not valid JSON ({exc.msg})") from None
+    if not isinstance(m, dict) or m.get("format") != DATASET_FORMAT:
+        raise DatasetError(f"{path}: format {str(m.get('format') if isinstance(m, dict) else m)[:40]!r} is not {DATASET_FORMAT!r}")
     return m
 
 

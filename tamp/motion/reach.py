@@ -145,6 +145,9 @@ class Reachability:
         self.home = np.asarray(base.home if home is None else home, float)
         self.cache: dict[tuple, Verdict] = {}
         self._ik: dict[tuple, tuple[Verdict, dict[str, np.ndarray]]] = {}  # (IK key, alternative) -> IK pass
+        from tamp.motion.panda import posture_library
+
+        posture_library()  # the IK seeds (seeded, solved once per process) before any search starts its clock
 
     def close(self) -> None:
         self.scene.close()
@@ -196,8 +199,14 @@ class Reachability:
                        f"{100 * REACH_MARGIN:.0f} cm)", [float(v) for v in pts[k]])
 
     # ------------------------------------------------------------------ full
-    def check(self, skill, geometry, target: int, theta: np.ndarray, paths: bool = True, budget_s: float | None = None) -> Verdict:
-        """IK for every key pose of the candidate, and with ``paths`` the joint paths through them."""
+    def check(self, skill, geometry, target: int, theta: np.ndarray, paths: bool = True, budget_s: float | None = None,
+              deadline: float | None = None) -> Verdict:
+        """IK for every key pose of the candidate, and with ``paths`` the joint paths through them.
+
+        Past ``deadline`` (``time.perf_counter()``) no further alternative is
+        tried; such a cut-short verdict, like a path search cut to less than
+        its own budget, is not cached.
+        """
         key = _key(geometry, skill.name, target, theta, paths)
         if key in self.cache:
             return self.cache[key]
@@ -213,7 +222,11 @@ class Reachability:
             return v
         best = None  # when every alternative fails: the one that got furthest (the first of those), as the verdict
         ik_key = _key(geometry, skill.name, target, theta, False)
+        cut_short = False
         for i, wps in enumerate(alts):  # e.g. the two ways a parallel gripper can hold a box
+            if best is not None and deadline is not None and time.perf_counter() > deadline:
+                cut_short = True
+                break
             if best is not None and (ik_key, i) not in self._ik:
                 stop = self._hand_stop(wps, geometry, target)
                 if stop is not None and stop <= best.reached:
@@ -231,7 +244,9 @@ class Reachability:
             if best is None or reached > best.reached:
                 best = v
         v = v if v.ok else best
-        self.cache[key] = v
+        cut_short = cut_short or (budget_s is not None and budget_s < self.path_budget_s and v.reason == "timeout")
+        if not cut_short:  # a verdict cut short by the search's deadline says nothing about the candidate
+            self.cache[key] = v
         return v
 
     def _hand_stop(self, wps: list[Waypoint], geometry, target: int) -> int | None:

@@ -89,19 +89,32 @@ def save_checkpoint(
 
 
 def read_config(path: str | Path) -> dict[str, Any]:
+    from tamp.inputs import InputError, read_text
+
     path = resolve_checkpoint(path)
     cfg_path = path / CONFIG
+    if not cfg_path.exists():
+        raise CheckpointError(f"{path}: no {CONFIG}; not a latent-tamp checkpoint")
     try:
-        meta = json.loads(cfg_path.read_text())
-    except FileNotFoundError:
-        raise CheckpointError(f"{path}: no {CONFIG}; not a latent-tamp checkpoint") from None
+        meta = json.loads(read_text(cfg_path, "checkpoint config"))
+    except InputError as exc:
+        raise CheckpointError(str(exc)) from None
     except json.JSONDecodeError as exc:
-        raise CheckpointError(f"{cfg_path}: invalid JSON (line {exc.lineno}: {exc.msg})") from None
+        raise CheckpointError(f"{cfg_path}:{exc.lineno}: invalid JSON ({exc.msg})") from None
+    if not isinstance(meta, dict):
+        raise CheckpointError(f"{cfg_path}: expected a JSON object, got {type(meta).__name__}")
     if meta.get("format") != FORMAT:
-        raise CheckpointError(f"{cfg_path}: format {meta.get('format')!r} is not {FORMAT!r}")
-    if int(meta.get("format_version", -1)) != FORMAT_VERSION:
-        raise CheckpointError(f"{cfg_path}: format_version {meta.get('format_version')} unsupported (expected {FORMAT_VERSION})")
+        raise CheckpointError(f"{cfg_path}: format {str(meta.get('format'))[:40]!r} is not {FORMAT!r}")
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise CheckpointError(f"{cfg_path}: format_version {str(meta.get('format_version'))[:20]} unsupported (expected {FORMAT_VERSION})")
+    if not isinstance(meta.get("model"), dict):
+        raise CheckpointError(f"{cfg_path}: no 'model' object (the model's name, hyperparameters, relations and skills)")
     return meta
+
+
+def checkpoint_domains(meta: dict[str, Any]) -> list[str]:
+    """The domains a checkpoint's training data came from (empty when its config does not record them)."""
+    return sorted({str(d.get("domain")) for d in meta.get("data", []) if isinstance(d, dict) and d.get("domain")})
 
 
 def load_checkpoint(path: str | Path, model_name: str | None = None, device: str = "cpu") -> tuple[LatentModel, dict[str, Any]]:
@@ -118,7 +131,10 @@ def load_checkpoint(path: str | Path, model_name: str | None = None, device: str
         raise CheckpointError(f"{folder}: holds model {mcfg.get('model')!r}, not {model_name!r}")
     if list(mcfg.get("relations", [])) != list(RELATIONS):
         raise CheckpointError(f"{folder}: relation vocabulary {mcfg.get('relations')} differs from this code's {list(RELATIONS)}")
-    for s, width in mcfg.get("skills", {}).items():
+    skills = mcfg.get("skills", {})
+    if not isinstance(skills, dict):
+        raise CheckpointError(f"{folder / CONFIG}: model.skills must map skill names to encoding widths")
+    for s, width in skills.items():
         try:
             have = get_skill(s).encoding_dim
         except KeyError as exc:
@@ -130,8 +146,13 @@ def load_checkpoint(path: str | Path, model_name: str | None = None, device: str
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{folder}: bad model config ({exc})") from None
     model = build_model(config)
+    from tamp.inputs import MAX_OBSERVATION_BYTES, InputError, regular_file
+
     try:
+        regular_file(folder / WEIGHTS, "weights file", MAX_OBSERVATION_BYTES)
         state = load_file(str(folder / WEIGHTS), device=device)
+    except InputError as exc:
+        raise CheckpointError(str(exc)) from None
     except FileNotFoundError:
         raise CheckpointError(f"{folder}: no {WEIGHTS}") from None
     except (SafetensorError, OSError, ValueError) as exc:

@@ -8,11 +8,15 @@ with the exact commands that reproduce each step.
 from __future__ import annotations
 
 import json
+import os
+import re
 import shutil
+import tempfile
 from pathlib import Path
 from typing import Any
 
 from tamp.data.generate import MANIFEST, load_manifest
+from tamp.inputs import read_text
 from tamp.training.checkpoint import CONFIG, WEIGHTS, load_checkpoint, read_config
 from tamp.training.data import load_sequences
 from tamp.training.train import TrainConfig, evaluate
@@ -67,30 +71,70 @@ def train_command(cfg: TrainConfig, out: str, init: str | None = None) -> str:
     return " ".join(parts)
 
 
-def ship(run: str | Path, name: str, test: list[str], dest_root: str | Path = "checkpoints", which: str = "best", notes: str = "") -> dict[str, Any]:
-    """Copy ``run/which`` to ``dest_root/name``, evaluate it on ``test`` and write MODEL_CARD.md."""
+SHIP_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+
+
+def check_destination(name: str, dest_root: str | Path = "checkpoints", force: bool = False) -> Path:
+    """``dest_root/name`` if shipping there is safe: a plain name, and no checkpoint replaced without ``force``."""
+    if not SHIP_NAME.fullmatch(name) or ".." in name:
+        raise ValueError(f"--name {name[:40]!r}: a shipped name is letters, digits, '.', '_' or '-' (no path separators or '..')")
+    root = Path(dest_root)
+    if root.exists() and not root.is_dir():
+        raise ValueError(f"--dest {root}: is a file, not a folder")
+    dest = root / name
+    if dest.exists() and not dest.is_dir():
+        raise ValueError(f"{dest}: exists and is not a checkpoint folder; move it away first")
+    if dest.exists() and not force:
+        raise ValueError(f"{dest}: a checkpoint of that name exists; pass --force to replace it")
+    return dest
+
+
+def ship(run: str | Path, name: str, test: list[str], dest_root: str | Path = "checkpoints", which: str = "best", notes: str = "",
+         force: bool = False) -> dict[str, Any]:
+    """Copy ``run/which`` to ``dest_root/name``, evaluate it on ``test`` and write MODEL_CARD.md.
+
+    The new folder is written beside the destination under a temporary name
+    and swapped in by renames, so a failure leaves the old checkpoint (if any)
+    as it was; an existing one is replaced only with ``force``.
+    """
+    dest = check_destination(name, dest_root, force)
     run = Path(run)
     src = run / which
     meta = read_config(src)
-    cfg = _config(json.loads((run / "train_config.json").read_text()))
+    cfg = _config(json.loads(read_text(run / "train_config.json", "training config")))
     model, _ = load_checkpoint(src)
     data = load_sequences(test, skills=model.config.skills, max_segments=model.config.max_segments)
     metrics = evaluate(model, data)
-    dest = Path(dest_root) / name
-    tmp = dest.with_name(dest.name + ".tmp")
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir(parents=True)
-    shutil.copy2(src / WEIGHTS, tmp / WEIGHTS)
-    meta["test_metrics"] = metrics
-    meta["test_data"] = [str(t) for t in test]
-    (tmp / CONFIG).write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
-    size_mb = (tmp / WEIGHTS).stat().st_size / 1e6
-    (tmp / "MODEL_CARD.md").write_text(model_card(name, run, meta, cfg, metrics, test, size_mb, notes))
-    if dest.exists():
-        shutil.rmtree(dest)
-    tmp.rename(dest)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{name}.", suffix=".tmp", dir=dest.parent))
+    try:
+        shutil.copy2(src / WEIGHTS, tmp / WEIGHTS)
+        meta["test_metrics"] = metrics
+        meta["test_data"] = [str(t) for t in test]
+        (tmp / CONFIG).write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        size_mb = (tmp / WEIGHTS).stat().st_size / 1e6
+        (tmp / "MODEL_CARD.md").write_text(model_card(name, run, meta, cfg, metrics, test, size_mb, notes))
+        _swap_in(tmp, dest)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)  # our own temporary folder, never the user's
+        raise
     return metrics
+
+
+def _swap_in(tmp: Path, dest: Path) -> None:
+    """Replace ``dest`` by ``tmp`` with renames only; the old folder is removed once the new one is in place."""
+    if not dest.exists():
+        os.replace(tmp, dest)
+        return
+    old = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".old", dir=dest.parent))
+    os.rmdir(old)
+    os.replace(dest, old)
+    try:
+        os.replace(tmp, dest)
+    except OSError:
+        os.replace(old, dest)
+        raise
+    shutil.rmtree(old)
 
 
 def init_chain(meta: dict[str, Any]) -> list[dict[str, Any]]:

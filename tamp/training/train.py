@@ -326,7 +326,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: Cal
         state = load_training_state(last, optimizer)
         start_epoch, best, elapsed = state["next_epoch"], state["best"], state["elapsed_s"]
         rows = _read_rows(out / "metrics.csv")[: start_epoch - 1]
-    elif (out / "train_config.json").exists() and not resume:
+    elif (last / CONFIG).exists() and not resume:
         raise TrainingError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
     else:
         init_meta = _load_init(cfg, model, device)
