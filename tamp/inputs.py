@@ -49,7 +49,7 @@ def regular_file(path: str | Path, what: str, max_bytes: int = MAX_TEXT_BYTES) -
     try:
         st = os.stat(path)
     except FileNotFoundError:
-        raise InputError(f"{path}: no such {what}") from None
+        raise InputError(f"{path}: cannot read {what} (no such file)") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read {what} ({exc.strerror})") from None
     if stat.S_ISDIR(st.st_mode):

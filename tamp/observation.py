@@ -182,6 +182,10 @@ def _rotation(view: np.ndarray, where: str) -> np.ndarray:
 
 
 def _load_npz(path: Path) -> Perceived:
+    import zipfile
+
+    if not zipfile.is_zipfile(path):  # numpy would read any other file as a pickle
+        raise ObservationError(f"{path}: not a readable .npz (not a zip archive of arrays)")
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {key: z[key] for key in z.files}
@@ -190,7 +194,7 @@ def _load_npz(path: Path) -> Perceived:
             raise ObservationError(f"{path}: holds object arrays (pickled data), which are never loaded; "
                                    "store points, names and view_rotation as plain arrays") from None
         raise ObservationError(f"{path}: not a readable .npz ({str(exc)[:80]})") from None
-    except (OSError, EOFError) as exc:
+    except (OSError, EOFError, zipfile.BadZipFile) as exc:
         raise ObservationError(f"{path}: not a readable .npz ({str(exc)[:80]})") from None
     for key in ("points", "names"):
         if key not in data:

@@ -267,9 +267,7 @@ def _object(ob: Any, k: int, path: Path, scene: _Scene) -> None:
         mesh, size, height, kind = _mesh(ob, path, where)
         mass = _num(ob.get("mass", 0.15), "mass (kg)", where, *OBJECT_MASS)
     else:
-        size = _vec(ob.get("size"), 3, "size (x, y, z)", where, -COORD_LIMIT, COORD_LIMIT)
-        if not all(OBJECT_SIDE[0] <= s <= OBJECT_SIDE[1] for s in size):
-            raise SceneFileError(f"{where}: size {list(size)} must have sides from {OBJECT_SIDE[0]:g} to {OBJECT_SIDE[1]:g} m")
+        size = _vec(ob.get("size"), 3, "size (x, y, z)", where, *OBJECT_SIDE)
         mesh, height, kind = None, size[2], "cuboid"
         mass = _num(ob.get("mass", 400.0 * size[0] * size[1] * size[2]), "mass (kg)", where, *OBJECT_MASS)
     pos, support = _place(ob, where, height, scene)

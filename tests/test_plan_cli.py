@@ -40,9 +40,9 @@ def test_plan_execute_writes_json(tiny_checkpoint, tmp_path):
 def test_plan_from_a_recorded_observation_matches_the_simulated_one(tiny_checkpoint, tmp_path):
     obs = tmp_path / "obs.npz"
     a, b = tmp_path / "a.json", tmp_path / "b.json"
-    r = tamp("plan", SHELF / "stack.pddl", "--checkpoint", tiny_checkpoint, "--save-observation", obs, "--json", a, "--no-reach", *FAST)
+    r = tamp("plan", SHELF / "stack.pddl", "--checkpoint", tiny_checkpoint, "--any-domain", "--save-observation", obs, "--json", a, "--no-reach", *FAST)
     assert r.returncode in (0, 2), r.stderr
-    r = tamp("plan", SHELF / "stack.pddl", "--checkpoint", tiny_checkpoint, "--observation", obs, "--json", b, "--no-reach", *FAST)
+    r = tamp("plan", SHELF / "stack.pddl", "--checkpoint", tiny_checkpoint, "--any-domain", "--observation", obs, "--json", b, "--no-reach", *FAST)
     assert r.returncode in (0, 2), r.stderr
     ra, rb = json.loads(a.read_text()), json.loads(b.read_text())
     assert ra["p_goal_initial"] == pytest.approx(rb["p_goal_initial"], abs=1e-5)
@@ -57,7 +57,7 @@ def test_plan_from_a_recorded_observation_matches_the_simulated_one(tiny_checkpo
 
 
 def test_ground_prints_init_facts(tiny_checkpoint):
-    r = tamp("ground", SHELF / "left.pddl", "--checkpoint", tiny_checkpoint, "--min-p", "0")
+    r = tamp("ground", SHELF / "left.pddl", "--checkpoint", tiny_checkpoint, "--any-domain", "--min-p", "0")
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
     assert "(:init" in lines and lines[-1] == ")"

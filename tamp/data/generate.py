@@ -120,7 +120,7 @@ def load_manifest(out: Path) -> dict[str, Any]:
 
     path = out / MANIFEST
     if not out.is_dir():
-        raise DatasetError(f"{out}: no such dataset folder")
+        raise DatasetError(f"{out}: no such dataset folder (no {MANIFEST})")
     if not path.exists():
         raise DatasetError(f"{out}: no {MANIFEST}; not a latent-tamp dataset folder")
     try:
