@@ -281,9 +281,12 @@ def _past(deadline: float | None) -> bool:
     return deadline is not None and time.perf_counter() > deadline
 
 
-def _left(deadline: float | None, budget_s: float) -> float:
+def _left(deadline: float | None, budget_s: float | None) -> float | None:
     """The path planner's wall-clock budget: its own, cut to what is left before the search's deadline."""
-    return budget_s if deadline is None else max(0.0, min(budget_s, deadline - time.perf_counter()))
+    if deadline is None:
+        return budget_s
+    left = max(0.0, deadline - time.perf_counter())
+    return left if budget_s is None else min(budget_s, left)
 
 
 def _scaled_diff(skill, thetas: np.ndarray, b: np.ndarray) -> np.ndarray | None:
@@ -347,7 +350,7 @@ def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig,
         v = reach.checker.check(sk, geometry, c.target, c.theta, paths=False, deadline=deadline)
         if v.ok and v.stage != "unchecked":
             n_path += 1
-            v = reach.checker.check(sk, geometry, c.target, c.theta, paths=True, budget_s=_left(deadline, reach.checker.path_budget_s))
+            v = reach.checker.check(sk, geometry, c.target, c.theta, paths=True, budget_s=_left(deadline, getattr(reach.checker, "path_budget_s", None)))
         c.reach = v
         if v.ok:
             reach.failures.extend(fails.values())  # better-scored pairs the arm could not carry out: enabling cues

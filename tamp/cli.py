@@ -719,10 +719,14 @@ def _write_record(folder: str, before, after, rec) -> None:
 
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
+    import io
+
+    from tamp.io import atomic_write_bytes
+
     for name, img in (("before.png", before), ("after.png", after)):
-        tmp = out / f".{name}.tmp"
-        Image.fromarray(img[..., :3]).save(tmp, format="PNG")
-        tmp.replace(out / name)
+        buf = io.BytesIO()
+        Image.fromarray(img[..., :3]).save(buf, format="PNG")
+        atomic_write_bytes(out / name, buf.getvalue())
     if rec.frames:
         rec.save_gif(out / "execution.gif")
     print(f"wrote {out}/before.png, after.png" + (", execution.gif" if rec.frames else ""))

@@ -353,3 +353,37 @@ def test_any_problem_text_reads_or_gives_a_file_line_error(tmp_path, tokens):
         read_problem(f, domain)
     except ProblemError as exc:
         assert str(exc).startswith(str(f)) and len(str(exc)) < 300, str(exc)
+
+
+@pytest.mark.parametrize("case", ["no matching colour", "all nan", "bad colour"])
+def test_bad_ply_observations(capsys, tmp_path, case):
+    try:
+        import open3d as o3d
+    except ImportError as exc:
+        pytest.skip(f"open3d cannot load here ({exc}); install libusb-1.0-0")
+    xyz = np.random.default_rng(0).uniform(0, 1, (64, 3))
+    if case == "all nan":
+        xyz[:] = np.nan
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz))
+    cloud.colors = o3d.utility.Vector3dVector(np.full((64, 3), 0.5))
+    ply = tmp_path / "obs.ply"
+    o3d.io.write_point_cloud(str(ply), cloud)
+    colour = [300, 0, 0] if case == "bad colour" else [10, 20, 30]
+    (tmp_path / "obs.ply.json").write_text(json.dumps({"segments": {"a": colour, "b": [1, 2, 3]}, "view_rotation": np.eye(3).tolist()}))
+    needle = {"no matching colour": "no point has any colour obs.ply.json names", "all nan": "NaN",
+              "bad colour": "colour must be [r, g, b] integers 0-255"}[case]
+    _, line = run_cli(capsys, tmp_path, "plan", TABLE / "problems" / "left.pddl", "--observation", ply)
+    assert needle in line, line
+
+
+def test_a_run_that_failed_before_its_first_checkpoint_can_be_started_again(tmp_path, tiny_table):
+    from conftest import SMALL_ERDT
+    from tamp.training.train import TrainConfig, train
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "train_config.json").write_text("{}")  # what a start that failed before epoch 1 ended left, before the fix
+    train(TrainConfig(data=[str(tiny_table)], model="erdt", epochs=1, batch_size=4, val_fraction=0.0, model_overrides=dict(SMALL_ERDT)), run)
+    assert (run / "last" / "config.json").exists()
+    with pytest.raises(Exception, match="already holds a run"):
+        train(TrainConfig(data=[str(tiny_table)], model="erdt", epochs=1, batch_size=4, val_fraction=0.0, model_overrides=dict(SMALL_ERDT)), run)

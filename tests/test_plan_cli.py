@@ -105,7 +105,11 @@ def test_plan_errors_without_model(tmp_path):
 def test_ply_observation_with_colour_labels_matches_npz(tmp_path):
     """A .ply whose colours label segments, with its JSON sidecar, loads like the .npz it came from."""
     import numpy as np
-    import open3d as o3d
+
+    try:
+        import open3d as o3d
+    except ImportError as exc:  # make installs libusb; a machine where it could not gets a reason, not a failure
+        pytest.skip(f"open3d cannot load here ({exc}); install libusb-1.0-0")
 
     from tamp.observation import load_observation
     from tamp.scenefile import load_scene

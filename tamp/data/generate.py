@@ -175,11 +175,14 @@ def generate(
         old = load_manifest(out)
         _compare(old, base, out / MANIFEST)
         created = old.get("created_utc", created)
+    elif out.exists() and any(not p.name.lstrip(".").startswith("shard_") for p in out.iterdir()):
+        raise DatasetError(f"{out} exists, holds no dataset and is not empty; choose another --out")
     elif out.exists() and any(out.iterdir()) and not resume:
-        raise DatasetError(f"{out} exists and is not empty; choose another --out")
+        raise DatasetError(f"{out} holds shards but no {MANIFEST}; pass --resume to continue it or choose another --out")
     out.mkdir(parents=True, exist_ok=True)
-    for tmp in out.glob("*.tmp"):
-        tmp.unlink()
+    for pattern in ("shard_*.h5.tmp", ".shard_*.tmp", f".{MANIFEST}.*.tmp"):  # this generator's own half-written files (a killed run)
+        for tmp in out.glob(pattern):
+            tmp.unlink()
 
     jobs = plan_shards(episodes, shard_size)
     done: dict[int, dict[str, Any]] = {}

@@ -336,10 +336,6 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: Cal
         import torch.distributed as dist
 
         dist.barrier()
-    if rank == 0:
-        out.mkdir(parents=True, exist_ok=True)
-        atomic_write_json(out / "train_config.json", asdict(cfg))
-
     net: nn.Module = LossModule(model, cfg.latent_weight if cfg.latent_weight else 0.0, cfg.pose_weight)
     if world > 1:
         from torch.nn.parallel import DistributedDataParallel
@@ -351,6 +347,10 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: Cal
         extra_base["init"] = init_meta
     metrics: dict[str, Any] = {}
     epoch = start_epoch
+    fresh = not out.exists()
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(out / "train_config.json", asdict(cfg))
     try:
         for epoch in range(start_epoch, cfg.epochs + 1):
             t0 = time.perf_counter()
@@ -411,6 +411,12 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: Cal
         if rank == 0:
             extra = dict(extra_base, epoch=epoch - 1, metrics=metrics, training_time_s=elapsed, interrupted=True)
             _save(last, model, optimizer, extra, {"next_epoch": epoch, "best": best, "elapsed_s": elapsed})
+        raise
+    except Exception:
+        if rank == 0 and not (last / CONFIG).exists():  # failed before its first checkpoint: leave no run behind
+            (out / "train_config.json").unlink(missing_ok=True)
+            if fresh and not any(out.iterdir()):
+                out.rmdir()
         raise
     finally:
         if world > 1:
