@@ -612,6 +612,13 @@ def _load_for_planning(args: argparse.Namespace):
         from tamp.world.sim import World
 
         spec = scene_for(problem, args.scene)
+        uses_arm = getattr(args, "robot", False) or (hasattr(args, "no_reach") and not args.no_reach)
+        if uses_arm and "scene_file" in spec.meta:
+            from tamp.motion.placement import base_for, beyond_reach
+
+            far = beyond_reach(base_for(spec), spec.bodies)
+            if far:
+                raise UsageError(f"{spec.meta['scene_file']}: object {far[0]}; move it, or plan without the arm (--no-reach)")
         model, meta = load_checkpoint(folder)
         _check_domains(problem, spec.domain, folder, meta, args.any_domain)
         world = World(spec)

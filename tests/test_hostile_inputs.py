@@ -387,3 +387,13 @@ def test_a_run_that_failed_before_its_first_checkpoint_can_be_started_again(tmp_
     assert (run / "last" / "config.json").exists()
     with pytest.raises(Exception, match="already holds a run"):
         train(TrainConfig(data=[str(tiny_table)], model="erdt", epochs=1, batch_size=4, val_fraction=0.0, model_overrides=dict(SMALL_ERDT)), run)
+
+
+def test_an_object_out_of_the_arms_reach_is_refused_when_the_arm_plans(capsys, tmp_path):
+    head = ("domain: table\ncamera: {seed: 0}\nrobot: {position: [0.0, 0.0, 0.55], yaw: 0.0}\n"
+            "fixtures:\n  - {name: table, kind: table, position: [1.0, 0.0], size: [1.6, 0.6, 0.6]}\n")
+    scene = _scene(tmp_path, "  - {name: a, size: [0.05, 0.05, 0.05], on: table, at: [1.7, 0.0]}\n"
+                             "  - {name: b, size: [0.05, 0.05, 0.05], on: table, at: [0.5, 0.1]}\n", head)
+    problem = _problem(tmp_path, scene)
+    _, line = run_cli(capsys, tmp_path, "plan", problem, "--domain-file", TABLE / "domain.pddl")
+    assert "object 'a' stands 1.70 m from the arm's base axis" in line and "--no-reach" in line, line

@@ -90,7 +90,7 @@ SHELF_OBJ = "block_0 block_1 block_2 - movable shelf_frame shelf_board_0 shelf_b
 )
 def test_plan_bad_input_exits_1_with_one_line(tiny_checkpoint, tmp_path, goal, objects, needle):
     p = write(tmp_path, "shelf", "bad", goal, objects)
-    r = tamp("plan", p, "--checkpoint", tiny_checkpoint, *FAST)
+    r = tamp("plan", p, "--checkpoint", tiny_checkpoint, "--any-domain", *FAST)
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert r.returncode == 1 and len(lines) == 1 and needle in lines[0], r.stderr + r.stdout
 

@@ -68,6 +68,11 @@ def _with_home(base: RobotBase, spec) -> RobotBase:
     return RobotBase(base.position, base.yaw, tuple(float(v) for v in best[1]))
 
 
+def base_for(spec) -> RobotBase:
+    """Where the base stands (without the stow pose): the scene's ``robot:``, or the placement rules above."""
+    return _base(spec)
+
+
 def _base(spec) -> RobotBase:
     if spec.robot is not None:
         x, y, z, yaw = spec.robot
@@ -225,3 +230,22 @@ def in_workspace(base: RobotBase, points: np.ndarray) -> np.ndarray:
     radial = np.linalg.norm(pts[..., :2] - np.asarray(base.position[:2]), axis=-1)
     dz = pts[..., 2] - base.position[2]
     return (radial > WORKSPACE_RADIAL[0]) & (radial < WORKSPACE_RADIAL[1]) & (dz > WORKSPACE_HEIGHT[0]) & (dz < WORKSPACE_HEIGHT[1])
+
+
+WORKSPACE_SLACK = 0.25  # m past the documented workspace that a scene file's object may stand (a shipped scene has one at 0.753 m)
+
+
+def beyond_reach(base: RobotBase, bodies) -> list[str]:
+    """Why each movable body lies out of the arm's reach: more than ``WORKSPACE_SLACK`` outside the documented workspace."""
+    out = []
+    for b in bodies:
+        if not b.movable:
+            continue
+        p = np.asarray(b.position, float)
+        radial = float(np.linalg.norm(p[:2] - np.asarray(base.position[:2])))
+        dz = float(p[2] - base.position[2])
+        far = radial > WORKSPACE_RADIAL[1] + WORKSPACE_SLACK or radial < WORKSPACE_RADIAL[0] - WORKSPACE_SLACK
+        if far or not (WORKSPACE_HEIGHT[0] - WORKSPACE_SLACK < dz < WORKSPACE_HEIGHT[1] + WORKSPACE_SLACK):
+            out.append(f"{b.name!r} stands {radial:.2f} m from the arm's base axis and {dz:+.2f} m above it, outside its workspace "
+                       f"({WORKSPACE_RADIAL[0]:g}-{WORKSPACE_RADIAL[1]:g} m out, {WORKSPACE_HEIGHT[0]:g} to {WORKSPACE_HEIGHT[1]:g} m up)")
+    return out
