@@ -59,11 +59,20 @@ def save_checkpoint(
     Everything goes into a temporary folder that then replaces ``path``, so a
     kill leaves either the old checkpoint or the new one, never a mix.
     """
+    from tamp.io import replace_folder, temporary_folder
+
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir(parents=True)
+    tmp = temporary_folder(path)
+    try:
+        _write_checkpoint(tmp, model, extra, optimizer, train_state)
+        replace_folder(tmp, path)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)  # our own temporary folder
+        raise
+
+
+def _write_checkpoint(tmp: Path, model: LatentModel, extra: dict[str, Any], optimizer: torch.optim.Optimizer | None,
+                      train_state: dict[str, Any] | None) -> None:
     state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
     save_file(state, str(tmp / WEIGHTS), metadata={"format": FORMAT})
     cfg = model.config
@@ -78,14 +87,6 @@ def save_checkpoint(
     (tmp / CONFIG).write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
     if optimizer is not None:
         save_training_state(tmp, optimizer, train_state or {})
-    old = path.with_name(path.name + ".old")
-    if path.exists():
-        if old.exists():
-            shutil.rmtree(old)
-        os.replace(path, old)
-    os.replace(tmp, path)
-    if old.exists():
-        shutil.rmtree(old)
 
 
 def read_config(path: str | Path) -> dict[str, Any]:

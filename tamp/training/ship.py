@@ -8,15 +8,14 @@ with the exact commands that reproduce each step.
 from __future__ import annotations
 
 import json
-import os
 import re
 import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from tamp.data.generate import MANIFEST, load_manifest
 from tamp.inputs import read_text
+from tamp.io import replace_folder, temporary_folder
 from tamp.training.checkpoint import CONFIG, WEIGHTS, load_checkpoint, read_config
 from tamp.training.data import load_sequences
 from tamp.training.train import TrainConfig, evaluate
@@ -105,8 +104,7 @@ def ship(run: str | Path, name: str, test: list[str], dest_root: str | Path = "c
     model, _ = load_checkpoint(src)
     data = load_sequences(test, skills=model.config.skills, max_segments=model.config.max_segments)
     metrics = evaluate(model, data)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{name}.", suffix=".tmp", dir=dest.parent))
+    tmp = temporary_folder(dest)
     try:
         shutil.copy2(src / WEIGHTS, tmp / WEIGHTS)
         meta["test_metrics"] = metrics
@@ -114,27 +112,11 @@ def ship(run: str | Path, name: str, test: list[str], dest_root: str | Path = "c
         (tmp / CONFIG).write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
         size_mb = (tmp / WEIGHTS).stat().st_size / 1e6
         (tmp / "MODEL_CARD.md").write_text(model_card(name, run, meta, cfg, metrics, test, size_mb, notes))
-        _swap_in(tmp, dest)
+        replace_folder(tmp, dest)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)  # our own temporary folder, never the user's
         raise
     return metrics
-
-
-def _swap_in(tmp: Path, dest: Path) -> None:
-    """Replace ``dest`` by ``tmp`` with renames only; the old folder is removed once the new one is in place."""
-    if not dest.exists():
-        os.replace(tmp, dest)
-        return
-    old = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".old", dir=dest.parent))
-    os.rmdir(old)
-    os.replace(dest, old)
-    try:
-        os.replace(tmp, dest)
-    except OSError:
-        os.replace(old, dest)
-        raise
-    shutil.rmtree(old)
 
 
 def init_chain(meta: dict[str, Any]) -> list[dict[str, Any]]:
