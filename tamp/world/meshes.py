@@ -96,11 +96,14 @@ def _check_one(path) -> None:
 def load_mesh_body(client: int, path: str, scale: float, mass: float) -> int:
     """Load a mesh (URDF, OBJ or STL) at the origin with a uniform ``scale``; returns the body id."""
     full = resolve_mesh(path)
-    if full.lower().endswith(".urdf"):
-        return p.loadURDF(full, globalScaling=scale, physicsClientId=client)
-    col = p.createCollisionShape(p.GEOM_MESH, fileName=full, meshScale=[scale] * 3, physicsClientId=client)
-    vis = p.createVisualShape(p.GEOM_MESH, fileName=full, meshScale=[scale] * 3, physicsClientId=client)
-    return p.createMultiBody(mass, col, vis, physicsClientId=client)
+    try:
+        if full.lower().endswith(".urdf"):
+            return p.loadURDF(full, globalScaling=scale, physicsClientId=client)
+        col = p.createCollisionShape(p.GEOM_MESH, fileName=full, meshScale=[scale] * 3, physicsClientId=client)
+        vis = p.createVisualShape(p.GEOM_MESH, fileName=full, meshScale=[scale] * 3, physicsClientId=client)
+        return p.createMultiBody(mass, col, vis, physicsClientId=client)
+    except p.error as exc:  # a file trimesh read but pybullet cannot
+        raise MeshError(f"{full}: pybullet cannot load this mesh ({exc})") from None
 
 
 def unit_extent(client: int, path: str) -> float:
