@@ -397,3 +397,16 @@ def test_an_object_out_of_the_arms_reach_is_refused_when_the_arm_plans(capsys, t
     problem = _problem(tmp_path, scene)
     _, line = run_cli(capsys, tmp_path, "plan", problem, "--domain-file", TABLE / "domain.pddl")
     assert "object 'a' stands 1.70 m from the arm's base axis" in line and "--no-reach" in line, line
+
+
+@pytest.mark.parametrize("z, ok", [(0.625, True), (0.65, True), (0.66, False), (0.62, True), (0.61, False), (0.40, False)])
+def test_a_given_position_must_rest_on_a_support(tmp_path, z, ok):
+    """The table's top is at 0.6 m; a 5 cm cube's centre at z has its bottom at z - 0.025."""
+    from tamp.scenefile import SceneFileError, load_scene
+
+    scene = _scene(tmp_path, f"  - {{name: a, size: [0.05, 0.05, 0.05], position: [0.6, 0.0, {z}]}}\n" + B)
+    if ok:
+        load_scene(scene)
+    else:
+        with pytest.raises(SceneFileError, match="rests on nothing"):
+            load_scene(scene)

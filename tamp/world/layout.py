@@ -14,7 +14,7 @@ import numpy as np
 
 from tamp.geometry import quat_to_matrix
 
-REST_BELOW, REST_ABOVE = 0.005, 0.03  # m an explicit position's bottom may sit below / above a support's top
+REST_BELOW, REST_ABOVE = 0.005, 0.03  # m a given position's bottom may sink below / float above a support's top
 PENETRATION = 0.003  # m of overlap between two cuboids that counts as interpenetration
 MESH_PENETRATION = 0.25  # share of a mesh's size: its footprint is only its bounding square
 
@@ -71,13 +71,13 @@ def _check_rest(body, sup: str | None, supports: dict[str, Support]) -> None:
         if not s.holds(xy):
             raise LayoutError(f"object {body.name!r} at {_xyz(body)} is off its support {sup!r} (outside its outline)")
         return
-    bottom = float(body.position[2]) - _height(body) / 2
-    below = bottom - REST_BELOW if body.kind == "cuboid" else bottom - _height(body)
+    bottom = float(body.position[2]) - _height(body) / 2  # a mesh's size is its longest side: its bottom is no lower
+    highest = bottom + REST_BELOW if body.kind == "cuboid" else float(body.position[2])
     for s in supports.values():
-        if s.name != body.name and below <= s.top <= bottom + REST_ABOVE and s.holds(xy):
+        if s.name != body.name and bottom - REST_ABOVE <= s.top <= highest and s.holds(xy):
             return
-    raise LayoutError(f"object {body.name!r} at {_xyz(body)} rests on nothing: no table, board or object top within "
-                      f"{100 * REST_ABOVE:.0f} cm below its bottom (z {bottom:.3f}) under its centre")
+    raise LayoutError(f"object {body.name!r} at {_xyz(body)} rests on nothing: no table, board or object top under its "
+                      f"centre from {100 * REST_ABOVE:.0f} cm below to {1000 * REST_BELOW:.0f} mm above its bottom (z {bottom:.3f})")
 
 
 def _height(body) -> float:
