@@ -807,7 +807,7 @@ def test_after_a_carried_out_plan_the_loop_replans_only_when_a_goal_literal_is_o
 def test_unreachable_goal_exits_2_naming_skill_and_pose(tmp_path):
     scene = tmp_path / "far.yaml"
     src = (SHELF / "scenes" / "two_boards.yaml").read_text()
-    scene.write_text(src + "robot: {position: [-1.6, 0.0, 0.2], yaw: 0.0}\n")  # the arm stands 2 m from the shelf
+    scene.write_text(src + "robot: {position: [-0.2, 0.0, 0.2], yaw: 0.0}\n")  # 0.95 m off: out of reach, within the slack
     out = tmp_path / "plan.json"
     r = tamp("plan", SHELF / "problems" / "to_top_board.pddl", "--scene", scene, "--json", out, "--samples", "60", "--max-depth", "1")
     assert r.returncode == 2, r.stdout + r.stderr
