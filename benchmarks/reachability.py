@@ -48,7 +48,7 @@ from tamp.data.episode import GenerationConfig, episode_rng, reset_world
 from tamp.motion.execute import PandaArm
 from tamp.motion.placement import in_workspace, robot_base
 from tamp.motion.reach import MotionContext, Reachability
-from tamp.observation import perceive
+from tamp.perception.observation import perceive
 from tamp.skills.pick_place import OVERHEAD, covered_by_board
 from tamp.skills.registry import get_skill
 

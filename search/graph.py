@@ -37,6 +37,7 @@ import networkx as nx
 import numpy as np
 
 from tamp.predicates.grounding import Grounding
+from tamp.predicates.thresholds import Thresholds
 from tamp.search.cem import Candidate, CEMConfig, Operator, ReachConfig, cem
 
 
@@ -81,10 +82,8 @@ class _Timeout(Exception):
 
 
 def held_above(config) -> float:
-    """The probability above which an observed literal holds without a step aiming at it: the hold threshold
-    (``config.hold_threshold``, never below ``config.threshold``). The planner judges its root by it, and the closed
-    loop (``tamp.planner.execute_with_robot``) the goal after a step."""
-    return max(config.hold_threshold, config.threshold)
+    """The probability above which an observed literal holds without a step aiming at it (``Thresholds.held``)."""
+    return Thresholds.of(config).held
 
 
 class SubgoalSearch:

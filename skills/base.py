@@ -130,7 +130,7 @@ class Skill(ABC):
     def propose(self, geometry: Any, target: int, rng: np.random.Generator, n: int) -> np.ndarray:
         """(n, P) world-frame parameters for the planner's first CEM iteration.
 
-        ``geometry`` (:class:`tamp.observation.Geometry`) holds the boxes of the
+        ``geometry`` (:class:`tamp.perception.observation.Geometry`) holds the boxes of the
         perceived (or imagined) segments, so proposals need no simulator. The
         default draws uniformly within the bounds; skills override it to aim
         at the scene.

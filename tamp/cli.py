@@ -569,124 +569,81 @@ def _check_outputs(**paths) -> None:
         (output_folder if flag in ("record", "out") else output_file)(path, name)
 
 
-DOMAINS = ("table", "shelf")
+def _open_session(args: argparse.Namespace, robot: bool = False, reach: bool = False):
+    """The planning session of ``tamp plan`` / ``tamp ground`` (tamp.session), after the output paths are checked."""
+    from tamp.session import PlanningSession
 
-
-def _check_domains(problem, scene_domain: str | None, folder: Path, meta: dict, any_domain: bool) -> None:
-    """The scene, the problem's domain and the checkpoint's training data must be of one domain."""
-    from tamp.training.checkpoint import checkpoint_domains
-
-    pddl = problem.domain.name
-    if scene_domain is not None and pddl in DOMAINS and scene_domain != pddl:
-        raise UsageError(f"{problem.path}: domain {pddl!r}, but its scene is a {scene_domain} scene")
-    wanted = scene_domain or (pddl if pddl in DOMAINS else None)
-    trained = checkpoint_domains(meta)
-    if wanted is not None and trained and wanted not in trained and not any_domain:
-        raise UsageError(f"checkpoint {folder} was trained on {', '.join(trained)} data, not {wanted}; "
-                         f"pass --checkpoint for a {wanted} model, or --any-domain to use it anyway")
-
-
-def _load_for_planning(args: argparse.Namespace):
-    """(problem, model, checkpoint folder, perceived scene, world or None)."""
-    from tamp.observation import load_observation, perceive
-    from tamp.planner import check_problem_against_scene, scene_for
-    from tamp.problem import read_domain, read_problem
-    from tamp.training.checkpoint import load_checkpoint, resolve_checkpoint
-
-    if getattr(args, "save_observation", None) is not None:
-        _check_outputs(save_observation=args.save_observation)
-    domain = read_domain(args.domain_file) if args.domain_file is not None else None
-    problem = read_problem(args.problem, domain)
-    ck = args.checkpoint or problem.domain.checkpoint
-    if ck is None:
-        raise UsageError(f"{problem.domain.path}: names no default checkpoint ('; @checkpoint NAME'); pass --checkpoint")
-    folder = resolve_checkpoint(ck)
-    world = None
-    if args.observation is not None:
-        if getattr(args, "execute", False):
-            raise UsageError("--execute needs a simulated scene; it cannot run a recorded --observation")
-        model, meta = load_checkpoint(folder)
-        _check_domains(problem, None, folder, meta, args.any_domain)
-        perceived = load_observation(args.observation, k=model.config.points)
-    else:
-        from tamp.world.sim import World
-
-        spec = scene_for(problem, args.scene)
-        uses_arm = getattr(args, "robot", False) or (hasattr(args, "no_reach") and not args.no_reach)
-        if uses_arm and "scene_file" in spec.meta:
-            from tamp.motion.placement import base_for, beyond_reach
-
-            far = beyond_reach(base_for(spec), spec.bodies)
-            if far:
-                raise UsageError(f"{spec.meta['scene_file']}: object {far[0]}; move it, or plan without the arm (--no-reach)")
-        model, meta = load_checkpoint(folder)
-        _check_domains(problem, spec.domain, folder, meta, args.any_domain)
-        world = World(spec)
-        if getattr(args, "robot", False):  # the arm stands in the scene (stowed) before the camera looks
-            from tamp.motion.execute import PandaArm
-            from tamp.motion.placement import robot_base
-
-            world.arm = PandaArm(world, robot_base(spec))
-        world.settle()
-        check_problem_against_scene(problem, world.names, list(world.movable))
-        perceived = perceive(world, k=model.config.points)
     if args.save_observation is not None:
-        perceived.save(args.save_observation)
-    return problem, model, folder, perceived, world
+        _check_outputs(save_observation=args.save_observation)
+    session = PlanningSession.open(args.problem, domain_file=args.domain_file, checkpoint=args.checkpoint, scene=args.scene,
+                                   observation=args.observation, any_domain=args.any_domain, robot=robot, reach=reach, seed=args.seed,
+                                   path_budget=getattr(args, "path_budget", None), path_checks=getattr(args, "path_checks", None))
+    if args.save_observation is not None:
+        session.perceived.save(args.save_observation)
+    return session
+
+
+def _plan_config(args: argparse.Namespace):
+    from tamp.planner import PlanConfig
+    from tamp.search.cem import CEMConfig
+
+    return PlanConfig(seed=args.seed, timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
+                      hold_threshold=args.hold_threshold, prune=not args.no_prune,
+                      cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites),
+                      reach_mode=args.reach_mode, enabling=not args.no_enabling)
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    from tamp.planner import FrameRecorder, PlanConfig, Planner, execute_plan, execute_with_robot
-    from tamp.search.cem import CEMConfig
-
     if args.robot and not args.execute:
         args.execute = True  # --robot means: execute with the arm
     if args.record is not None and not args.robot:
         raise UsageError("--record needs --robot (it films the arm's execution)")
-    if args.png is not None and args.observation is not None:
-        raise UsageError("--png needs a simulated scene (not --observation)")
+    if args.observation is not None and (args.png is not None or args.execute):
+        raise UsageError(f"{'--png' if args.png is not None else '--execute'} needs a simulated scene (not --observation)")
     _check_outputs(json=args.json, png=args.png, record=args.record)
-    problem, model, folder, perceived, world = _load_for_planning(args)
-    before = world.render().rgb if (args.png is not None or args.record is not None) else None
-    after = None
-    checker = None
-    try:
-        planner = Planner(model)
-        cfg = PlanConfig(seed=args.seed, timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
-                         hold_threshold=args.hold_threshold,
-                         prune=not args.no_prune, cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites),
-                         reach_mode=args.reach_mode, enabling=not args.no_enabling)
-        checker = None  # the arm's reachability: inside planning unless --no-reach, and for the motions of --robot
-        if world is not None and (args.robot or not args.no_reach):
-            from tamp.motion.placement import robot_base
-            from tamp.motion.reach import MotionContext, Reachability
-
-            spec = world.spec
-            checker = Reachability(robot_base(spec), MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable],
-                                   path_budget_s=args.path_budget, path_checks=args.path_checks, seed=args.seed)
-        reach = None if args.no_reach else checker
-        out = planner.plan(problem, perceived, cfg, reach)
-        if args.robot:
-            _print_plan(out.to_json())
-            rec = FrameRecorder(world) if args.record is not None else None
-            world.arm.on_step = rec
-            if out.result.solved:
-                out.execution = execute_with_robot(world, planner, problem, out, cfg, checker,
-                                                   world.arm, args.max_replans, log_fn=lambda m: console.print(m, highlight=False))
-            after = world.render().rgb
-            if rec is not None:
-                _write_record(args.record, before, after, rec)
-        elif args.execute and world is not None and out.result.solved:
-            out.execution = execute_plan(world, out, planner.skills)
-            after = world.render().rgb
-    finally:
-        if checker is not None:
-            checker.close()
-        if world is not None:
-            world.close()
+    cfg = _plan_config(args)
+    with _open_session(args, robot=args.robot, reach=not args.no_reach) as session:
+        before = session.world.render().rgb if (args.png is not None or args.record is not None) else None
+        out, after = _plan_and_execute(args, session, cfg, before)
     res = out.to_json()
-    res["checkpoint"] = str(folder)
+    res["checkpoint"] = str(session.checkpoint)
     res["seed"] = args.seed
+    _report_plan(args, res)
+    if args.png is not None:
+        _plan_png(args, res, before, after, session.problem)
+    if args.json is not None:
+        from tamp.io import atomic_write_json
+
+        atomic_write_json(args.json, res)
+        print(f"wrote {args.json}")
+    ok = res["status"] == "solved" and (not args.execute or res.get("success", False))
+    return 0 if ok else 2
+
+
+def _plan_and_execute(args: argparse.Namespace, session, cfg, before):
+    """(outcome with its execution report, the camera's picture after execution or None)."""
+    from tamp.execution import FrameRecorder, write_record
+
+    out = session.plan(cfg)
+    if args.robot:
+        _print_plan(out.to_json())
+    if not args.execute:
+        return out, None
+    rec = FrameRecorder(session.world) if args.record is not None else None
+    if session.arm is not None:
+        session.arm.on_step = rec
+    if out.result.solved:
+        out.execution = session.execute(out, cfg, args.max_replans, log_fn=lambda m: console.print(m, highlight=False))
+    elif not args.robot:
+        return out, None
+    after = session.world.render().rgb
+    if rec is not None:
+        written = write_record(args.record, before, after, rec)
+        print(f"wrote {Path(args.record)}/{', '.join(written)}")
+    return out, after
+
+
+def _report_plan(args: argparse.Namespace, res: dict) -> None:
     if args.robot:
         if "success" in res:
             console.print(f"execution: {res['executed_steps']} step(s), {res['replans']} replan(s); goal "
@@ -697,46 +654,24 @@ def cmd_plan(args: argparse.Namespace) -> int:
         u = res["unreachable"]
         console.print(f"unreachable: {u['skill']}({u['object']}) fails at pose {u['failed_pose']} "
                       f"{[round(v, 3) for v in u['position'] or []]}: {u['reason']}", highlight=False)
-    if args.png is not None:
-        from tamp.viz import plan_figure
-
-        def arm(st) -> str:
-            r = st.get("reachability")
-            return "" if not isinstance(r, dict) else ("  [arm: reachable]" if r["ok"] else f"  [arm: unreachable at {r['failed_pose']}]")
-
-        plan_lines = [f"{k}. {st['skill']}({st['object']}){arm(st)}" for k, st in enumerate(res["plan"], 1)]
-        if res.get("replans"):
-            plan_lines.append(f"{res['replans']} replan(s) during execution")
-        last = res["plan"][-1]["p_goal"] if res["plan"] else res["p_goal_initial"]
-        goal_lines = [f"{g}  p={last[g]:.2f}" + (f"  true={'yes' if res['true_relations'][g] else 'no'}" if "true_relations" in res else "") for g in res["goal"]]
-        status = res["status"] + (f", {'achieved' if res.get('success') else 'not achieved'}" if "success" in res else "")
-        plan_figure(before, after, f"{problem.path.name}: {status}", plan_lines, goal_lines, args.png)
-        print(f"wrote {args.png}")
-    if args.json is not None:
-        from tamp.io import atomic_write_json
-
-        atomic_write_json(args.json, res)
-        print(f"wrote {args.json}")
-    ok = res["status"] == "solved" and (not args.execute or res.get("success", False))
-    return 0 if ok else 2
 
 
-def _write_record(folder: str, before, after, rec) -> None:
-    from PIL import Image
+def _plan_png(args: argparse.Namespace, res: dict, before, after, problem) -> None:
+    from tamp.viz import plan_figure
 
-    out = Path(folder)
-    out.mkdir(parents=True, exist_ok=True)
-    import io
+    def arm(st) -> str:
+        r = st.get("reachability")
+        return "" if not isinstance(r, dict) else ("  [arm: reachable]" if r["ok"] else f"  [arm: unreachable at {r['failed_pose']}]")
 
-    from tamp.io import atomic_write_bytes
-
-    for name, img in (("before.png", before), ("after.png", after)):
-        buf = io.BytesIO()
-        Image.fromarray(img[..., :3]).save(buf, format="PNG")
-        atomic_write_bytes(out / name, buf.getvalue())
-    if rec.frames:
-        rec.save_gif(out / "execution.gif")
-    print(f"wrote {out}/before.png, after.png" + (", execution.gif" if rec.frames else ""))
+    plan_lines = [f"{k}. {st['skill']}({st['object']}){arm(st)}" for k, st in enumerate(res["plan"], 1)]
+    if res.get("replans"):
+        plan_lines.append(f"{res['replans']} replan(s) during execution")
+    last = res["plan"][-1]["p_goal"] if res["plan"] else res["p_goal_initial"]
+    goal_lines = [f"{g}  p={last[g]:.2f}" + (f"  true={'yes' if res['true_relations'][g] else 'no'}" if "true_relations" in res else "")
+                  for g in res["goal"]]
+    status = res["status"] + (f", {'achieved' if res.get('success') else 'not achieved'}" if "success" in res else "")
+    plan_figure(before, after, f"{problem.path.name}: {status}", plan_lines, goal_lines, args.png)
+    print(f"wrote {args.png}")
 
 
 def _print_plan(res: dict) -> None:
@@ -774,18 +709,13 @@ def _print_plan(res: dict) -> None:
 
 
 def cmd_ground(args: argparse.Namespace) -> int:
-    from tamp.planner import Planner
     from tamp.predicates.grounding import Grounding
 
-    if not (0.0 <= args.min_p <= 1.0):
-        raise UsageError(f"--min-p must lie in [0, 1], got {args.min_p}")
-    problem, model, folder, perceived, world = _load_for_planning(args)
-    if world is not None:
-        world.close()
-    latent = Planner(model).encode(perceived)
-    facts = Grounding(model, perceived.names).all_facts(latent)
+    with _open_session(args) as session:
+        latent = session.planner.encode(session.perceived)
+    facts = Grounding(session.model, session.perceived.names).all_facts(latent)
     kept = sorted((f for f in facts if f[1] >= args.min_p), key=lambda f: (f[0].predicate, f[0].args))
-    print(f"; perceived state of {problem.path} with {folder.name}: {len(kept)} of {len(facts)} facts with p >= {args.min_p}")
+    print(f"; perceived state of {session.problem.path} with {session.checkpoint.name}: {len(kept)} of {len(facts)} facts with p >= {args.min_p}")
     print("(:init")
     for atom, p in kept:
         print(f"  {atom.pddl_str():<48} ; p = {p:.3f}")

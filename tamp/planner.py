@@ -3,7 +3,7 @@
     problem.pddl ──> goal literals ─┐
     scene.yaml ──> World ──> camera ──> Perceived ──> E(points) = Z_0
                                     └──> SubgoalSearch(Z_0, goal) ──> plan
-    plan ──> skills' executors in pybullet ──> ground-truth relations ──> success
+    plan ──> tamp.execution (fast executors, or the Panda in closed loop) ──> ground truth ──> success
 """
 
 from __future__ import annotations
@@ -18,13 +18,13 @@ import numpy as np
 import torch
 
 from tamp.models.common import LatentModel
-from tamp.observation import Perceived
+from tamp.perception.observation import Perceived
 from tamp.predicates import GroundAtom
 from tamp.predicates.grounding import MOVABLE, Grounding
 from tamp.problem import FIXTURE_TYPE, Problem, ProblemError
 from tamp.relations import RELATIONS
 from tamp.search.cem import CEMConfig, LatentRollout, operators
-from tamp.search.graph import SearchConfig, SearchResult, SubgoalSearch, held_above
+from tamp.search.graph import SearchConfig, SearchResult, SubgoalSearch
 
 log = logging.getLogger(__name__)
 
@@ -203,44 +203,6 @@ class Planner:
         return out
 
 
-def true_literals(world, goal: list[GroundAtom]) -> dict[str, bool]:
-    """Ground truth of each goal literal in the simulator's current state."""
-    rel = world.relations()
-    idx = {n: i for i, n in enumerate(world.names)}
-    out = {}
-    for a in goal:
-        if a.predicate == MOVABLE:
-            v = bool(world.movable[idx[a.args[0]]])
-        else:
-            v = bool(rel[idx[a.args[0]], idx[a.args[1]], RELATIONS.index(a.predicate)])
-        out[a.pddl_str()] = v != a.negated
-    return out
-
-
-def execute_plan(world, outcome: PlanOutcome, skills: dict[str, Any]) -> dict[str, Any]:
-    """Run the plan with the skills' fast executors; judge the goal by ground truth."""
-    executed = 0
-    failures = []
-    for s in outcome.result.steps:
-        if not world.segments[s.target].movable:  # only possible when the problem leaves fixtures untyped and pruning is off
-            executed += 1
-            failures.append({"step": executed, "skill": s.skill, "reason": f"target {world.names[s.target]!r} is a fixture"})
-            break
-        res = skills[s.skill].execute(world, s.target, s.theta)
-        world.settle()
-        executed += 1
-        if not res.ok:
-            failures.append({"step": executed, "skill": s.skill, "reason": res.reason})
-            break
-    truth = true_literals(world, outcome.goal)
-    return {
-        "success": bool(outcome.result.solved and not failures and all(truth.values())),
-        "true_relations": truth,
-        "executed_steps": executed,
-        "execution_failures": failures,
-    }
-
-
 def scene_for(problem: Problem, override: str | Path | None):
     from tamp.scenefile import load_scene
 
@@ -248,172 +210,3 @@ def scene_for(problem: Problem, override: str | Path | None):
     if path is None:
         raise ProblemError(f"{problem.path}: names no scene (add '; @scene FILE' or pass --scene FILE)")
     return load_scene(path)
-
-
-class FrameRecorder:
-    """Camera frames every ``every`` simulation steps (for a GIF of the execution)."""
-
-    def __init__(self, world, every: int = 24, limit: int = 400) -> None:
-        self.world, self.every, self.limit = world, every, limit
-        self.frames: list[np.ndarray] = []
-        self._n = 0
-
-    def __call__(self) -> None:
-        self._n += 1
-        if self._n % self.every == 0 and len(self.frames) < self.limit:
-            self.frames.append(self.world.render().rgb[..., :3].copy())
-
-    def save_gif(self, path: str | Path, fps: int = 10) -> None:
-        import io
-
-        from PIL import Image
-
-        from tamp.io import atomic_write_bytes
-
-        if not self.frames:
-            raise ValueError("no frames recorded")
-        imgs = [Image.fromarray(f) for f in self.frames]
-        buf = io.BytesIO()
-        imgs[0].save(buf, format="GIF", save_all=True, append_images=imgs[1:], duration=int(1000 / fps), loop=0)
-        atomic_write_bytes(path, buf.getvalue())
-
-
-# The closed loop verifies a step on the mean of this many encodings of the observation (tamp.planner.observed_probabilities).
-# On the shelf's 1-step arm-achievable goals (40 trials) 8 won one trial and lost none against 1; 3 steps (20): the same.
-VERIFY_SAMPLES = 8
-VERIFY_JITTER = 0.002  # m: standard deviation of the noise added to the resampled points
-
-
-def observed_probabilities(planner, grounding, perceived, compiled, samples: int = VERIFY_SAMPLES, seed: int = 0) -> np.ndarray:
-    """(L,) goal-literal probabilities of an observation, averaged over ``samples`` encodings of it.
-
-    The first encoding is of the points as observed; each other one resamples
-    every segment's points (with replacement) and jitters them by
-    ``VERIFY_JITTER``, so a literal the classifier decides on the noise of one
-    point sample (a probability near 0.5) is judged on several. Seeded by
-    ``seed``; unseen segments stay empty.
-    """
-    if samples <= 1:
-        return grounding.probabilities(planner.encode(perceived), compiled)[0].numpy()
-    pts = perceived.network_points()  # (N, K, 3)
-    rng = np.random.default_rng([seed, len(pts)])
-    n, k, _ = pts.shape
-    seen = np.abs(pts).reshape(n, -1).sum(1) > 0
-    batch = [pts]
-    for _ in range(samples - 1):
-        idx = rng.integers(0, k, size=(n, k))
-        aug = np.take_along_axis(pts, idx[..., None], axis=1) + rng.normal(0.0, VERIFY_JITTER, pts.shape).astype(np.float32)
-        aug[~seen] = 0.0
-        batch.append(aug.astype(np.float32))
-    return grounding.probabilities(planner.encode_points(np.stack(batch)), compiled).mean(0).numpy()
-
-
-def execute_with_robot(world, planner: "Planner", problem: Problem, outcome: PlanOutcome, config: PlanConfig,
-                       reach, arm, max_replans: int = 2, log_fn=None) -> dict[str, Any]:
-    """Run the plan with the Panda, closed loop.
-
-    Before each step the scene is observed again and the step's motion is
-    planned against it (IK + OMPL); the arm carries it out; the scene is
-    observed once more and the step verified with the learned predicates
-    (the literals the plan expected to hold after it) and, for the record, with
-    ground truth. A step the arm cannot reach or whose subgoal does not hold
-    triggers a replan from the new observation, at most ``max_replans`` times.
-    The goal counts as achieved by the rule the planner applies to an
-    observation: every literal above the hold threshold (``config.hold_threshold``);
-    the loop then stops, even with steps left. A plan carried out to its end
-    whose goal is observed with a literal at or below the planning threshold
-    is replanned; with every literal above it, but not all above the hold
-    threshold, the loop stops: on the shelf's 3-step arm goals such a replan's
-    step undid a goal that held in two of the four trials where one ran, and
-    won none (docs/motion.md).
-    """
-    from tamp.observation import perceive
-
-    say = log_fn or (lambda msg: None)
-    grounding = Grounding(planner.model, world.names)
-    compiled = grounding.compile(outcome.goal)
-    goal_str = [a.pddl_str() for a in outcome.goal]
-    steps = list(outcome.result.steps)
-    perceived = outcome.perceived
-    report: list[dict[str, Any]] = []
-    replans, executed = 0, 0
-    replan_log: list[dict[str, Any]] = []
-    latent = planner.encode(perceived)  # of the latest observation
-    done_at = held_above(config)  # the goal is achieved by the rule the planner applies to an observation
-
-    def replan(reason: str) -> bool:
-        nonlocal steps, replans
-        if replans >= max_replans:
-            say(f"replan needed ({reason}) but --max-replans {max_replans} is spent")
-            return False
-        replans += 1
-        say(f"replanning ({reason}), attempt {replans} of {max_replans}")
-        current = planner.plan(problem, perceived, config, reach)
-        replan_log.append({"after_step": executed, "reason": reason, "status": current.status,
-                           "plan": [{"skill": s.skill, "object": perceived.names[s.target]} for s in current.result.steps]})
-        steps = list(current.result.steps) if current.result.solved else []
-        say(f"replan: {current.status}, {len(steps)} step(s)")
-        return current.result.solved
-
-    while steps:
-        s = steps.pop(0)
-        name = world.names[s.target]
-        geometry = perceived.geometry()
-        pm = grounding.movable_probability(latent)
-        if pm is not None:
-            geometry.movable = (pm > 0.5).numpy()
-        verdict = reach.check(planner.skills[s.skill], geometry, s.target, s.theta, paths=True)
-        entry: dict[str, Any] = {"step": executed + 1, "skill": s.skill, "object": name, "reachability": verdict.to_json()}
-        if not verdict.ok:
-            entry["executed"] = False
-            report.append(entry)
-            say(f"step {s.skill}({name}): unreachable at {verdict.failed_pose} ({verdict.reason})")
-            if replan(f"{s.skill}({name}) unreachable at {verdict.failed_pose}"):
-                continue
-            break
-        if verdict.stage == "unchecked":
-            raise ValueError(f"skill {s.skill} names no key poses; the robot cannot carry it out (run without --robot)")
-        run = arm.run(verdict, world.segments[s.target].body_id)
-        if not run["ok"]:  # for the record: where the camera put the object, and where it was
-            run["perceived_centre"] = [round(float(v), 4) for v in 0.5 * (geometry.lo[s.target] + geometry.hi[s.target])]
-            run["true_centre"] = [round(float(v), 4) for v in world.poses()[s.target, :3]]
-        world.settle()
-        executed += 1
-        perceived = perceive(world)
-        latent = planner.encode(perceived)
-        probs = observed_probabilities(planner, grounding, perceived, compiled, seed=executed)
-        expect = [k for k, p in enumerate(s.probs) if p > config.threshold]
-        ok_learned = all(probs[k] > config.threshold for k in expect)
-        truth = true_literals(world, outcome.goal)
-        entry.update(executed=True, motion=run, expected=[goal_str[k] for k in expect],
-                     learned={g: float(p) for g, p in zip(goal_str, probs)}, truth=truth, verified=bool(ok_learned and run["ok"]))
-        report.append(entry)
-        say(f"step {executed} {s.skill}({name}): {'ok' if run['ok'] else run['reason'] + ' ' + str({k: v for k, v in run.items() if k not in ('ok', 'reason')})}; subgoal "
-            f"{'holds' if ok_learned else 'does NOT hold'} (learned; goal literals planned "
-            f"{', '.join(f'{p:.2f}' for p in s.probs)}, observed {', '.join(f'{p:.2f}' for p in probs)}), "
-            f"goal literals true: {sum(truth.values())}/{len(truth)}")
-        if all(probs > done_at):
-            break
-        if not (ok_learned and run["ok"]):
-            if not replan(f"step {executed} {'subgoal not verified' if run['ok'] else run['reason']}"):
-                break
-        elif not steps:
-            if np.all(probs > config.threshold):
-                # the goal is likely as observed, not verified: a further step gambles it (see the docstring)
-                say(f"plan carried out; every goal literal observed above {config.threshold}, not all above {done_at}: stopping")
-                break
-            if not replan(f"plan carried out, goal not verified (a literal at or below {config.threshold})"):
-                break
-    truth = true_literals(world, outcome.goal)
-    final = grounding.probabilities(latent, compiled)[0].numpy() if executed else outcome.result.initial_probs
-    return {
-        "success": bool(all(truth.values())),
-        "true_relations": truth,
-        "learned_relations": {g: float(p) for g, p in zip(goal_str, final)},
-        "executed_steps": executed,
-        "replans": replans,
-        "replan_log": replan_log,
-        "execution": report,
-        "execution_failures": [{"step": e["step"], "skill": e["skill"], "reason": "unreachable" if not e["executed"] else e["motion"]["reason"] or "not verified"}
-                               for e in report if not e.get("verified", False)],
-    }

@@ -150,7 +150,7 @@ def test_bench_quick_writes_table_plot_and_json(quick_benches, name):
 def test_executing_a_step_on_a_fixture_fails_cleanly():
     from types import SimpleNamespace
 
-    from tamp.planner import execute_plan
+    from tamp.execution import execute_plan
     from tamp.predicates import GroundAtom
     from tamp.search.graph import Step
     from tamp.skills.registry import get_skill

@@ -14,7 +14,7 @@ from tamp.motion.collision import CollisionScene
 from tamp.motion.panda import READY, PandaKinematics, RobotBase, tool_pose
 from tamp.motion.paths import plan_free, plan_linear, segment_valid
 from tamp.motion.reach import MotionContext, Reachability
-from tamp.observation import Geometry
+from tamp.perception.observation import Geometry
 
 ROOT = Path(__file__).resolve().parent.parent
 SHELF = ROOT / "domains" / "shelf"
@@ -606,8 +606,9 @@ def test_closed_loop_plan_with_the_arm(tmp_path):
 def test_a_step_is_verified_on_several_encodings_of_the_observation():
     """The closed loop's verification averages the classifier over resampled, jittered copies of the observed points."""
     from tamp.data.episode import GenerationConfig, episode_rng, reset_world
-    from tamp.observation import perceive
-    from tamp.planner import Planner, observed_probabilities
+    from tamp.perception.observation import perceive
+    from tamp.execution import observed_probabilities
+    from tamp.planner import Planner
     from tamp.predicates import GroundAtom
     from tamp.predicates.grounding import Grounding
     from tamp.training.checkpoint import load_checkpoint
@@ -677,7 +678,7 @@ def _world_with_arm(spec):
 
 def _three_blocks_with_arm():
     """The table's three blocks with the arm: world, arm, reachability, block_1's index, the perceived geometry, its centre."""
-    from tamp.observation import perceive
+    from tamp.perception.observation import perceive
     from tamp.scenefile import load_scene
 
     world, arm, reach = _world_with_arm(load_scene(ROOT / "domains" / "table" / "scenes" / "three_blocks.yaml"))
@@ -724,7 +725,7 @@ def test_the_arm_carries_a_grasped_object_where_the_motion_plan_puts_it(monkeypa
 def _planned_to_top_board():
     """The shelf's to_top_board problem planned with the shipped checkpoint and the arm's reachability:
     (problem, planner, config, outcome, world, arm, reach); the caller closes ``reach`` and ``world``."""
-    from tamp.observation import perceive
+    from tamp.perception.observation import perceive
     from tamp.planner import PlanConfig, Planner
     from tamp.problem import read_problem
     from tamp.scenefile import load_scene
@@ -748,7 +749,7 @@ def _planned_to_top_board():
 
 def test_closed_loop_replans_after_a_failed_step(monkeypatch):
     """A grasp that slips (forced here) is caught by verification and the planner replans from the new observation."""
-    from tamp.planner import execute_with_robot
+    from tamp.execution import execute_with_robot
 
     problem, planner, cfg, out, world, arm, reach = _planned_to_top_board()
     try:
@@ -770,14 +771,33 @@ def test_closed_loop_replans_after_a_failed_step(monkeypatch):
         world.close()
 
 
+def test_the_closed_loops_rule_after_a_step():
+    from tamp.execution.closed_loop import after_step
+    from tamp.predicates.thresholds import Thresholds
+
+    t = Thresholds(holds=0.5, hold=0.8)
+    p = np.array
+    assert after_step(p([0.9, 0.85]), False, False, "grasp failed", 2, 1, t).action == "done"  # observed: nothing else matters
+    d = after_step(p([0.9, 0.3]), False, True, "", 2, 1, t)
+    assert (d.action, d.reason) == ("replan", "step 1 subgoal not verified")
+    d = after_step(p([0.9, 0.3]), True, False, "grasp failed", 0, 3, t)
+    assert (d.action, d.reason) == ("replan", "step 3 grasp failed")
+    assert after_step(p([0.9, 0.3]), True, True, "", 1, 1, t).action == "continue"
+    d = after_step(p([0.9, 0.7]), True, True, "", 0, 2, t)  # carried out, likely: stop rather than gamble it
+    assert d.action == "stop" and "not all above 0.8" in d.reason
+    d = after_step(p([0.9, 0.5]), True, True, "", 0, 2, t)  # a literal at the planning threshold: replan
+    assert (d.action, d.reason) == ("replan", "plan carried out, goal not verified (a literal at or below 0.5)")
+    assert after_step(p([0.7, 0.7]), True, True, "", 0, 1, Thresholds(holds=0.5, hold=0.6)).action == "done"
+
+
 def test_after_a_carried_out_plan_the_loop_replans_only_when_a_goal_literal_is_observed_unlikely(monkeypatch):
     """The plan is carried out. With every goal literal observed above the planning threshold 0.5 but one below the
     hold threshold 0.8 (at 0.7), the goal is likely and the robot stops: no replan. With that literal at 0.3 it
     replans from the observation and runs the new step; the next observation (0.95) verifies the goal."""
     import dataclasses
 
-    import tamp.planner as tp
-    from tamp.planner import execute_with_robot
+    import tamp.execution.closed_loop as tp
+    from tamp.execution import execute_with_robot
 
     problem, planner, cfg, out, world, arm, reach = _planned_to_top_board()
     try:

@@ -117,7 +117,7 @@ def test_a_box_seen_on_two_sides_gets_its_own_footprint():
 
 def test_the_perceived_footprint_of_a_turned_box_seen_from_below_its_top():
     from conftest import cuboid, make_world
-    from tamp.observation import perceive
+    from tamp.perception.observation import perceive
 
     yaw = 0.61
     bodies = [cuboid("table", (0.6, 0.0, 0.2), (0.8, 0.8, 0.4), movable=False),

@@ -111,9 +111,9 @@ def test_ply_observation_with_colour_labels_matches_npz(tmp_path):
     except ImportError as exc:  # make installs libusb; a machine where it could not gets a reason, not a failure
         pytest.skip(f"open3d cannot load here ({exc}); install libusb-1.0-0")
 
-    from tamp.observation import load_observation
+    from tamp.perception.observation import load_observation
     from tamp.scenefile import load_scene
-    from tamp.observation import perceive
+    from tamp.perception.observation import perceive
     from tamp.world.sim import World
 
     with World(load_scene(ROOT / "domains" / "table" / "scenes" / "three_blocks.yaml")) as w:

@@ -16,7 +16,7 @@ import pytest
 import torch
 
 from tamp.models.common import LatentModel, ModelConfig
-from tamp.observation import Perceived
+from tamp.perception.observation import Perceived
 from tamp.predicates import GroundAtom
 from tamp.predicates.grounding import Grounding
 from tamp.problem import ProblemError, read_domain, read_problem
@@ -389,7 +389,7 @@ def test_goal_needing_an_immobile_segment_is_an_error(slide_registered, tmp_path
 
 
 def test_pick_place_repair_snaps_placements_onto_surfaces():
-    from tamp.observation import Geometry
+    from tamp.perception.observation import Geometry
     from tamp.skills.pick_place import PickPlace
 
     # a shelf: frame (fixture) around two boards (tops 0.15 and 0.50), a block on the lower board, the target elsewhere
@@ -413,7 +413,7 @@ def test_pick_place_repair_snaps_placements_onto_surfaces():
 
 def test_placements_stay_on_a_rotated_top_not_its_bounding_box():
     from tamp.geometry import convex_hull_2d, inside_depth
-    from tamp.observation import Geometry
+    from tamp.perception.observation import Geometry
     from tamp.skills.pick_place import EDGE_MARGIN, PickPlace
 
     rng = np.random.default_rng(0)

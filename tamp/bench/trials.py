@@ -147,7 +147,7 @@ class ArmActionFilter:
     def __call__(self, world, skill, target: int, theta: np.ndarray) -> bool:
         from tamp.motion.placement import robot_base
         from tamp.motion.reach import MotionContext, Reachability
-        from tamp.observation import perceive
+        from tamp.perception.observation import perceive
 
         if world is not self._world:
             self.close()
@@ -180,8 +180,8 @@ def run_trial(trial: Trial, planner, config, robot: bool = False, reach: bool = 
     (``tamp.search.physics``) in a planning copy of the scene. ``typed=False``:
     the problem does not say which objects are fixtures (see ``problem_for``).
     """
-    from tamp.observation import perceive
-    from tamp.planner import execute_plan, execute_with_robot
+    from tamp.perception.observation import perceive
+    from tamp.execution import execute_plan, execute_with_robot
     from tamp.world.sim import World
     from tamp.world.spec import SceneSpec
 
