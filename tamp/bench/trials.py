@@ -169,6 +169,26 @@ class ArmActionFilter:
         self._world = self._reach = self._seen = None
 
 
+def _goal_in_workspace(trial: Trial, spec) -> bool:
+    """Whether every movable object the trial's goal involves stands (as the scene places it) inside the arm's documented workspace."""
+    from tamp.motion.placement import base_for, in_workspace
+
+    rec = trial.record
+    involved = {n for a in trial.goal for n in a.args if rec.movable[rec.names.index(n)]}
+    centres = np.array([b.position for b in spec.bodies if b.name in involved], float).reshape(-1, 3)
+    return bool(in_workspace(base_for(spec), centres).all())
+
+
+def _physics_twin(session, spec):
+    """A planning copy of the scene for the physics-in-the-loop rollout (closed by the caller through ``.world``)."""
+    from tamp.search.physics import PhysicsRollout
+    from tamp.world.sim import World
+
+    twin = World(spec)
+    twin.restore(session.world.snapshot())
+    return PhysicsRollout(twin, session.perceived.names)
+
+
 def run_trial(trial: Trial, planner, config, robot: bool = False, reach: bool = True, max_replans: int = 2,
               physics: bool = False, typed: bool = True, log_fn=None) -> dict[str, Any]:
     """Plan the trial's goal from its untouched scene, execute, judge by ground truth.
@@ -180,54 +200,28 @@ def run_trial(trial: Trial, planner, config, robot: bool = False, reach: bool = 
     (``tamp.search.physics``) in a planning copy of the scene. ``typed=False``:
     the problem does not say which objects are fixtures (see ``problem_for``).
     """
-    from tamp.perception.observation import perceive
-    from tamp.execution import execute_plan, execute_with_robot
-    from tamp.world.sim import World
+    from tamp.session import PlanningSession
     from tamp.world.spec import SceneSpec
 
     prob = problem_for(trial, typed)
     spec = SceneSpec.from_dict(trial.record.scene)
-    world = World(spec)
-    closers = [world]
-    try:
-        arm = exec_reach = plan_reach = simulator = None
-        if robot:
-            from tamp.motion.execute import PandaArm
-            from tamp.motion.placement import in_workspace, robot_base
-            from tamp.motion.reach import MotionContext, Reachability
-
-            base = robot_base(spec)
-            rec = trial.record
-            involved = {n for a in trial.goal for n in a.args if rec.movable[rec.names.index(n)]}
-            centres = world.poses()[[world.index(n) for n in sorted(involved)], :3]
-            if not in_workspace(base, centres).all():
-                return {"skipped": "outside workspace"}
-            arm = PandaArm(world, base)
-            exec_reach = Reachability(base, MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable], seed=trial.index)
-            closers.append(exec_reach)
-            plan_reach = exec_reach if reach else None
-        world.settle()
-        per = perceive(world, k=planner.model.config.points)
-        if physics:
-            from tamp.search.physics import PhysicsRollout
-
-            twin = World(spec)
-            closers.append(twin)
-            twin.restore(world.snapshot())
-            simulator = PhysicsRollout(twin, per.names)
+    if robot and not _goal_in_workspace(trial, spec):
+        return {"skipped": "outside workspace"}
+    with PlanningSession(prob, planner.model, spec=spec, robot=robot, reach=robot and reach, seed=trial.index) as session:
+        session.planner = planner  # the caller's skills
+        simulator = _physics_twin(session, spec) if physics else None
         try:
-            out = planner.plan(prob, per, config, plan_reach, simulator=simulator)
+            out = session.planner.plan(prob, session.perceived, config, session.checker if session.reach else None, simulator=simulator)
         except ValueError as exc:  # e.g. a literal the model already misjudges as fixed
             print(f"  skip {prob.name}: {exc}", file=sys.stderr)
             return {"skipped": "model calls a goal object immobile"}
+        finally:
+            if simulator is not None:
+                simulator.world.close()
         if robot:
-            ex = execute_with_robot(world, planner, prob, out, config, exec_reach, arm, max_replans, log_fn=log_fn) \
-                if out.result.solved else {"success": False, "replans": 0, "execution": []}
+            ex = session.execute(out, config, max_replans, log_fn=log_fn) if out.result.solved else {"success": False, "replans": 0, "execution": []}
         else:
-            ex = execute_plan(world, out, planner.skills)
-    finally:
-        for c in closers:
-            c.close()
+            ex = session.execute(out, config)
     return {
         "trial": trial.name, "domain": trial.domain, "steps": trial.steps, "episode": trial.episode,
         "objects": trial.n_objects, "literals": len(trial.goal), "goal": [a.pddl_str() for a in trial.goal],
