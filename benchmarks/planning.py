@@ -22,7 +22,7 @@ failure); trials whose goal involves an object outside the arm's documented
 workspace (``tamp.motion.placement``) are skipped and counted. ``--no-reach``
 plans without reachability (the ablation): execution then finds out.
 ``--arm-goals`` draws the goals from random skills the arm itself can carry
-out (``tamp.bench.trials.ArmActionFilter``: each drawn action checked with IK +
+out (``tamp.motion.action_filter.ArmActionFilter``: each drawn action checked with IK +
 OMPL paths, redrawn when it fails), so that every goal is one the arm can
 achieve, not only the floating gripper. ``--episodes`` runs only the trials
 of the episodes named (each trial prints its episode; the JSON's trials carry

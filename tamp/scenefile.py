@@ -338,7 +338,7 @@ def _robot(r: Any, path: Path) -> tuple[float, float, float, float] | None:
 
 
 def _camera(c: Any, viewpoint: Any, domain: str, look: np.ndarray, extent: float, path: Path) -> CameraSpec:
-    from tamp.perception.camera import sample_camera
+    from tamp.world.camera import sample_camera
 
     where = f"{path}: camera"
     _check_keys(c, CAMERA_KEYS, where)

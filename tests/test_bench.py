@@ -185,7 +185,8 @@ def test_f1_refuses_a_run_trained_with_other_settings(quick_benches):
 
 def test_arm_goals_come_from_actions_the_arm_can_carry_out(monkeypatch):
     """With arm=True every recorded step passed the arm's IK + path check in the scene it was drawn in."""
-    from tamp.bench.trials import ArmActionFilter, trials
+    from tamp.bench.trials import trials
+    from tamp.motion.action_filter import ArmActionFilter
 
     calls = []
     real_call = ArmActionFilter.__call__

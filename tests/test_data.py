@@ -177,7 +177,7 @@ def test_config_validation_messages():
 def test_arm_actions_keep_only_steps_the_panda_can_carry_out(tmp_path, monkeypatch):
     """With ``arm_actions`` each drawn action goes through the Panda's IK + OMPL check and only accepted ones are
     recorded (some draws are turned down); the manifest records the option, and a config without it reads as before."""
-    import tamp.bench.trials as trials
+    import tamp.motion.action_filter as trials
     from tamp.data.generate import load_manifest
 
     verdicts = []

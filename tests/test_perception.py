@@ -5,7 +5,7 @@ import pytest
 
 from conftest import cuboid, make_world
 from tamp.geometry import quat_to_matrix
-from tamp.perception.camera import CameraModel, sample_camera
+from tamp.world.camera import CameraModel, sample_camera
 from tamp.perception.pointcloud import CARRIED, PADDED, VISIBLE, farthest_point_sample, segment_clouds
 from tamp.world.spec import CameraSpec
 

@@ -55,7 +55,7 @@ class GenerationConfig:
     image_height: int = 240
     max_attempts: int = 50
     # every drawn action is one the Franka Panda could carry out where ``robot_base`` puts it (IK and OMPL paths,
-    # ``tamp.bench.trials.ArmActionFilter``), redrawn up to ACTION_DRAWS times; the floating executors still run it
+    # ``tamp.motion.action_filter.ArmActionFilter``), redrawn up to ACTION_DRAWS times; the floating executors still run it
     arm_actions: bool = False
 
     def validate(self) -> None:
@@ -214,11 +214,11 @@ def run_episode(cfg: GenerationConfig, seed: int, index: int, action_filter=None
     down drawn actions; each step redraws skill, target and parameters up to
     ``ACTION_DRAWS`` times (benchmarks use it for goals an arm can achieve).
     ``cfg.arm_actions`` without one: the Panda's filter
-    (``tamp.bench.trials.ArmActionFilter``, seeded by ``seed``).
+    (``tamp.motion.action_filter.ArmActionFilter``, seeded by ``seed``).
     """
     own = None
     if action_filter is None and cfg.arm_actions:
-        from tamp.bench.trials import ArmActionFilter
+        from tamp.motion.action_filter import ArmActionFilter
 
         action_filter = own = ArmActionFilter(seed)
     rejected: Counter = Counter()

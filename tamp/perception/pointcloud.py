@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tamp.geometry import pose_matrix, transform_points
-from tamp.perception.camera import CameraModel, Frame, backproject
+from tamp.world.camera import CameraModel, Frame, backproject
 
 VISIBLE, PADDED, CARRIED = 0, 1, 2
 FLAG_NAMES = {VISIBLE: "visible", PADDED: "padded", CARRIED: "carried"}

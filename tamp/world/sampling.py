@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tamp.geometry import yaw_quat
-from tamp.perception.camera import VIEWPOINT_NAMES, sample_camera
+from tamp.world.camera import VIEWPOINT_NAMES, sample_camera
 from tamp.world.meshes import MESH_CATALOG, MESHES
 from tamp.world.spec import BodySpec, SceneSpec
 

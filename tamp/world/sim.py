@@ -16,7 +16,7 @@ import pybullet as p
 import pybullet_data
 
 from tamp.geometry import box_corners, quat_to_matrix, transform_points
-from tamp.perception.camera import CameraModel, Frame, render
+from tamp.world.camera import CameraModel, Frame, render
 from tamp.relations import CONTACT_DISTANCE, SegmentBoxes, compute_relations
 from tamp.world.meshes import load_mesh_body, unit_extent
 from tamp.world.sampling import BOARD_THICKNESS, PANEL_THICKNESS, TABLE_THICKNESS
