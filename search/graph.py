@@ -98,187 +98,218 @@ class SubgoalSearch:
         self.rollout, self.pairs, self.config = rollout, pairs, config
         self._skills = {op.skill.name: op.skill for op, _ in pairs}
         self.rng = np.random.default_rng(seed)
+        self.cem_calls = 0
 
     def plan(self, latent, goal_atoms: list, geometry) -> SearchResult:
         """Search from the root state ``latent`` (a state of the rollout) for ``goal_atoms``."""
-        t0 = time.perf_counter()
-        cfg = self.config
-        goal = self.rollout.compile(goal_atoms)
-        everything = frozenset(range(len(goal_atoms)))
-        p0 = self.rollout.probabilities(latent, goal)[0].numpy()
-        g = nx.DiGraph()
-        root = 0
-        g.add_node(root, satisfied=self._held(p0), latent=latent, geometry=geometry, action=None, probs=p0, depth=0)
-        self._next_id = 1
-        self.cache: dict[tuple, int | None] = {}
-        self._failed: dict[tuple[int, frozenset], list[Candidate]] = {}  # per expansion: candidates the arm could not carry out
-        self.cem_calls = 0
-        best = [root]
-
-        def finish(status: str, node: int) -> SearchResult:
-            path = nx.shortest_path(g, root, node)
-            steps = [g.nodes[v]["action"] for v in path[1:]]
-            return SearchResult(status, steps, p0, g, self.cem_calls, time.perf_counter() - t0)
-
-        if g.nodes[root]["satisfied"] == everything:
-            return finish("solved", root)
-        deadline = t0 + cfg.timeout
-
-        def better(v: int) -> None:
-            a, b = g.nodes[v], g.nodes[best[0]]
-            key = lambda n: (len(n["satisfied"]), float(np.log(np.clip(n["probs"], 1e-6, 1)).sum()), -n["depth"])  # noqa: E731
-            if key(a) > key(b):
-                best[0] = v
-
-        def add_step(node: int, skill, target: int, theta: np.ndarray, state, verdict, satisfied: frozenset, geometry,
-                     enables: tuple[str, int] | None = None, **edge) -> int:
-            """A child of ``node`` reached by one step; it satisfies ``satisfied`` and what holds anyway."""
-            probs = self.rollout.probabilities(state, goal)[0].numpy()
-            child = self._next_id
-            self._next_id += 1
-            g.add_node(child, satisfied=self._held(probs) | satisfied, latent=state, geometry=geometry,
-                       action=Step(skill.name, target, theta, probs, verdict, enables=enables), probs=probs, depth=g.nodes[node]["depth"] + 1)
-            g.add_edge(node, child, **edge)
-            return child
-
-        def expand(node: int, subgoal: frozenset) -> int | None:
-            """One step from ``node`` that makes every literal of ``subgoal`` hold (one CEM over every pair)."""
-            key = (node, subgoal)
-            if key in self.cache:
-                return self.cache[key]
-            if time.perf_counter() > deadline:
-                raise _Timeout
-            data = g.nodes[node]
-            sub_idx = sorted(subgoal)
-            sub = self.rollout.compile([goal_atoms[i] for i in sub_idx])
-            self.cem_calls += 1
-            before = len(cfg.reach.failures) if cfg.reach is not None else 0
-            cands = cem(self.rollout, data["latent"], sub, self.pairs, data["geometry"], self.rng, cfg.cem, cfg.reach, deadline=deadline)
-            if cfg.reach is not None:
-                self._failed[(node, subgoal)] = cfg.reach.failures[before:]
-            child = None
-            if cands and np.all(cands[0].probs > cfg.threshold):
-                c: Candidate = cands[0]
-                sk = self._skills[c.skill]
-                child = add_step(node, sk, c.target, c.theta, c.latent, c.reach, subgoal, sk.imagine(data["geometry"], c.target, c.theta),
-                                 subgoal=tuple(sub_idx), score=c.score)
-                better(child)
-            else:
-                g.add_node(("failed", node, subgoal), visited=True)
-                g.add_edge(node, ("failed", node, subgoal), subgoal=tuple(sub_idx), failed=True)
-            self.cache[key] = child
-            return child
-
-        def enable(node: int, subgoal: frozenset) -> int | None:
-            """Two steps for a subgoal no one step reaches: first move what is in the way, then the step.
-
-            Among the candidates of ``expand(node, subgoal)`` that the model
-            expects to reach the subgoal but the arm cannot carry out, one that
-            collided with a movable segment may have that segment moved first;
-            one that failed at a pose its parameters do not move (a pick's
-            grasp) or lay beyond reach may have its target moved by another
-            skill first. An enabling step is drawn from its skill's proposals;
-            it must keep the literals the node satisfies (as the model
-            predicts), be one the arm can carry out, and, in the geometry it
-            leaves, get the failed candidate past the key pose it failed at
-            (IK). The subgoal is then searched again from the node it leads to,
-            so the step after it need not be the failed candidate itself (a
-            pick whose grasp the push freed may place elsewhere).
-            """
-            key = ("enable", node, subgoal)
-            if key in self.cache:
-                return self.cache[key]
-            self.cache[key] = None
-            data = g.nodes[node]
-            kept = sorted(data["satisfied"])
-            keep = self.rollout.compile([goal_atoms[i] for i in kept])
-            checker = cfg.reach.checker
-            blocked = [f for f in self._failed.get((node, subgoal), []) if np.all(f.probs > cfg.threshold) and f.reach is not None]
-            tried: set[tuple[str, int]] = set()
-            for f in sorted(blocked, key=lambda c: -c.score):
-                fsk = self._skills[f.skill]
-                moves = [(op, t) for op, t in self.pairs if t in f.reach.blocking and t != f.target]
-                if f.reach.failed_pose in (*getattr(fsk, "fixed_poses", ()), "object"):
-                    moves += [(op, t) for op, t in self.pairs if t == f.target and op.skill.name != f.skill]
-                moves = [m for m in moves if (m[0].skill.name, m[1]) not in tried]
-                tried |= {(op.skill.name, t) for op, t in moves}
-                if not moves:
-                    continue
-                if time.perf_counter() > deadline:
-                    raise _Timeout
-                n = cfg.cem.samples
-                thetas = [op.skill.repair(data["geometry"], t, op.skill.propose(data["geometry"], t, self.rng, n)) for op, t in moves]
-                nxt, probs = self.rollout.rollout(data["latent"], moves, thetas, keep)  # (M, L_kept)
-                self.cem_calls += 1
-                score = Grounding.score(probs)
-                checks = 0
-                for m in np.argsort(-score.numpy(), kind="stable"):
-                    if checks >= cfg.reach.max_ik:
-                        break
-                    if time.perf_counter() > deadline:
-                        raise _Timeout
-                    if len(kept) and not bool(np.all(probs[m].numpy() > cfg.threshold)):
-                        break  # sorted by score: none further keeps the satisfied literals either
-                    op, t = moves[m // n]
-                    theta = thetas[m // n][m % n]
-                    if not checker.prefilter(op.skill, data["geometry"], t, theta[None])[0]:
-                        continue
-                    checks += 1
-                    after = op.skill.imagine(data["geometry"], t, theta)
-                    v = checker.check(fsk, after, f.target, f.theta, paths=False)
-                    if not (v.ok or v.reached > f.reach.reached):
-                        continue  # the failed step would still fail where it did (its other poses: searched again below)
-                    verdict = checker.check(op.skill, data["geometry"], t, theta, paths=True)
-                    if not verdict.ok:
-                        continue
-                    mid = add_step(node, op.skill, t, theta.copy(), self.rollout.select(nxt, int(m)), verdict, data["satisfied"], after,
-                                   enables=(f.skill, f.target), subgoal=tuple(kept), score=float(score[m]), enabling=True)
-                    child = expand(mid, subgoal)
-                    if child is not None:
-                        self.cache[key] = child
-                        return child
-                    break  # one enabling step per failed candidate
-            return None
-
-        def subsets(node: int, budget: int) -> list[frozenset]:
-            s = g.nodes[node]["satisfied"]
-            rest = sorted(everything - s)
-            if budget == 1:
-                return [frozenset(everything)]
-            out = []
-            for size in range(len(rest), 0, -1):
-                for t in itertools.combinations(rest, size):
-                    out.append(s | frozenset(t))
-                    if len(out) >= cfg.max_subsets:
-                        return out
-            return out
-
-        def dfs(node: int, budget: int, enabling: bool = False) -> int | None:
-            for sub in subsets(node, budget):
-                child, used = expand(node, sub), 1
-                if child is None and enabling and budget > 1:
-                    child, used = enable(node, sub), 2
-                if child is None:
-                    continue
-                if g.nodes[child]["satisfied"] >= everything:
-                    return child
-                if budget > used:
-                    found = dfs(child, budget - used, enabling)
-                    if found is not None:
-                        return found
-            return None
-
-        try:
-            for depth in range(1, cfg.max_depth + 1):
-                found = dfs(root, depth)
-                if found is None and depth > 1 and cfg.reach is not None and cfg.enable:
-                    found = dfs(root, depth, enabling=True)  # only when no plan of this length needs none (CEM results are cached)
-                if found is not None:
-                    return finish("solved", found)
-        except _Timeout:
-            return finish("timeout", best[0])
-        return finish("no_plan", best[0])
+        return _Run(self, latent, goal_atoms, geometry).search()
 
     def _held(self, probs: np.ndarray) -> frozenset:
         """Literals that hold without a step aiming at them: above the hold threshold."""
         return frozenset(int(i) for i in np.nonzero(probs > held_above(self.config))[0])
+
+
+class _Run:
+    """One search: its graph of states, the CEM results per (node, subgoal), the best node so far, the deadline.
+
+    Nodes carry the literals they satisfy, the latent state, the geometry the
+    skills imagine there, the step that led to them and the goal literals'
+    probabilities. ``expand`` runs one CEM for a subgoal from a node (results
+    cached per node and subgoal); ``enable`` tries a step that first moves
+    what is in the arm's way; ``dfs`` walks subgoal subsets depth-first within
+    a step budget; ``search`` deepens that budget one step at a time.
+    """
+
+    def __init__(self, owner: SubgoalSearch, latent, goal_atoms: list, geometry) -> None:
+        self.owner, self.cfg, self.rollout = owner, owner.config, owner.rollout
+        self.t0 = time.perf_counter()
+        self.deadline = self.t0 + self.cfg.timeout
+        self.goal_atoms = goal_atoms
+        self.goal = self.rollout.compile(goal_atoms)
+        self.everything = frozenset(range(len(goal_atoms)))
+        self.p0 = self.rollout.probabilities(latent, self.goal)[0].numpy()
+        self.g = nx.DiGraph()
+        self.root = 0
+        self.g.add_node(self.root, satisfied=owner._held(self.p0), latent=latent, geometry=geometry, action=None, probs=self.p0, depth=0)
+        self.next_id = 1
+        self.cache: dict[tuple, int | None] = {}
+        self.failed: dict[tuple[int, frozenset], list[Candidate]] = {}  # per expansion: candidates the arm could not carry out
+        self.best = self.root
+        owner.cem_calls = 0
+
+    def search(self) -> SearchResult:
+        if self.g.nodes[self.root]["satisfied"] == self.everything:
+            return self.finish("solved", self.root)
+        try:
+            for depth in range(1, self.cfg.max_depth + 1):
+                found = self.dfs(self.root, depth)
+                if found is None and depth > 1 and self.cfg.reach is not None and self.cfg.enable:
+                    found = self.dfs(self.root, depth, enabling=True)  # only when no plan of this length needs none (CEM results are cached)
+                if found is not None:
+                    return self.finish("solved", found)
+        except _Timeout:
+            return self.finish("timeout", self.best)
+        return self.finish("no_plan", self.best)
+
+    def finish(self, status: str, node: int) -> SearchResult:
+        path = nx.shortest_path(self.g, self.root, node)
+        steps = [self.g.nodes[v]["action"] for v in path[1:]]
+        return SearchResult(status, steps, self.p0, self.g, self.owner.cem_calls, time.perf_counter() - self.t0)
+
+    def check_time(self) -> None:
+        if time.perf_counter() > self.deadline:
+            raise _Timeout
+
+    def better(self, v: int) -> None:
+        def key(n: dict) -> tuple:
+            return len(n["satisfied"]), float(np.log(np.clip(n["probs"], 1e-6, 1)).sum()), -n["depth"]
+
+        if key(self.g.nodes[v]) > key(self.g.nodes[self.best]):
+            self.best = v
+
+    def add_step(self, node: int, skill, target: int, theta: np.ndarray, state, verdict, satisfied: frozenset, geometry,
+                 enables: tuple[str, int] | None = None, **edge) -> int:
+        """A child of ``node`` reached by one step; it satisfies ``satisfied`` and what holds anyway."""
+        probs = self.rollout.probabilities(state, self.goal)[0].numpy()
+        child = self.next_id
+        self.next_id += 1
+        self.g.add_node(child, satisfied=self.owner._held(probs) | satisfied, latent=state, geometry=geometry,
+                        action=Step(skill.name, target, theta, probs, verdict, enables=enables), probs=probs,
+                        depth=self.g.nodes[node]["depth"] + 1)
+        self.g.add_edge(node, child, **edge)
+        return child
+
+    def expand(self, node: int, subgoal: frozenset) -> int | None:
+        """One step from ``node`` that makes every literal of ``subgoal`` hold (one CEM over every pair)."""
+        key = (node, subgoal)
+        if key in self.cache:
+            return self.cache[key]
+        self.check_time()
+        cfg, data = self.cfg, self.g.nodes[node]
+        sub_idx = sorted(subgoal)
+        sub = self.rollout.compile([self.goal_atoms[i] for i in sub_idx])
+        self.owner.cem_calls += 1
+        before = len(cfg.reach.failures) if cfg.reach is not None else 0
+        cands = cem(self.rollout, data["latent"], sub, self.owner.pairs, data["geometry"], self.owner.rng, cfg.cem, cfg.reach,
+                    deadline=self.deadline)
+        if cfg.reach is not None:
+            self.failed[(node, subgoal)] = cfg.reach.failures[before:]
+        child = None
+        if cands and np.all(cands[0].probs > cfg.threshold):
+            c: Candidate = cands[0]
+            sk = self.owner._skills[c.skill]
+            child = self.add_step(node, sk, c.target, c.theta, c.latent, c.reach, subgoal, sk.imagine(data["geometry"], c.target, c.theta),
+                                  subgoal=tuple(sub_idx), score=c.score)
+            self.better(child)
+        else:
+            self.g.add_node(("failed", node, subgoal), visited=True)
+            self.g.add_edge(node, ("failed", node, subgoal), subgoal=tuple(sub_idx), failed=True)
+        self.cache[key] = child
+        return child
+
+    def enable(self, node: int, subgoal: frozenset) -> int | None:
+        """Two steps for a subgoal no one step reaches: first move what is in the way, then the step.
+
+        Among the candidates of ``expand(node, subgoal)`` that the model
+        expects to reach the subgoal but the arm cannot carry out, one that
+        collided with a movable segment may have that segment moved first;
+        one that failed at a pose its parameters do not move (a pick's
+        grasp) or lay beyond reach may have its target moved by another
+        skill first. An enabling step is drawn from its skill's proposals;
+        it must keep the literals the node satisfies (as the model
+        predicts), be one the arm can carry out, and, in the geometry it
+        leaves, get the failed candidate past the key pose it failed at
+        (IK). The subgoal is then searched again from the node it leads to,
+        so the step after it need not be the failed candidate itself (a
+        pick whose grasp the push freed may place elsewhere).
+        """
+        key = ("enable", node, subgoal)
+        if key in self.cache:
+            return self.cache[key]
+        self.cache[key] = None
+        blocked = [f for f in self.failed.get((node, subgoal), []) if np.all(f.probs > self.cfg.threshold) and f.reach is not None]
+        tried: set[tuple[str, int]] = set()
+        for f in sorted(blocked, key=lambda c: -c.score):
+            moves = self._moves_for(f, tried)
+            if not moves:
+                continue
+            self.check_time()
+            child = self._enable_with(node, subgoal, f, moves)
+            if child is not None:
+                self.cache[key] = child
+                return child
+        return None
+
+    def _moves_for(self, f: Candidate, tried: set[tuple[str, int]]) -> list[tuple[Operator, int]]:
+        """The (operator, segment) pairs that might clear the way for the failed candidate ``f`` and were not tried yet."""
+        fsk = self.owner._skills[f.skill]
+        pairs = self.owner.pairs
+        moves = [(op, t) for op, t in pairs if t in f.reach.blocking and t != f.target]
+        if f.reach.failed_pose in (*getattr(fsk, "fixed_poses", ()), "object"):
+            moves += [(op, t) for op, t in pairs if t == f.target and op.skill.name != f.skill]
+        moves = [m for m in moves if (m[0].skill.name, m[1]) not in tried]
+        tried |= {(op.skill.name, t) for op, t in moves}
+        return moves
+
+    def _enable_with(self, node: int, subgoal: frozenset, f: Candidate, moves: list[tuple[Operator, int]]) -> int | None:
+        """The first enabling step among ``moves``' proposals (best-scored first) after which the subgoal is reached."""
+        cfg, data = self.cfg, self.g.nodes[node]
+        kept = sorted(data["satisfied"])
+        keep = self.rollout.compile([self.goal_atoms[i] for i in kept])
+        checker, fsk, n = cfg.reach.checker, self.owner._skills[f.skill], cfg.cem.samples
+        thetas = [op.skill.repair(data["geometry"], t, op.skill.propose(data["geometry"], t, self.owner.rng, n)) for op, t in moves]
+        nxt, probs = self.rollout.rollout(data["latent"], moves, thetas, keep)  # (M, L_kept)
+        self.owner.cem_calls += 1
+        score = Grounding.score(probs)
+        checks = 0
+        for m in np.argsort(-score.numpy(), kind="stable"):
+            if checks >= cfg.reach.max_ik:
+                break
+            self.check_time()
+            if len(kept) and not bool(np.all(probs[m].numpy() > cfg.threshold)):
+                break  # sorted by score: none further keeps the satisfied literals either
+            op, t = moves[m // n]
+            theta = thetas[m // n][m % n]
+            if not checker.prefilter(op.skill, data["geometry"], t, theta[None])[0]:
+                continue
+            checks += 1
+            after = op.skill.imagine(data["geometry"], t, theta)
+            v = checker.check(fsk, after, f.target, f.theta, paths=False)
+            if not (v.ok or v.reached > f.reach.reached):
+                continue  # the failed step would still fail where it did (its other poses: searched again below)
+            verdict = checker.check(op.skill, data["geometry"], t, theta, paths=True)
+            if not verdict.ok:
+                continue
+            mid = self.add_step(node, op.skill, t, theta.copy(), self.rollout.select(nxt, int(m)), verdict, data["satisfied"], after,
+                                enables=(f.skill, f.target), subgoal=tuple(kept), score=float(score[m]), enabling=True)
+            return self.expand(mid, subgoal)  # one enabling step per failed candidate
+        return None
+
+    def subsets(self, node: int, budget: int) -> list[frozenset]:
+        s = self.g.nodes[node]["satisfied"]
+        rest = sorted(self.everything - s)
+        if budget == 1:
+            return [frozenset(self.everything)]
+        out = []
+        for size in range(len(rest), 0, -1):
+            for t in itertools.combinations(rest, size):
+                out.append(s | frozenset(t))
+                if len(out) >= self.cfg.max_subsets:
+                    return out
+        return out
+
+    def dfs(self, node: int, budget: int, enabling: bool = False) -> int | None:
+        for sub in self.subsets(node, budget):
+            child, used = self.expand(node, sub), 1
+            if child is None and enabling and budget > 1:
+                child, used = self.enable(node, sub), 2
+            if child is None:
+                continue
+            if self.g.nodes[child]["satisfied"] >= self.everything:
+                return child
+            if budget > used:
+                found = self.dfs(child, budget - used, enabling)
+                if found is not None:
+                    return found
+        return None
+
