@@ -1,0 +1,179 @@
+"""What every command shares: the consoles, progress, one-line errors, argument types with their bounds, output checks."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from typing import NoReturn
+
+from rich.console import Console
+
+console = Console()
+if not console.is_terminal:  # logs and pipes: wide tables rather than wrapped cells
+    console = Console(width=160)
+err_console = Console(stderr=True)
+
+
+class LineProgress:
+    """Progress for logs and pipes: a plain line now and then instead of a live bar."""
+
+    def __init__(self, every_s: float = 20.0) -> None:
+        self.every_s = every_s
+        self.tasks: dict[int, dict] = {}
+        self.last = 0.0
+
+    def __enter__(self) -> "LineProgress":
+        return self
+
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        if exc_type is None:  # on an error, the error line is all the user sees
+            for t in self.tasks.values():
+                self._emit(t)
+
+    def add_task(self, description: str, total: float | None = None, **fields: object) -> int:
+        self.tasks[len(self.tasks)] = {"description": description, "total": total, "completed": 0, "t0": time.perf_counter(), **fields}
+        return len(self.tasks) - 1
+
+    def update(self, task: int, advance: float = 0, completed: float | None = None, description: str | None = None, **fields: object) -> None:
+        t = self.tasks[task]
+        changed = description is not None and description.split(" loss")[0] != t["description"].split(" loss")[0]
+        if changed:
+            self._emit(t)
+        t["completed"] = completed if completed is not None else t["completed"] + advance
+        if description is not None:
+            t["description"] = description
+        t.update(fields)
+        if time.perf_counter() - self.last >= self.every_s:
+            self._emit(t)
+
+    def _emit(self, t: dict) -> None:
+        self.last = time.perf_counter()
+        extra = ", ".join(f"{k} {v:.1f}" if isinstance(v, float) else f"{k} {v}" for k, v in t.items() if k not in ("description", "total", "completed", "t0"))
+        total = "" if t["total"] is None else f"/{t['total']:g}"
+        print(f"{t['description']}: {t['completed']:g}{total}{', ' + extra if extra else ''} ({time.perf_counter() - t['t0']:.0f} s)", file=sys.stderr, flush=True)
+
+
+def progress_bar(unit: str, *fields: str):
+    """A rich progress bar on a terminal, plain periodic lines otherwise."""
+    if not err_console.is_terminal:
+        return LineProgress()
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    return Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn(unit), *(TextColumn(f) for f in fields),
+                    TimeElapsedColumn(), TimeRemainingColumn(), console=err_console)
+
+
+def error_line(message: str) -> None:
+    """One plain line on stderr (never wrapped, so scripts and people can grep it)."""
+    print(f"tamp: error: {message}", file=sys.stderr, flush=True)
+
+
+MAX_TIMEOUT_S = 86400.0  # a day: the longest --timeout or --path-budget taken
+
+
+class UsageError(Exception):
+    """Bad input from the user: printed as one line, exit code 1."""
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:  # one line, exit 1, as every bad input
+        error_line(f"{message} (see {self.prog} --help)")
+        sys.exit(1)
+
+
+MAX_COUNT = 10**7  # the largest count any flag takes (episodes, epochs, checks): past it, a typo
+
+
+def int_at_least(name: str, minimum: int, maximum: int = MAX_COUNT):
+    """argparse type: an integer in [``minimum``, ``maximum``], with an error naming the flag and the bound."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text[:40]!r}") from None
+        if v < minimum:
+            what = "non-negative" if minimum == 0 else f"at least {minimum}"
+            raise argparse.ArgumentTypeError(f"{name} must be {what}, got {v}")
+        if v > maximum:
+            raise argparse.ArgumentTypeError(f"{name} must be at most {maximum}, got {v}")
+        return v
+
+    return parse
+
+
+def positive(name: str, maximum: int = MAX_COUNT):
+    return int_at_least(name, 1, maximum)
+
+
+def nonneg(name: str, maximum: int = 2**31 - 1):
+    return int_at_least(name, 0, maximum)
+
+
+def real(name: str, lo: float | None = None, hi: float | None = None, lo_open: bool = False, hi_open: bool = False):
+    """argparse type: a finite float within the bounds (NaN and infinities refused), the bound in the message."""
+    from tamp.inputs import InputError, finite_number
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text[:40]!r}") from None
+        try:
+            return finite_number(value, name, lo, hi, lo_open=lo_open, hi_open=hi_open)
+        except InputError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    return parse
+
+
+def csv_list(text: str) -> tuple[str, ...]:
+    items = tuple(t.strip() for t in text.split(",") if t.strip())
+    if not items:
+        raise argparse.ArgumentTypeError("expected a comma-separated list")
+    return items
+
+
+def count_range(name: str):
+    def parse(text: str) -> tuple[int, int]:
+        try:
+            lo, _, hi = text.partition("-")
+            lo_i = int(lo)
+            hi_i = int(hi) if hi else lo_i
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} {text!r}: expected MIN-MAX or N, e.g. 7-8") from None
+        if not (1 <= lo_i <= hi_i):
+            raise argparse.ArgumentTypeError(f"{name} {text!r}: need 1 <= MIN <= MAX")
+        return lo_i, hi_i
+
+    return parse
+
+
+def image_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--image expects WIDTHxHEIGHT such as 320x240, got {text!r}") from None
+    if w < 16 or h < 16:
+        raise argparse.ArgumentTypeError(f"--image {text}: at least 16x16")
+    return w, h
+
+
+def check_outputs(**paths) -> None:
+    """Every file or folder the command will write, checked before any work (``record``: a folder)."""
+    from tamp.inputs import output_file, output_folder
+
+    for flag, path in paths.items():
+        if path is None:
+            continue
+        name = "--" + flag.replace("_", "-")
+        (output_folder if flag in ("record", "out") else output_file)(path, name)
+
+
+ERROR_CHARS = 300  # an error line is cut to this many characters
+
+
+def one_line(msg: str) -> str:
+    flat = " ".join(msg.split())
+    return flat if len(flat) <= ERROR_CHARS else flat[: ERROR_CHARS - 3] + "..."

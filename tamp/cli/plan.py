@@ -1,0 +1,216 @@
+"""Planning commands: ``tamp plan`` and ``tamp ground``, on a PlanningSession (tamp.session)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.table import Table
+
+from tamp.cli.common import MAX_TIMEOUT_S, UsageError, check_outputs, console, nonneg, positive, real
+
+
+def add_parsers(sub) -> None:
+    """The plan and ground subcommands."""
+    pl = sub.add_parser("plan", help="plan a goal conjunction from a PDDL problem (exit 0 solved, 2 no plan or unreachable, 1 bad input)")
+    _add_problem_args(pl)
+    pl.add_argument("--timeout", type=real("--timeout", 0.0, MAX_TIMEOUT_S, lo_open=True), default=60.0,
+                    help="seconds; returns the best partial plan when reached")
+    pl.add_argument("--max-depth", type=positive("--max-depth", 20), default=3, help="longest plan tried (iterative deepening)")
+    pl.add_argument("--samples", type=positive("--samples", 5000), default=200, help="CEM samples per (skill, segment) and iteration")
+    pl.add_argument("--iterations", type=positive("--iterations", 50), default=2, help="CEM iterations")
+    pl.add_argument("--elites", type=positive("--elites", 1000), default=3, help="CEM elites per (skill, segment)")
+    pl.add_argument("--threshold", type=real("--threshold", 0.0, 1.0, True, True), default=0.5,
+                    help="a literal holds when its probability exceeds this")
+    pl.add_argument("--hold-threshold", type=real("--hold-threshold", 0.0, 1.0, True, True), default=0.8,
+                    help="a literal no step aimed at (e.g. one the scene is believed to satisfy already) holds only above this")
+    pl.add_argument("--no-prune", action="store_true", help="keep segments the movable head calls immobile (ablation)")
+    pl.add_argument("--execute", action="store_true", help="run the plan in simulation and judge it by ground truth")
+    pl.add_argument("--json", type=Path, default=None, help="write the plan and its probabilities here")
+    pl.add_argument("--png", type=Path, default=None, help="picture: camera before (and after --execute) with the plan")
+    pl.add_argument("--no-reach", action="store_true", help="skip the arm's reachability checks (IK + OMPL) inside CEM (ablation)")
+    pl.add_argument("--no-enabling", action="store_true",
+                    help="no enabling steps: never move an obstacle, or reposition a target, first to make a step reachable (ablation)")
+    pl.add_argument("--reach-mode", choices=("reject", "penalise"), default="reject",
+                    help="unreachable candidates are rejected, or penalised and kept as a last resort")
+    pl.add_argument("--path-checks", type=positive("--path-checks"), default=None,
+                    help="collision checks of motion planning per candidate, all its paths (default: "
+                         "tamp.motion.reach.PATH_CHECKS, 6000); the same seed gives the same verdicts on any machine load")
+    pl.add_argument("--path-budget", type=real("--path-budget", 0.0, MAX_TIMEOUT_S, lo_open=True), default=None,
+                    help="wall-clock seconds of motion planning per candidate, the safety net behind --path-checks "
+                         "(default: tamp.motion.reach.PATH_BUDGET_S, 5)")
+    pl.add_argument("--robot", action="store_true", help="execute with the Franka Panda, closed loop (implies --execute)")
+    pl.add_argument("--max-replans", type=nonneg("--max-replans", 50), default=2, help="with --robot: replans after a failed step")
+    pl.add_argument("--record", default=None, metavar="DIR", help="with --robot: write before.png, after.png and execution.gif here")
+    pl.set_defaults(func=cmd_plan)
+
+    gr = sub.add_parser("ground", help="print the perceived state as PDDL :init facts with their probabilities")
+    _add_problem_args(gr)
+    gr.add_argument("--min-p", type=real("--min-p", 0.0, 1.0), default=0.5, help="print facts at least this probable")
+    gr.set_defaults(func=cmd_ground)
+
+
+def _add_problem_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("problem", type=Path, help="problem file (domains/<name>/problems/*.pddl)")
+    p.add_argument("--domain-file", type=Path, default=None, help="domain.pddl (default: next to the problem or one folder up)")
+    p.add_argument("--checkpoint", default=None, help="checkpoint folder or shipped name (default: the domain's @checkpoint)")
+    p.add_argument("--scene", type=Path, default=None, help="scene file overriding the problem's @scene")
+    p.add_argument("--observation", type=Path, default=None, help="recorded segmented cloud (.npz, or .ply/.pcd with open3d)")
+    p.add_argument("--save-observation", type=Path, default=None, help="write what the camera saw as .npz")
+    p.add_argument("--seed", type=nonneg("--seed"), default=0)
+    p.add_argument("--any-domain", action="store_true",
+                   help="use a checkpoint trained on another domain than the scene's (refused without it)")
+
+
+def _open_session(args: argparse.Namespace, robot: bool = False, reach: bool = False):
+    """The planning session of ``tamp plan`` / ``tamp ground`` (tamp.session), after the output paths are checked."""
+    from tamp.session import PlanningSession
+
+    if args.save_observation is not None:
+        check_outputs(save_observation=args.save_observation)
+    session = PlanningSession.open(args.problem, domain_file=args.domain_file, checkpoint=args.checkpoint, scene=args.scene,
+                                   observation=args.observation, any_domain=args.any_domain, robot=robot, reach=reach, seed=args.seed,
+                                   path_budget=getattr(args, "path_budget", None), path_checks=getattr(args, "path_checks", None))
+    if args.save_observation is not None:
+        session.perceived.save(args.save_observation)
+    return session
+
+
+def _plan_config(args: argparse.Namespace):
+    from tamp.planner import PlanConfig
+    from tamp.search.cem import CEMConfig
+
+    return PlanConfig(seed=args.seed, timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
+                      hold_threshold=args.hold_threshold, prune=not args.no_prune,
+                      cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites),
+                      reach_mode=args.reach_mode, enabling=not args.no_enabling)
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    if args.robot and not args.execute:
+        args.execute = True  # --robot means: execute with the arm
+    if args.record is not None and not args.robot:
+        raise UsageError("--record needs --robot (it films the arm's execution)")
+    if args.observation is not None and (args.png is not None or args.execute):
+        raise UsageError(f"{'--png' if args.png is not None else '--execute'} needs a simulated scene (not --observation)")
+    check_outputs(json=args.json, png=args.png, record=args.record)
+    cfg = _plan_config(args)
+    with _open_session(args, robot=args.robot, reach=not args.no_reach) as session:
+        before = session.world.render().rgb if (args.png is not None or args.record is not None) else None
+        out, after = _plan_and_execute(args, session, cfg, before)
+    res = out.to_json()
+    res["checkpoint"] = str(session.checkpoint)
+    res["seed"] = args.seed
+    _report_plan(args, res)
+    if args.png is not None:
+        _plan_png(args, res, before, after, session.problem)
+    if args.json is not None:
+        from tamp.io import atomic_write_json
+
+        atomic_write_json(args.json, res)
+        print(f"wrote {args.json}")
+    ok = res["status"] == "solved" and (not args.execute or res.get("success", False))
+    return 0 if ok else 2
+
+
+def _plan_and_execute(args: argparse.Namespace, session, cfg, before):
+    """(outcome with its execution report, the camera's picture after execution or None)."""
+    from tamp.execution import FrameRecorder, write_record
+
+    out = session.plan(cfg)
+    if args.robot:
+        _print_plan(out.to_json())
+    if not args.execute:
+        return out, None
+    rec = FrameRecorder(session.world) if args.record is not None else None
+    if session.arm is not None:
+        session.arm.on_step = rec
+    if out.result.solved:
+        out.execution = session.execute(out, cfg, args.max_replans, log_fn=lambda m: console.print(m, highlight=False))
+    elif not args.robot:
+        return out, None
+    after = session.world.render().rgb
+    if rec is not None:
+        written = write_record(args.record, before, after, rec)
+        print(f"wrote {Path(args.record)}/{', '.join(written)}")
+    return out, after
+
+
+def _report_plan(args: argparse.Namespace, res: dict) -> None:
+    if args.robot:
+        if "success" in res:
+            console.print(f"execution: {res['executed_steps']} step(s), {res['replans']} replan(s); goal "
+                          f"{'achieved' if res['success'] else 'NOT achieved'} (ground truth)", highlight=False)
+    else:
+        _print_plan(res)
+    if res["status"] == "unreachable":
+        u = res["unreachable"]
+        console.print(f"unreachable: {u['skill']}({u['object']}) fails at pose {u['failed_pose']} "
+                      f"{[round(v, 3) for v in u['position'] or []]}: {u['reason']}", highlight=False)
+
+
+def _plan_png(args: argparse.Namespace, res: dict, before, after, problem) -> None:
+    from tamp.viz import plan_figure
+
+    def arm(st) -> str:
+        r = st.get("reachability")
+        return "" if not isinstance(r, dict) else ("  [arm: reachable]" if r["ok"] else f"  [arm: unreachable at {r['failed_pose']}]")
+
+    plan_lines = [f"{k}. {st['skill']}({st['object']}){arm(st)}" for k, st in enumerate(res["plan"], 1)]
+    if res.get("replans"):
+        plan_lines.append(f"{res['replans']} replan(s) during execution")
+    last = res["plan"][-1]["p_goal"] if res["plan"] else res["p_goal_initial"]
+    goal_lines = [f"{g}  p={last[g]:.2f}" + (f"  true={'yes' if res['true_relations'][g] else 'no'}" if "true_relations" in res else "")
+                  for g in res["goal"]]
+    status = res["status"] + (f", {'achieved' if res.get('success') else 'not achieved'}" if "success" in res else "")
+    plan_figure(before, after, f"{problem.path.name}: {status}", plan_lines, goal_lines, args.png)
+    print(f"wrote {args.png}")
+
+
+def _print_plan(res: dict) -> None:
+    goal = res["goal"]
+    head = {"solved": "solved", "no_plan": "no plan", "unreachable": "unreachable"}[res["status"]]
+    extra = "" if res["search_status"] in ("solved", "no_plan") else f" ({res['search_status']}: best partial plan shown)"
+    console.print(f"[bold]{head}[/bold]{extra}: {len(res['plan'])} step(s) in {res['planning_time_s']:.2f} s "
+                  f"({res['cem_calls']} CEM calls; candidates {', '.join(res['candidates']) or 'none'}"
+                  f"{'; pruned as immobile ' + ', '.join(res['pruned']) if res['pruned'] else ''})", highlight=False)
+    if res["plan"]:
+        t = Table(title="plan")
+        for col in ("step", "skill", "object", "parameters", "arm"):
+            t.add_column(col)
+        for k, st in enumerate(res["plan"], 1):
+            r = st.get("reachability")
+            verdict = r if isinstance(r, str) else ("reachable (IK + paths)" if r and r["ok"] else f"UNREACHABLE {r['failed_pose']}: {r['reason']}" if r else "-")
+            why = f" (makes {st['enables']['skill']}({st['enables']['object']}) reachable)" if st.get("enables") else ""
+            t.add_row(str(k), st["skill"], st["object"] + why, ", ".join(f"{n}={v:.3f}" for n, v in st["params"].items()), verdict)
+        console.print(t)
+    t = Table(title="goal literals: predicted probability (learned predicates)")
+    t.add_column("literal")
+    t.add_column("initial", justify="right")
+    for k in range(len(res["plan"])):
+        t.add_column(f"after {k + 1}", justify="right")
+    if "true_relations" in res:
+        t.add_column("true after execution", justify="right")
+    for g in goal:
+        row = [g, f"{res['p_goal_initial'][g]:.2f}"] + [f"{st['p_goal'][g]:.2f}" for st in res["plan"]]
+        if "true_relations" in res:
+            row.append("yes" if res["true_relations"][g] else "no")
+        t.add_row(*row)
+    console.print(t)
+    if "success" in res:
+        console.print(f"execution: {res['executed_steps']} step(s); goal {'achieved' if res['success'] else 'NOT achieved'} (ground truth)", highlight=False)
+
+
+def cmd_ground(args: argparse.Namespace) -> int:
+    from tamp.predicates.grounding import Grounding
+
+    with _open_session(args) as session:
+        latent = session.planner.encode(session.perceived)
+    facts = Grounding(session.model, session.perceived.names).all_facts(latent)
+    kept = sorted((f for f in facts if f[1] >= args.min_p), key=lambda f: (f[0].predicate, f[0].args))
+    print(f"; perceived state of {session.problem.path} with {session.checkpoint.name}: {len(kept)} of {len(facts)} facts with p >= {args.min_p}")
+    print("(:init")
+    for atom, p in kept:
+        print(f"  {atom.pddl_str():<48} ; p = {p:.3f}")
+    print(")")
+    return 0
