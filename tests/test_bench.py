@@ -107,6 +107,7 @@ def quick_benches(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["f1", "planning", "generalisation", "speed"])
 def test_bench_quick_writes_table_plot_and_json(quick_benches, name):
     folder, r = quick_benches[name]
@@ -172,6 +173,7 @@ def test_executing_a_step_on_a_fixture_fails_cleanly():
         world.close()
 
 
+@pytest.mark.slow
 def test_f1_refuses_a_run_trained_with_other_settings(quick_benches):
     folder, _ = quick_benches["f1"]
     other = quick_benches["generalisation"][0] / "data" / "table-reference"
@@ -205,6 +207,7 @@ def test_arm_goals_come_from_actions_the_arm_can_carry_out(monkeypatch):
     np.testing.assert_allclose(t.record.action_params[0, : len(theta)], theta, rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_the_planning_script_reruns_chosen_episodes_with_the_same_goals(tmp_path):
     """``--episodes`` picks trials out of the same seeded stream: their goals and outcomes are those of the full run."""
     import sys

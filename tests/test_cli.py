@@ -71,6 +71,7 @@ def test_scene_png(tmp_path):
     assert "shelf_board_1" in r.stdout and "above" in r.stdout
 
 
+@pytest.mark.slow  # a real process killed mid-run and resumed
 def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
     args = ["--domain", "table", "--episodes", "8", "--steps", "2", "--seed", "5", "--shard-size", "2"]
     out = tmp_path / "killed"
@@ -96,6 +97,7 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
     assert tamp("data", "check", str(out)).returncode == 0
 
 
+@pytest.mark.slow
 def test_ray_local_cluster(tmp_path):
     pytest.importorskip("ray")
     out = tmp_path / "ray"

@@ -9,12 +9,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from conftest import SMALL_ERDT, tamp_exe
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "examples" / "nudge_skill"
 
 
+@pytest.mark.slow
 def test_plugin_skill_installs_trains_and_plans(tmp_path):
     site, src = tmp_path / "site", tmp_path / "nudge_src"
     shutil.copytree(EXAMPLE, src)  # build from a copy: setuptools writes build/ and egg-info next to the sources

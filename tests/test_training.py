@@ -126,6 +126,7 @@ def test_data_lacking_model_skill_is_an_error(tiny_table):
         load_sequences([tiny_table], skills={"nudge": 1})
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform != "linux", reason="torchrun with gloo tested on Linux")
 def test_ddp_two_processes_gloo(tiny_table, tmp_path):
     out = tmp_path / "ddp"
