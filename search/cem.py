@@ -198,83 +198,118 @@ def cem(
     candidate is the best-scored one found reachable (see ``ReachConfig``);
     the list is empty when none is, in "reject" mode (after the wide
     prefilter's second try, ``ReachConfig.widen``). Past ``deadline``
-    (``time.perf_counter()``), the reach walk stops and no retry starts: the
-    call returns what it has (the search's time-out then ends the search).
+    (``time.perf_counter()``), no further iteration starts, the reach walk
+    stops and no retry starts: the call returns what it has (the search's
+    time-out then ends the search).
     """
     if not pairs:
         return []
-    n = config.samples
-    thetas = [op.skill.repair(geometry, t, op.skill.propose(geometry, t, rng, n)) for op, t in pairs]  # each (n, P_s)
-    best: list[Candidate | None] = [None] * len(pairs)
-    pool: list[Candidate] = []  # top candidates of every pair and iteration, for the reachability walk
-    outside_best: Candidate | None = None  # best-scored sample before the reach prefilter
-    wide_hit = False  # a sample the narrow prefilter turned down, the wide one would not, reaches the subgoal
-    for it in range(config.iterations):
-        if it > 0 and _past(deadline):
-            break  # the best of the iterations done so far; one batched call past the deadline at most
-        nxt, probs = rollout.rollout(state, pairs, thetas, goal)  # probs (M, L)
-        score = Grounding.score(probs).reshape(len(pairs), n)  # (pairs, n)
-        if reach is not None:
-            for p, (op, t) in enumerate(pairs):
-                top = int(torch.argmax(score[p]))
-                if outside_best is None or float(score[p, top]) > outside_best.score:  # kept to explain a total rejection
-                    outside_best = Candidate(op.skill.name, t, thetas[p][top].copy(), float(score[p, top]), probs[p * n + top].numpy().copy())
-                ok = torch.from_numpy(reach.checker.prefilter(op.skill, geometry, t, thetas[p], wide=wide))
-                if avoid and (op.skill.name, t) in avoid:  # the retry: away from candidates that failed IK
-                    ok &= torch.from_numpy(~_taboo(op.skill, thetas[p], avoid[(op.skill.name, t)], reach.taboo))
-                if reach.widen and not wide and not wide_hit:  # a sample only the wide test lets through reaches the subgoal
-                    band = torch.from_numpy(reach.checker.prefilter(op.skill, geometry, t, thetas[p], wide=True)) & ~ok
-                    if band.any():
-                        least = probs[p * n:(p + 1) * n].min(-1).values  # (n,) each sample's least literal probability
-                        wide_hit = bool((least[band] > reach.widen_below).any())
-                score[p] = torch.where(ok, score[p], score[p] - reach.penalty if reach.mode == "penalise" else torch.full_like(score[p], -torch.inf))
-        probs = probs.reshape(len(pairs), n, -1)  # (pairs, n, L)
-        order = torch.argsort(score, dim=1, descending=True)  # (pairs, n)
-        for p, (op, t) in enumerate(pairs):
-            top = int(order[p, 0])
-            if best[p] is None or float(score[p, top]) > best[p].score:
-                m = p * n + top
-                best[p] = Candidate(op.skill.name, t, thetas[p][top].copy(), float(score[p, top]), probs[p, top].numpy().copy(),
-                                    rollout.select(nxt, m))
-            if reach is not None:
-                for r in order[p, : config.keep].tolist():
-                    if np.isfinite(float(score[p, r])):
-                        pool.append(Candidate(op.skill.name, t, thetas[p][r].copy(), float(score[p, r]), probs[p, r].numpy().copy(),
-                                              rollout.select(nxt, p * n + r)))
-            if it + 1 < config.iterations:
-                elite = thetas[p][order[p, : config.elites].numpy()]
-                mean, std = _fit(op.skill, elite, config.min_std)
-                thetas[p] = op.skill.repair(geometry, t, _gaussian(op.skill, mean, std, rng, n))
-    out = sorted([c for c in best if c is not None], key=lambda c: -c.score)
-    if reach is None:
-        return out
-    reach.last_failed_ik = {}
-    found = _reachable_first(pool, pairs, geometry, reach, deadline) if pool else []
-    if outside_best is not None and (not found or found[0].score < outside_best.score - 1e-6):
-        # the best sample before the reach checks: why the arm cannot do it (for an "unreachable" report)
-        skill = next(op.skill for op, _ in pairs if op.skill.name == outside_best.skill)
-        if not reach.checker.prefilter(skill, geometry, outside_best.target, outside_best.theta[None], wide=wide)[0]:
-            outside_best.reach = reach.checker.explain_prefilter(skill, geometry, outside_best.target, outside_best.theta, wide=wide)
-        else:
-            outside_best.reach = reach.checker.check(skill, geometry, outside_best.target, outside_best.theta, paths=False)
-        if not outside_best.reach.ok:
-            reach.failures.append(outside_best)
-    def weak(found: list[Candidate]) -> bool:  # nothing reachable that gives every literal more than widen_below
-        return not found or float(np.min(found[0].probs, initial=1.0)) <= reach.widen_below
+    run = _CEM(rollout, state, goal, pairs, geometry, rng, config, reach, wide, avoid, deadline)
+    out = run.iterate()
+    return out if reach is None else run.reachable()
 
-    failed_ik = reach.last_failed_ik
-    if weak(found) and avoid is None and reach.taboo > 0 and failed_ik and not _past(deadline):
-        # CEM converged where the arm cannot go: once more, with the neighbourhoods of the failed candidates barred
-        again = cem(rollout, state, goal, pairs, geometry, rng, config, reach, wide=wide, avoid=failed_ik, deadline=deadline)
-        if again and (not found or again[0].score > found[0].score):
-            found = again
-    if weak(found) and wide_hit and not _past(deadline):
-        # nothing it let through both reaches the subgoal and is reachable, and a sample only the wide test lets
-        # through does reach it (as the model predicts)
-        again = cem(rollout, state, goal, pairs, geometry, rng, config, reach, wide=True, deadline=deadline)
-        if again and (not found or again[0].score > found[0].score):
-            return again
-    return found
+
+class _CEM:
+    """One CEM call: the samples of every pair, the best candidate per pair, and the pool the reach walk takes."""
+
+    def __init__(self, rollout, state, goal, pairs, geometry, rng, config: CEMConfig, reach: ReachConfig | None,
+                 wide: bool, avoid: dict | None, deadline: float | None) -> None:
+        self.rollout, self.state, self.goal, self.pairs, self.geometry, self.rng = rollout, state, goal, pairs, geometry, rng
+        self.config, self.reach, self.wide, self.avoid, self.deadline = config, reach, wide, avoid, deadline
+        self.n = config.samples
+        self.thetas = [op.skill.repair(geometry, t, op.skill.propose(geometry, t, rng, self.n)) for op, t in pairs]  # each (n, P_s)
+        self.best: list[Candidate | None] = [None] * len(pairs)
+        self.pool: list[Candidate] = []  # top candidates of every pair and iteration, for the reachability walk
+        self.outside_best: Candidate | None = None  # best-scored sample before the reach prefilter
+        self.wide_hit = False  # a sample the narrow prefilter turned down, the wide one would not, reaches the subgoal
+
+    def iterate(self) -> list[Candidate]:
+        """The iterations (one batched rollout each); the best candidate per pair, best first."""
+        for it in range(self.config.iterations):
+            if it > 0 and _past(self.deadline):
+                break  # the best of the iterations done so far; one batched call past the deadline at most
+            nxt, probs = self.rollout.rollout(self.state, self.pairs, self.thetas, self.goal)  # probs (M, L)
+            score = Grounding.score(probs).reshape(len(self.pairs), self.n)  # (pairs, n)
+            if self.reach is not None:
+                score = self._reach_scores(score, probs)
+            self._keep(it, nxt, score, probs.reshape(len(self.pairs), self.n, -1))  # probs (pairs, n, L)
+        return sorted([c for c in self.best if c is not None], key=lambda c: -c.score)
+
+    def _reach_scores(self, score: torch.Tensor, probs: torch.Tensor) -> torch.Tensor:
+        """Scores with the samples the arm's prefilter turns down rejected (or penalised)."""
+        reach, n = self.reach, self.n
+        for p, (op, t) in enumerate(self.pairs):
+            top = int(torch.argmax(score[p]))
+            if self.outside_best is None or float(score[p, top]) > self.outside_best.score:  # kept to explain a total rejection
+                self.outside_best = Candidate(op.skill.name, t, self.thetas[p][top].copy(), float(score[p, top]), probs[p * n + top].numpy().copy())
+            ok = torch.from_numpy(reach.checker.prefilter(op.skill, self.geometry, t, self.thetas[p], wide=self.wide))
+            if self.avoid and (op.skill.name, t) in self.avoid:  # the retry: away from candidates that failed IK
+                ok &= torch.from_numpy(~_taboo(op.skill, self.thetas[p], self.avoid[(op.skill.name, t)], reach.taboo))
+            if reach.widen and not self.wide and not self.wide_hit:  # a sample only the wide test lets through reaches the subgoal
+                band = torch.from_numpy(reach.checker.prefilter(op.skill, self.geometry, t, self.thetas[p], wide=True)) & ~ok
+                if band.any():
+                    least = probs[p * n:(p + 1) * n].min(-1).values  # (n,) each sample's least literal probability
+                    self.wide_hit = bool((least[band] > reach.widen_below).any())
+            low = score[p] - reach.penalty if reach.mode == "penalise" else torch.full_like(score[p], -torch.inf)
+            score[p] = torch.where(ok, score[p], low)
+        return score
+
+    def _keep(self, it: int, nxt, score: torch.Tensor, probs: torch.Tensor) -> None:
+        """The best candidate per pair and the reach pool from this iteration; the next samples from its elites."""
+        order = torch.argsort(score, dim=1, descending=True)  # (pairs, n)
+        for p, (op, t) in enumerate(self.pairs):
+            top = int(order[p, 0])
+            if self.best[p] is None or float(score[p, top]) > self.best[p].score:
+                self.best[p] = Candidate(op.skill.name, t, self.thetas[p][top].copy(), float(score[p, top]), probs[p, top].numpy().copy(),
+                                         self.rollout.select(nxt, p * self.n + top))
+            if self.reach is not None:
+                for r in order[p, : self.config.keep].tolist():
+                    if np.isfinite(float(score[p, r])):
+                        self.pool.append(Candidate(op.skill.name, t, self.thetas[p][r].copy(), float(score[p, r]), probs[p, r].numpy().copy(),
+                                                   self.rollout.select(nxt, p * self.n + r)))
+            if it + 1 < self.config.iterations:
+                elite = self.thetas[p][order[p, : self.config.elites].numpy()]
+                mean, std = _fit(op.skill, elite, self.config.min_std)
+                self.thetas[p] = op.skill.repair(self.geometry, t, _gaussian(op.skill, mean, std, self.rng, self.n))
+
+    def reachable(self) -> list[Candidate]:
+        """The reach walk over the pool, the explanation of a total rejection, and the two retries (``cem``'s docstring)."""
+        reach = self.reach
+        reach.last_failed_ik = {}
+        found = _reachable_first(self.pool, self.pairs, self.geometry, reach, self.deadline) if self.pool else []
+        self._explain_outside(found)
+        failed_ik = reach.last_failed_ik
+        if self._weak(found) and self.avoid is None and reach.taboo > 0 and failed_ik and not _past(self.deadline):
+            # CEM converged where the arm cannot go: once more, with the neighbourhoods of the failed candidates barred
+            again = cem(self.rollout, self.state, self.goal, self.pairs, self.geometry, self.rng, self.config, reach, wide=self.wide,
+                        avoid=failed_ik, deadline=self.deadline)
+            if again and (not found or again[0].score > found[0].score):
+                found = again
+        if self._weak(found) and self.wide_hit and not _past(self.deadline):
+            # nothing it let through both reaches the subgoal and is reachable, and a sample only the wide test lets
+            # through does reach it (as the model predicts)
+            again = cem(self.rollout, self.state, self.goal, self.pairs, self.geometry, self.rng, self.config, reach, wide=True,
+                        deadline=self.deadline)
+            if again and (not found or again[0].score > found[0].score):
+                return again
+        return found
+
+    def _explain_outside(self, found: list[Candidate]) -> None:
+        """The best sample before the reach checks, when it beats what was found: why the arm cannot do it."""
+        c, reach = self.outside_best, self.reach
+        if c is None or (found and found[0].score >= c.score - 1e-6):
+            return
+        skill = next(op.skill for op, _ in self.pairs if op.skill.name == c.skill)
+        if not reach.checker.prefilter(skill, self.geometry, c.target, c.theta[None], wide=self.wide)[0]:
+            c.reach = reach.checker.explain_prefilter(skill, self.geometry, c.target, c.theta, wide=self.wide)
+        else:
+            c.reach = reach.checker.check(skill, self.geometry, c.target, c.theta, paths=False)
+        if not c.reach.ok:
+            reach.failures.append(c)
+
+    def _weak(self, found: list[Candidate]) -> bool:
+        """Nothing reachable that gives every literal more than ``widen_below``."""
+        return not found or float(np.min(found[0].probs, initial=1.0)) <= self.reach.widen_below
 
 
 def _past(deadline: float | None) -> bool:

@@ -21,6 +21,7 @@ from tamp.models.common import LatentModel
 from tamp.perception.observation import Perceived
 from tamp.predicates import GroundAtom
 from tamp.predicates.grounding import MOVABLE, Grounding
+from tamp.predicates.thresholds import MOVABLE_CUTOFF
 from tamp.problem import FIXTURE_TYPE, Problem, ProblemError
 from tamp.relations import RELATIONS
 from tamp.search.cem import CEMConfig, LatentRollout, operators
@@ -155,29 +156,13 @@ class Planner:
         latent = self.encode(perceived)
         compiled = grounding.compile(goal)
         p0 = grounding.probabilities(latent, compiled)[0].numpy()
-        # literals no skill can change: only fixtures involved (or the movable flag itself)
-        for lit, p in zip(problem.goal, p0):
-            a = lit.atom
-            fixed = a.predicate == MOVABLE or all(problem.domain.is_a(problem.objects.get(x, "segment"), FIXTURE_TYPE) for x in a.args)
-            if fixed and p <= config.threshold:
-                raise ProblemError(f"{problem.path}:{lit.line}: goal literal {a} does not hold and needs an immobile segment to move")
+        _check_fixed_literals(problem, p0, config.threshold)
         ops = operators(self.model, {a: self.skills[a] for a in problem.domain.actions if a in self.skills})
         missing = [a for a in problem.domain.actions if a not in self.skills]
         if missing:
             raise ProblemError(f"{problem.domain.path}: action(s) {missing} have no skill loaded in the planner")
         pm = grounding.movable_probability(latent)
-        pairs, cands, pruned = [], [], []
-        for i, n in enumerate(names):
-            typ = problem.objects.get(n, "segment")
-            if problem.domain.is_a(typ, FIXTURE_TYPE):
-                continue
-            if config.prune and pm is not None and float(pm[i]) <= 0.5:
-                pruned.append(n)
-                continue
-            admissible = [op for a, op in ops.items() if typ == "segment" or problem.domain.is_a(typ, problem.domain.actions[a].param_type)]
-            if admissible:
-                cands.append(n)
-            pairs += [(op, i) for op in admissible]
+        pairs, cands, pruned = _pairs(problem, names, ops, pm if config.prune else None)
         from tamp.search.cem import ReachConfig
 
         if config.reach_mode not in ("reject", "penalise"):
@@ -192,7 +177,7 @@ class Planner:
         )
         geometry = perceived.geometry()
         if pm is not None:
-            geometry.movable = (pm > 0.5).numpy()
+            geometry.movable = (pm > MOVABLE_CUTOFF).numpy()
         result = search.plan(latent if simulator is None else simulator.capture(), goal, geometry)
         out = PlanOutcome(problem, perceived, result, goal, cands, pruned, time.perf_counter() - t0, reach_checked=rc is not None)
         if rc is not None and not result.solved and rc.failures:
@@ -201,6 +186,33 @@ class Planner:
             if np.all(best.probs > config.threshold):
                 out.unreachable = best
         return out
+
+
+def _check_fixed_literals(problem: Problem, p0: np.ndarray, threshold: float) -> None:
+    """A goal literal no skill can change (only fixtures involved, or the movable flag) must hold already."""
+    for lit, p in zip(problem.goal, p0):
+        a = lit.atom
+        fixed = a.predicate == MOVABLE or all(problem.domain.is_a(problem.objects.get(x, "segment"), FIXTURE_TYPE) for x in a.args)
+        if fixed and p <= threshold:
+            raise ProblemError(f"{problem.path}:{lit.line}: goal literal {a} does not hold and needs an immobile segment to move")
+
+
+def _pairs(problem: Problem, names: list[str], ops: dict, pm) -> tuple[list, list[str], list[str]]:
+    """(operator, segment) pairs the search may try, the candidate segments, and those pruned as immobile (``pm``: the
+    movable head's probabilities, None when not pruning)."""
+    pairs, cands, pruned = [], [], []
+    for i, n in enumerate(names):
+        typ = problem.objects.get(n, "segment")
+        if problem.domain.is_a(typ, FIXTURE_TYPE):
+            continue
+        if pm is not None and float(pm[i]) <= MOVABLE_CUTOFF:
+            pruned.append(n)
+            continue
+        admissible = [op for a, op in ops.items() if typ == "segment" or problem.domain.is_a(typ, problem.domain.actions[a].param_type)]
+        if admissible:
+            cands.append(n)
+        pairs += [(op, i) for op in admissible]
+    return pairs, cands, pruned
 
 
 def scene_for(problem: Problem, override: str | Path | None):
