@@ -12,6 +12,7 @@ message itself.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import reprlib
@@ -85,6 +86,20 @@ def read_text(path: str | Path, what: str, max_bytes: int = MAX_TEXT_BYTES) -> s
         line = text[: text.index("\x00")].count("\n") + 1
         raise InputError(f"{path}:{line}: not a text {what} (contains a NUL byte)")
     return text
+
+
+def read_json_object(path: str | Path, what: str, missing: str | None = None, max_bytes: int = MAX_TEXT_BYTES) -> dict[str, Any]:
+    """A JSON file whose top level is an object; a syntax error names the file and line; ``missing``: the error when it is absent."""
+    path = Path(path)
+    if missing is not None and not path.exists():
+        raise InputError(missing)
+    try:
+        doc = json.loads(read_text(path, what, max_bytes))
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}:{exc.lineno}: invalid JSON in the {what} ({exc.msg})") from None
+    if not isinstance(doc, dict):
+        raise InputError(f"{path}: the {what} must be a JSON object, got {type(doc).__name__}")
+    return doc
 
 
 def finite_number(value: Any, what: str, lo: float | None = None, hi: float | None = None,

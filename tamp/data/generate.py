@@ -114,23 +114,17 @@ def _manifest_base(cfg: GenerationConfig, episodes: int, seed: int, shard_size: 
 
 
 def load_manifest(out: Path) -> dict[str, Any]:
-    import json
-
-    from tamp.inputs import InputError, read_text
+    from tamp.inputs import InputError, read_json_object
 
     path = out / MANIFEST
     if not out.is_dir():
         raise DatasetError(f"{out}: no such dataset folder (no {MANIFEST})")
-    if not path.exists():
-        raise DatasetError(f"{out}: no {MANIFEST}; not a latent-tamp dataset folder")
     try:
-        m = json.loads(read_text(path, "dataset manifest"))
+        m = read_json_object(path, "dataset manifest", missing=f"{out}: no {MANIFEST}; not a latent-tamp dataset folder")
     except InputError as exc:
         raise DatasetError(str(exc)) from None
-    except json.JSONDecodeError as exc:
-        raise DatasetError(f"{path}:{exc.lineno}: not valid JSON ({exc.msg})") from None
-    if not isinstance(m, dict) or m.get("format") != DATASET_FORMAT:
-        raise DatasetError(f"{path}: format {str(m.get('format') if isinstance(m, dict) else m)[:40]!r} is not {DATASET_FORMAT!r}")
+    if m.get("format") != DATASET_FORMAT:
+        raise DatasetError(f"{path}: format {str(m.get('format'))[:40]!r} is not {DATASET_FORMAT!r}")
     return m
 
 

@@ -16,7 +16,6 @@ recorded file (``load_observation``):
 from __future__ import annotations
 
 import io
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -239,18 +238,15 @@ def _open3d():
 
 
 def _sidecar(path: Path) -> tuple[dict, Path]:
-    from tamp.inputs import InputError, read_text
+    from tamp.inputs import InputError, read_json_object
 
     side = path.with_suffix(path.suffix + ".json")
-    if not side.exists():
-        raise ObservationError(f"{path}: missing sidecar {side.name} naming the segment colours and the view rotation")
     try:
-        meta = json.loads(read_text(side, "observation sidecar"))
+        meta = read_json_object(side, "observation sidecar",
+                                missing=f"{path}: missing sidecar {side.name} naming the segment colours and the view rotation")
     except InputError as exc:
         raise ObservationError(str(exc)) from None
-    except json.JSONDecodeError as exc:
-        raise ObservationError(f"{side}:{exc.lineno}: invalid JSON ({exc.msg})") from None
-    segs = meta.get("segments") if isinstance(meta, dict) else None
+    segs = meta.get("segments")
     if not isinstance(segs, dict) or not segs:
         raise ObservationError(f"{side}: 'segments' must map names to [r, g, b] colours")
     for name, colour in segs.items():

@@ -90,20 +90,14 @@ def _write_checkpoint(tmp: Path, model: LatentModel, extra: dict[str, Any], opti
 
 
 def read_config(path: str | Path) -> dict[str, Any]:
-    from tamp.inputs import InputError, read_text
+    from tamp.inputs import InputError, read_json_object
 
     path = resolve_checkpoint(path)
     cfg_path = path / CONFIG
-    if not cfg_path.exists():
-        raise CheckpointError(f"{path}: no {CONFIG}; not a latent-tamp checkpoint")
     try:
-        meta = json.loads(read_text(cfg_path, "checkpoint config"))
+        meta = read_json_object(cfg_path, "checkpoint config", missing=f"{path}: no {CONFIG}; not a latent-tamp checkpoint")
     except InputError as exc:
         raise CheckpointError(str(exc)) from None
-    except json.JSONDecodeError as exc:
-        raise CheckpointError(f"{cfg_path}:{exc.lineno}: invalid JSON ({exc.msg})") from None
-    if not isinstance(meta, dict):
-        raise CheckpointError(f"{cfg_path}: expected a JSON object, got {type(meta).__name__}")
     if meta.get("format") != FORMAT:
         raise CheckpointError(f"{cfg_path}: format {str(meta.get('format'))[:40]!r} is not {FORMAT!r}")
     if meta.get("format_version") != FORMAT_VERSION:
