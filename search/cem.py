@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from tamp.geometry import wrap_angle
 from tamp.models.common import Latent, LatentModel, latent_cat, latent_index
 from tamp.predicates.grounding import CompiledGoal, Grounding
 
@@ -152,8 +153,6 @@ class LatentRollout:
         return latent_cat([o[0] for o in outs]), torch.cat([o[1] for o in outs])
 
 
-def _wrap(v: np.ndarray) -> np.ndarray:
-    return (v + np.pi) % (2 * np.pi) - np.pi
 
 
 def _fit(skill, elites: np.ndarray, min_std: float) -> tuple[np.ndarray, np.ndarray]:
@@ -164,7 +163,7 @@ def _fit(skill, elites: np.ndarray, min_std: float) -> tuple[np.ndarray, np.ndar
         if q.angle:
             s, c = np.sin(elites[:, k]).mean(), np.cos(elites[:, k]).mean()
             mean[k] = np.arctan2(s, c)
-            std[k] = np.sqrt(np.mean(_wrap(elites[:, k] - mean[k]) ** 2))
+            std[k] = np.sqrt(np.mean(wrap_angle(elites[:, k] - mean[k]) ** 2))
     return mean, np.maximum(std, min_std * (hi - lo))
 
 
@@ -172,7 +171,7 @@ def _gaussian(skill, mean: np.ndarray, std: np.ndarray, rng: np.random.Generator
     theta = mean + std * rng.standard_normal((n, len(mean)))
     for k, q in enumerate(skill.params):
         if q.angle:
-            theta[:, k] = _wrap(theta[:, k])
+            theta[:, k] = wrap_angle(theta[:, k])
     return skill.clip(theta)
 
 
@@ -333,7 +332,7 @@ def _scaled_diff(skill, thetas: np.ndarray, b: np.ndarray) -> np.ndarray | None:
     d = np.atleast_2d(np.asarray(thetas, float)) - np.asarray(b, float)
     for k, q in enumerate(skill.params):
         if q.angle:
-            d[:, k] = _wrap(d[:, k])
+            d[:, k] = wrap_angle(d[:, k])
     return d / (hi - lo)
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pybullet as p
 
 from tamp.geometry import quat_to_matrix
 from tamp.world.sim import World
@@ -42,13 +41,3 @@ def inside_convex(point: np.ndarray, polygon: np.ndarray) -> bool:
     b = np.roll(polygon, -1, axis=0)
     cross = (b[:, 0] - a[:, 0]) * (point[1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (point[0] - a[:, 0])
     return bool(np.all(cross >= 0) or np.all(cross <= 0))
-
-
-def body_collides(world: World, body: int, exclude: set[int], margin: float = 0.0) -> bool:
-    """Whether ``body`` overlaps any segment or the floor other than ``exclude`` (body ids)."""
-    for bid in world.body_ids + [world.floor]:
-        if bid in exclude or bid == body:
-            continue
-        if p.getClosestPoints(body, bid, margin, physicsClientId=world.client):
-            return True
-    return False

@@ -8,6 +8,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from tamp.geometry import wrap_angle
 from tamp.world.sim import World
 
 
@@ -99,7 +100,7 @@ class Skill(ABC):
         turn = float(np.arctan2(rotation[1, 0], rotation[0, 0]))
         for k, q in enumerate(self.params):
             if q.frame == "yaw":
-                theta[..., k] = (theta[..., k] + turn + np.pi) % (2 * np.pi) - np.pi
+                theta[..., k] = wrap_angle(theta[..., k] + turn)
         return theta
 
     def encode(self, theta: np.ndarray) -> np.ndarray:

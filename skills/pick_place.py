@@ -168,7 +168,7 @@ class PickPlace(Skill):
     def imagine(self, geometry, target: int, theta: np.ndarray):
         """The target's box (and what rests on it) moves to the placement."""
         g = geometry.copy()
-        c = 0.5 * (geometry.lo[target] + geometry.hi[target])
+        c = geometry.centre(target)
         d = np.asarray(theta[:3], dtype=np.float64) - c
         for k in [target, *geometry.resting_on(target)]:
             g.shift(k, d)
@@ -275,7 +275,7 @@ class PickPlace(Skill):
 
     def reach_points(self, geometry, target: int, theta: np.ndarray, context) -> np.ndarray:
         """(n, 2, 3): the object's centre and its goal, which the tool must both reach."""
-        c = 0.5 * (geometry.lo[target] + geometry.hi[target])
+        c = geometry.centre(target)
         theta = np.atleast_2d(theta)
         return np.stack([np.broadcast_to(c, (len(theta), 3)), theta[:, :3]], axis=1)
 
@@ -388,7 +388,7 @@ def _front_faces(h0: float, side_u: float, side_w: float, context) -> list[tuple
 def _board_gaps(geometry, target: int, theta: np.ndarray, context=None) -> tuple[float, np.ndarray]:
     """(m from the target's top up to a board over it, (n,) the same at its goal in each candidate (n, 4)): ``board_gap``."""
     half_h = 0.5 * float(geometry.hi[target, 2] - geometry.lo[target, 2])
-    c = 0.5 * (geometry.lo[target] + geometry.hi[target])
+    c = geometry.centre(target)
     here = float(board_gap(geometry, target, c[None, :2], geometry.hi[target, 2:3], context)[0])
     return here, board_gap(geometry, target, theta[:, :2], theta[:, 2] + half_h, context)
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tamp.geometry import yaw_quat
+from tamp.geometry import wrap_angle, yaw_quat
 from tamp.skills._geometry import support_extent, z_range
 from tamp.skills.base import Param, Skill, SkillOutcome
 from tamp.world.effector import FloatingEffector
@@ -88,7 +88,7 @@ class Push(Skill):
             elif mode < 0.7:  # away from the scene centre: boundary, off the support
                 d = poses[target, :2] - np.asarray(world.spec.camera.target[:2])
                 theta[2] = np.arctan2(d[1], d[0]) + rng.normal(0.0, 0.6)
-            theta[2] = (theta[2] + np.pi) % (2 * np.pi) - np.pi
+            theta[2] = wrap_angle(theta[2])
             theta = self.clip(theta)
             if self.start_is_free(world, target, theta):
                 return theta
@@ -138,7 +138,7 @@ class Push(Skill):
     def reach_points(self, geometry, target: int, theta: np.ndarray, context) -> np.ndarray:
         """(n, 2, 3): the push's start and end."""
         theta = np.atleast_2d(theta)
-        c = 0.5 * (geometry.lo[target] + geometry.hi[target])
+        c = geometry.centre(target)
         u = np.stack([np.cos(theta[:, 2]), np.sin(theta[:, 2]), np.zeros(len(theta))], axis=1)
         r = 0.5 * float(np.max(geometry.hi[target, :2] - geometry.lo[target, :2]))
         start = c - (r + CLEARANCE + PADDLE[0]) * u
@@ -187,7 +187,7 @@ class Push(Skill):
             # hand inside the target); pointing straight in is the fallback.
             f = np.array([*context.front, 0.0])
             inward = np.arctan2(-f[1], -f[0])
-            turn = (np.arctan2(u[1], u[0]) - inward + np.pi) % (2 * np.pi) - np.pi
+            turn = wrap_angle(np.arctan2(u[1], u[0]) - inward)
             heads = []
             for lim in (FRONT_POKE_MAX, 0.5 * FRONT_POKE_MAX, 0.0):
                 h = inward + float(np.clip(turn, -lim, lim))

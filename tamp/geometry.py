@@ -8,6 +8,11 @@ from __future__ import annotations
 import numpy as np
 
 
+def wrap_angle(a):
+    """Angles (rad, scalar or array) wrapped into [-pi, pi)."""
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """(..., 4) quaternions (x, y, z, w) -> (..., 3, 3) rotation matrices."""
     q = np.asarray(q, dtype=np.float64)
@@ -214,8 +219,3 @@ def min_area_rect_centre(hull: np.ndarray) -> np.ndarray:
     if len(hull) == 0:
         return np.zeros(2)
     return _rect_along(hull, min_area_rect(hull)[0])[2]
-
-
-def min_area_rect_angle(hull: np.ndarray) -> float:
-    """Direction (rad, in [-pi/4, pi/4)) of the minimum-area rectangle around a convex polygon (V, 2)."""
-    return min_area_rect(hull)[0]

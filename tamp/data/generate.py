@@ -13,7 +13,6 @@ from __future__ import annotations
 import hashlib
 import logging
 import multiprocessing as mp
-import os
 import signal
 import time
 from collections import Counter
@@ -318,7 +317,3 @@ def _run_ray(pending, cfg_dict, seed, version, workers, address, finish, progres
     finally:
         if started:
             ray.shutdown()
-
-
-def default_workers() -> int:
-    return max(1, (os.cpu_count() or 1))

@@ -146,7 +146,7 @@ class ClosedLoop:
         world, config = self.world, self.config
         run = self.arm.run(verdict, world.segments[s.target].body_id)
         if not run["ok"]:  # for the record: where the camera put the object, and where it was
-            run["perceived_centre"] = [round(float(v), 4) for v in 0.5 * (geometry.lo[s.target] + geometry.hi[s.target])]
+            run["perceived_centre"] = [round(float(v), 4) for v in geometry.centre(s.target)]
             run["true_centre"] = [round(float(v), 4) for v in world.poses()[s.target, :3]]
         world.settle()
         self.executed += 1

@@ -327,11 +327,11 @@ class Reachability:
 def _scene_sets(geometry, target: int) -> tuple[set[int], list[int], np.ndarray]:
     """(movable segments, the target and what rests on it, the target's box centre)."""
     mov = geometry.movable_mask()
-    return {k for k in range(len(geometry.names)) if mov[k]}, [target, *geometry.resting_on(target)], 0.5 * (geometry.lo[target] + geometry.hi[target])
+    return {k for k in range(len(geometry.names)) if mov[k]}, [target, *geometry.resting_on(target)], geometry.centre(target)
 
 
 def geometry_centre(geometry, target: int) -> list[float]:
-    return [float(x) for x in 0.5 * (geometry.lo[target] + geometry.hi[target])]
+    return [float(x) for x in geometry.centre(target)]
 
 
 def _ignore(what: str, target: int, riders: list[int], movables: set[int]) -> set[int]:
@@ -350,6 +350,6 @@ def _held(scene: CollisionScene, geometry, riders: list[int], centre: np.ndarray
         t = scene.box_pose.get(k)
         if t is None:
             t = np.eye(4)
-            t[:3, 3] = 0.5 * (geometry.lo[k] + geometry.hi[k])
+            t[:3, 3] = geometry.centre(k)
         rel.append(inv @ t)
     return Held(list(riders), rel)

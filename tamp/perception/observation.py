@@ -116,6 +116,10 @@ class Geometry:
         if self.rects is not None and self.rects[k] is not None:
             self.rects[k] = (*self.rects[k][:3], self.rects[k][3] + d[:2])
 
+    def centre(self, k: int) -> np.ndarray:
+        """(3,) centre of segment k's box."""
+        return 0.5 * (self.lo[k] + self.hi[k])
+
     def movable_mask(self) -> np.ndarray:
         return np.ones(len(self.names), bool) if self.movable is None else np.asarray(self.movable, bool)
 

@@ -16,12 +16,6 @@ import torch
 from torch import Tensor
 
 
-def f1_counts(pred: Tensor, truth: Tensor) -> tuple[int, int, int]:
-    """(true positives, false positives, false negatives) of bool tensors."""
-    tp = int((pred & truth).sum())
-    return tp, int((pred & ~truth).sum()), int((~pred & truth).sum())
-
-
 def f1(tp: int, fp: int, fn: int) -> float:
     """F1; 1.0 when there is nothing to find and nothing was claimed."""
     denom = 2 * tp + fp + fn

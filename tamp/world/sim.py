@@ -15,11 +15,11 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
-from tamp.geometry import box_corners, quat_to_matrix, transform_points
+from tamp.geometry import box_corners, quat_to_matrix
 from tamp.world.camera import CameraModel, Frame, render
 from tamp.relations import CONTACT_DISTANCE, SegmentBoxes, compute_relations
 from tamp.world.meshes import load_mesh_body, unit_extent
-from tamp.world.sampling import BOARD_THICKNESS, PANEL_THICKNESS, TABLE_THICKNESS
+from tamp.world.sampling import PANEL_THICKNESS, TABLE_THICKNESS
 from tamp.world.spec import BodySpec, SceneSpec
 
 log = logging.getLogger(__name__)
@@ -337,9 +337,6 @@ class World:
             d = float(np.linalg.norm(poses[i, :2] - self._center[:2]))
             if d > WORKSPACE_RADIUS or poses[i, 2] < -0.05:
                 raise SimulationFault("left_workspace", f"{s.name} at {np.round(poses[i, :3], 3).tolist()}")
-
-    def points_world(self, cam_points: np.ndarray) -> np.ndarray:
-        return transform_points(self.camera.T_world_cam, cam_points)
 
     # ------------------------------------------------------------------ lifecycle
     def close(self) -> None:
