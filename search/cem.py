@@ -42,17 +42,13 @@ class CEMConfig:
 class ReachConfig:
     """Reachability inside CEM (``tamp.motion.reach.Reachability``).
 
-    mode "reject": samples outside the arm's reach sphere score -inf, and only a
-    candidate whose key poses have IK solutions and whose paths exist is
-    returned; "penalise": they lose ``penalty`` nats instead, and an unreachable
-    candidate is returned (with its verdict) when nothing reachable scores.
+    Samples outside the arm's reach sphere score -inf, and only a candidate
+    whose key poses have IK solutions and whose paths exist is returned.
     At most ``max_ik`` IK checks and ``max_paths`` path checks per CEM call,
     best-scored first.
     """
 
     checker: object  # Reachability
-    mode: str = "reject"
-    penalty: float = 5.0
     max_ik: int = 24
     max_paths: int = 6
     # no reachable candidate whose reach points lie inside the reach sphere gives every literal more than
@@ -235,7 +231,7 @@ class _CEM:
         return sorted([c for c in self.best if c is not None], key=lambda c: -c.score)
 
     def _reach_scores(self, score: torch.Tensor, probs: torch.Tensor) -> torch.Tensor:
-        """Scores with the samples the arm's prefilter turns down rejected (or penalised)."""
+        """Scores with the samples the arm's prefilter turns down rejected."""
         reach, n = self.reach, self.n
         for p, (op, t) in enumerate(self.pairs):
             top = int(torch.argmax(score[p]))
@@ -249,8 +245,7 @@ class _CEM:
                 if band.any():
                     least = probs[p * n:(p + 1) * n].min(-1).values  # (n,) each sample's least literal probability
                     self.wide_hit = bool((least[band] > reach.widen_below).any())
-            low = score[p] - reach.penalty if reach.mode == "penalise" else torch.full_like(score[p], -torch.inf)
-            score[p] = torch.where(ok, score[p], low)
+            score[p] = torch.where(ok, score[p], torch.full_like(score[p], -torch.inf))
         return score
 
     def _keep(self, it: int, nxt, score: torch.Tensor, probs: torch.Tensor) -> None:
@@ -397,8 +392,4 @@ def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig,
         fails.setdefault((c.skill, c.target), c)
     reach.failures.extend(fails.values())
     reach.last_failed_ik = failed_ik
-    first_fail = next(iter(fails.values()), None)  # the best-scored failure walked
-    if reach.mode == "penalise" and first_fail is not None:
-        first_fail.score -= reach.penalty
-        return [first_fail]
     return []

@@ -39,7 +39,6 @@ class PlanConfig:
     hold_threshold: float = 0.8  # a literal no step aimed at (e.g. one believed to hold already) holds only above this
     prune: bool = True  # drop segments the movable head calls immobile
     cem: CEMConfig = field(default_factory=CEMConfig)
-    reach_mode: str = "reject"  # with a Reachability checker: "reject" or "penalise" unreachable candidates
     batched: bool = True  # False: CEM rolls candidates out one at a time (the speed benchmark's comparison)
     enabling: bool = True  # with reachability: an unreachable step may first have its obstacle or target moved (search.graph)
 
@@ -145,7 +144,6 @@ class Planner:
         ground truth. It is the speed benchmark's baseline, not a planner to use.
         """
         t0 = time.perf_counter()
-        torch.manual_seed(config.seed)
         names = perceived.names
         check_problem_against_scene(problem, names)
         grounding = Grounding(self.model, names)
@@ -165,9 +163,7 @@ class Planner:
         pairs, cands, pruned = _pairs(problem, names, ops, pm if config.prune else None)
         from tamp.search.cem import ReachConfig
 
-        if config.reach_mode not in ("reject", "penalise"):
-            raise ValueError(f"reach mode {config.reach_mode!r} is not 'reject' or 'penalise'")
-        rc = ReachConfig(reach, config.reach_mode) if reach is not None else None
+        rc = ReachConfig(reach) if reach is not None else None
         rollout = simulator if simulator is not None else LatentRollout(self.model, grounding, perceived.frame(), batched=config.batched)
         search = SubgoalSearch(
             rollout, pairs,

@@ -551,9 +551,6 @@ def test_cem_rejects_unreachable_candidates():
     cfg = ReachConfig(FakeChecker())
     out = _reachable_first(pool[:2], [(Op, 1)], None, cfg)
     assert out == [] and cfg.failures and cfg.failures[0].theta[0] == pytest.approx(1.4)  # the best-scored one
-    cfg = ReachConfig(FakeChecker(), mode="penalise")
-    out = _reachable_first(pool[:2], [(Op, 1)], None, cfg)
-    assert len(out) == 1 and not out[0].reach.ok  # kept, penalised, with its verdict
 
 
 def test_the_reach_walk_skips_near_copies_of_a_candidate_that_failed_ik():

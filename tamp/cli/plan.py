@@ -31,8 +31,6 @@ def add_parsers(sub) -> None:
     pl.add_argument("--no-reach", action="store_true", help="skip the arm's reachability checks (IK + OMPL) inside CEM (ablation)")
     pl.add_argument("--no-enabling", action="store_true",
                     help="no enabling steps: never move an obstacle, or reposition a target, first to make a step reachable (ablation)")
-    pl.add_argument("--reach-mode", choices=("reject", "penalise"), default="reject",
-                    help="unreachable candidates are rejected, or penalised and kept as a last resort")
     pl.add_argument("--path-checks", type=positive("--path-checks"), default=None,
                     help="collision checks of motion planning per candidate, all its paths (default: "
                          "tamp.motion.reach.PATH_CHECKS, 6000); the same seed gives the same verdicts on any machine load")
@@ -83,7 +81,7 @@ def _plan_config(args: argparse.Namespace):
     return PlanConfig(seed=args.seed, timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
                       hold_threshold=args.hold_threshold, prune=not args.no_prune,
                       cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites),
-                      reach_mode=args.reach_mode, enabling=not args.no_enabling)
+                      enabling=not args.no_enabling)
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
