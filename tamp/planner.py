@@ -22,7 +22,7 @@ from tamp.perception.observation import Perceived
 from tamp.predicates import GroundAtom
 from tamp.predicates.grounding import MOVABLE, Grounding
 from tamp.predicates.thresholds import MOVABLE_CUTOFF
-from tamp.problem import FIXTURE_TYPE, Problem, ProblemError
+from tamp.pddl import FIXTURE_TYPE, Problem, ProblemError
 from tamp.relations import RELATIONS
 from tamp.search.cem import CEMConfig, LatentRollout, operators
 from tamp.search.graph import SearchConfig, SearchResult, SubgoalSearch

@@ -21,7 +21,7 @@ from typing import Any, Callable
 from tamp.execution import execute_plan, execute_with_robot
 from tamp.perception.observation import Perceived, load_observation, perceive
 from tamp.planner import PlanConfig, PlanOutcome, Planner, check_problem_against_scene, scene_for
-from tamp.problem import Problem
+from tamp.pddl import Problem
 
 DOMAINS = ("table", "shelf")
 
@@ -74,11 +74,12 @@ class PlanningSession:
              robot: bool = False, reach: bool = True, seed: int = 0, path_budget: float | None = None,
              path_checks: int | None = None) -> "PlanningSession":
         """Read, resolve and check every input, then build the session (see the module docstring)."""
-        from tamp.problem import read_domain, read_problem
+        from tamp.pddl import check_skills, read_domain, read_problem
         from tamp.training.checkpoint import load_checkpoint, resolve_checkpoint
 
         domain = read_domain(domain_file) if domain_file is not None else None
         problem = read_problem(problem_path, domain)
+        check_skills(problem.domain)
         ck = checkpoint or problem.domain.checkpoint
         if ck is None:
             raise SessionError(f"{problem.domain.path}: names no default checkpoint ('; @checkpoint NAME'); pass --checkpoint")

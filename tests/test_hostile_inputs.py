@@ -336,7 +336,7 @@ _tokens = st.sampled_from(["(", ")", "define", "problem", "p", ":domain", "table
 
 @functools.lru_cache(maxsize=1)
 def _table_domain():
-    from tamp.problem import read_domain
+    from tamp.pddl import read_domain
 
     return read_domain(TABLE / "domain.pddl")
 
@@ -344,7 +344,7 @@ def _table_domain():
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(tokens=st.lists(_tokens, max_size=40))
 def test_any_problem_text_reads_or_gives_a_file_line_error(tmp_path, tokens):
-    from tamp.problem import ProblemError, read_problem
+    from tamp.pddl import ProblemError, read_problem
 
     domain = _table_domain()
     f = tmp_path / "p.pddl"

@@ -724,7 +724,7 @@ def _planned_to_top_board():
     (problem, planner, config, outcome, world, arm, reach); the caller closes ``reach`` and ``world``."""
     from tamp.perception.observation import perceive
     from tamp.planner import PlanConfig, Planner
-    from tamp.problem import read_problem
+    from tamp.pddl import read_problem
     from tamp.scenefile import load_scene
     from tamp.search.cem import CEMConfig
     from tamp.training.checkpoint import load_checkpoint, resolve_checkpoint

@@ -19,7 +19,7 @@ from tamp.models.common import LatentModel, ModelConfig
 from tamp.perception.observation import Perceived
 from tamp.predicates import GroundAtom
 from tamp.predicates.grounding import Grounding
-from tamp.problem import ProblemError, read_domain, read_problem
+from tamp.pddl import ProblemError, read_domain, read_problem
 from tamp.relations import RELATIONS
 from tamp.search.cem import CEMConfig, LatentRollout, Operator, cem
 from tamp.search.graph import SearchConfig, SubgoalSearch
@@ -259,14 +259,43 @@ def test_problem_errors_name_file_and_line(tmp_path, goal, objects, needle):
         (("(:action push", "(:action shove"), ":7: action 'shove' is not a registered skill"),
         (("(?o - movable)", "(?o - movable ?p - movable)"), "exactly one object parameter"),
         (("(:predicates (left", "(:predicates (left (x)"), ":6: syntax error at '('"),
-        (("movable fixture - segment", "thing - segment"), "types ['movable'] of term Variable(o) are not in available types"),
+        (("movable fixture - segment", "thing - segment"), "domain must declare type 'movable'"),
+        (("(?o - movable)", "(?o - gadget)"), "action 'push': unknown type 'gadget'"),
+        (("(define (domain toy)", "(define (domian toy)"), ":3: expected (domain NAME) after define"),
     ],
 )
 def test_domain_errors_name_file_and_line(tmp_path, change, needle):
+    from tamp.pddl import check_skills
+
     (tmp_path / "domain.pddl").write_text(DOMAIN.replace(*change))
     with pytest.raises(ProblemError) as e:
-        read_domain(tmp_path / "domain.pddl")
+        check_skills(read_domain(tmp_path / "domain.pddl"))  # reading, then the skill check (a step apart)
     assert str(e.value).startswith(str(tmp_path / "domain.pddl")) and needle in str(e.value), str(e.value)
+
+
+def test_domains_and_problems_print_as_pddl_that_reads_back_and_parses_elsewhere(tmp_path):
+    """The writer's PDDL reads back to the same model, and the pddl library (a second, independent parser) reads it too."""
+    from pathlib import Path
+
+    from pddl.parser.domain import DomainParser
+    from pddl.parser.problem import ProblemParser
+
+    root = Path(__file__).resolve().parent.parent / "domains"
+    for d in ("table", "shelf"):
+        dom = read_domain(root / d / "domain.pddl")
+        (tmp_path / d / "problems").mkdir(parents=True)
+        (tmp_path / d / "domain.pddl").write_text(dom.pddl_str())
+        again = read_domain(tmp_path / d / "domain.pddl")
+        assert (again.name, again.types, again.predicates, again.checkpoint) == (dom.name, dom.types, dom.predicates, dom.checkpoint)
+        assert {a.name: (a.param, a.param_type) for a in again.actions.values()} == {a.name: (a.param, a.param_type) for a in dom.actions.values()}
+        DomainParser()(dom.pddl_str())
+        for p in sorted((root / d / "problems").glob("*.pddl")):
+            prob = read_problem(p)
+            out = tmp_path / d / "problems" / p.name
+            out.write_text(prob.pddl_str(init=[lit.atom for lit in prob.goal if not lit.atom.negated][:1]))
+            back = read_problem(out)
+            assert (back.name, back.objects, [str(g) for g in back.goal], back.scene) == (prob.name, prob.objects, [str(g) for g in prob.goal], prob.scene)
+            ProblemParser()(prob.pddl_str())
 
 
 def test_shipped_domains_and_problems_parse():

@@ -116,14 +116,14 @@ def trials(domain: str, steps: int, seed: int, literals: int = 0, objects: tuple
 
 @functools.lru_cache(maxsize=None)
 def _domain(name: str):
-    from tamp.problem import read_domain
+    from tamp.pddl import read_domain
 
     return read_domain(DOMAINS_DIR / name / "domain.pddl")
 
 
 def problem_for(trial: Trial, typed: bool = True):
     """The trial as a problem; ``typed=False`` leaves every object an untyped ``segment`` (pruning then decides)."""
-    from tamp.problem import Literal, Problem
+    from tamp.pddl import Literal, Problem
 
     dom = _domain(trial.domain)
     objects = {n: (("movable" if m else "fixture") if typed else "segment") for n, m in zip(trial.record.names, trial.record.movable)}

@@ -1,0 +1,106 @@
+"""The PDDL model: frozen value types for domains and problems, each printing itself as PDDL.
+
+A domain declares types (``movable`` and ``fixture``, both ``segment``), the
+predicates (the relation vocabulary plus ``movable``) and one action per
+skill with one typed object parameter. Effects are learned, so an action
+prints with an empty ``:precondition`` and ``:effect``, which keeps the files
+portable to classical planners' parsers. A problem's initial state is
+perceived, never written, so it prints an empty ``(:init)`` unless facts are
+given (``tamp ground``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tamp.predicates import GroundAtom
+
+MOVABLE_TYPE, FIXTURE_TYPE, SEGMENT_TYPE = "movable", "fixture", "segment"
+
+
+class ProblemError(ValueError):
+    """A domain or problem file that cannot be used; the message is ``file:line: what``."""
+
+
+@dataclass(frozen=True)
+class Action:
+    name: str  # = the skill name
+    param: str  # variable name, e.g. ?o
+    param_type: str
+    line: int = 0
+
+    def pddl_str(self) -> str:
+        return f"(:action {self.name}\n    :parameters ({self.param} - {self.param_type})\n    :precondition (and)\n    :effect (and))"
+
+
+@dataclass(frozen=True)
+class Domain:
+    name: str
+    path: Path
+    types: dict[str, str | None]  # type -> parent
+    predicates: dict[str, list[str]]  # name -> parameter types
+    actions: dict[str, Action]
+    checkpoint: str | None = None
+
+    def is_a(self, t: str, ancestor: str) -> bool:
+        seen = set()
+        while t is not None and t not in seen:
+            if t == ancestor:
+                return True
+            seen.add(t)
+            t = self.types.get(t)
+        return ancestor == "object"
+
+    def pddl_str(self) -> str:
+        children: dict[str, list[str]] = {}
+        for t, parent in self.types.items():
+            if parent is not None:
+                children.setdefault(parent, []).append(t)
+        roots = [t for t, parent in self.types.items() if parent is None and t not in children]
+        types = " ".join([f"{' '.join(kids)} - {parent}" for parent, kids in children.items()] + roots)
+        preds = "\n    ".join(f"({name} {' '.join(f'?{chr(97 + k)} - {t}' for k, t in enumerate(args))})"
+                               for name, args in self.predicates.items())
+        actions = "\n  ".join(a.pddl_str() for a in self.actions.values())
+        head = f"; @checkpoint {self.checkpoint}\n" if self.checkpoint else ""
+        return (f"{head}(define (domain {self.name})\n  (:requirements :strips :typing :negative-preconditions)\n"
+                f"  (:types {types})\n  (:predicates\n    {preds})\n  {actions})\n")
+
+
+@dataclass(frozen=True)
+class Literal:
+    atom: GroundAtom
+    line: int = 0
+
+    def __str__(self) -> str:
+        return self.atom.pddl_str()
+
+    def pddl_str(self) -> str:
+        return self.atom.pddl_str()
+
+
+@dataclass(frozen=True)
+class Problem:
+    name: str
+    path: Path
+    domain: Domain
+    objects: dict[str, str]  # name -> declared type
+    goal: list[Literal] = field(default_factory=list)
+    scene: Path | None = None
+
+    @property
+    def atoms(self) -> list[GroundAtom]:
+        return [lit.atom for lit in self.goal]
+
+    def pddl_str(self, init: list[GroundAtom] | None = None, comments: dict[GroundAtom, str] | None = None) -> str:
+        """The problem as PDDL; ``init``: facts for ``(:init ...)`` (each with an optional trailing comment)."""
+        by_type: dict[str, list[str]] = {}
+        for name, t in self.objects.items():
+            by_type.setdefault(t, []).append(name)
+        objects = " ".join(f"{' '.join(names)} - {t}" for t, names in by_type.items())
+        facts = "".join(f"\n    {a.pddl_str()}" + (f"  ; {comments[a]}" if comments and a in comments else "") for a in (init or []))
+        goal = " ".join(lit.pddl_str() for lit in self.goal)
+        goal = goal if len(self.goal) == 1 else f"(and {goal})"
+        scene = f"; @scene {self.scene}\n" if self.scene else ""
+        return (f"{scene}(define (problem {self.name}) (:domain {self.domain.name})\n  (:objects {objects})\n"
+                f"  (:init{facts})\n  (:goal {goal}))\n")

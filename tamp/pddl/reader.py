@@ -1,0 +1,175 @@
+"""Reading domain and problem files: parsed once, every error naming the file, the line and the token.
+
+Directives ride in comments, so the files stay plain PDDL::
+
+    ; @checkpoint erdt-shelf            (domain: default shipped checkpoint)
+    ; @scene ../scenes/two_boards.yaml  (problem: scene file, relative to the problem)
+
+Reading imports no skill registry: whether a domain's actions are loaded
+skills is ``tamp.pddl.check.check_skills``, a separate step.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from tamp.pddl.model import FIXTURE_TYPE, MOVABLE_TYPE, SEGMENT_TYPE, Action, Domain, Literal, Problem, ProblemError
+from tamp.pddl.sexpr import Node, Tok, directives, name_of, parse_sexpr, sections, typed
+from tamp.predicates import GroundAtom
+
+CONNECTIVES = ("and", "or", "not", "imply", "exists", "forall", "when")
+
+
+def _read(path: str | Path, kind: str) -> tuple[Path, str, Node, dict[str, Node]]:
+    """(path, text, top-level form, its sections by keyword) of a domain or problem file."""
+    from tamp.inputs import InputError, read_text
+
+    path = Path(path)
+    try:
+        text = read_text(path, f"{kind} file")
+    except InputError as exc:
+        raise ProblemError(str(exc)) from None
+    root = parse_sexpr(text, str(path))
+    return path, text, root, sections(root, str(path), kind)
+
+
+def read_domain(path: str | Path) -> Domain:
+    """Read a domain: types with ``movable`` and ``fixture``, predicates, actions with one typed object parameter."""
+    path, text, root, secs = _read(path, "domain")
+    p = str(path)
+    name = name_of(root, "domain", p)
+    tnode = secs.get(":types")
+    types: dict[str, str | None] = {}
+    for t, parent in typed(tnode.items[1:], p, tnode.line) if tnode is not None else []:
+        types[t] = None if parent == "object" else parent
+    for parent in [v for v in types.values() if v is not None]:
+        types.setdefault(parent, None)
+    for t in (MOVABLE_TYPE, FIXTURE_TYPE):
+        if t not in types:
+            raise ProblemError(f"{p}:{(tnode or root).line}: domain must declare type {t!r} (movable objects and fixtures)")
+    preds = _predicates(secs.get(":predicates"), types, p)
+    actions = {}
+    for node in root.items[1:]:
+        if isinstance(node, Node) and node.head() == ":action":
+            a = _action(node, types, p)
+            actions[a.name] = a
+    if not actions:
+        raise ProblemError(f"{p}:{root.line}: domain declares no actions; add one (:action SKILL :parameters (?o - movable)) per skill")
+    ck = directives(text).get("checkpoint")
+    return Domain(name, path, types, preds, actions, ck[0] if ck else None)
+
+
+def _predicates(node: Node | None, types: dict[str, str | None], p: str) -> dict[str, list[str]]:
+    preds: dict[str, list[str]] = {}
+    for pr in (node.items[1:] if node is not None else []):
+        if not isinstance(pr, Node) or pr.head() is None:
+            raise ProblemError(f"{p}:{pr.line}: syntax error at {getattr(pr, 'value', '(')!r}: a predicate is (NAME ?x - TYPE ...)")
+        params = typed(pr.items[1:], p, pr.line)
+        for var, t in params:
+            if not var.startswith("?"):
+                raise ProblemError(f"{p}:{pr.line}: predicate {pr.head()!r}: parameter {var!r} must be a ?variable")
+            if t != "object" and t not in types:
+                raise ProblemError(f"{p}:{pr.line}: predicate {pr.head()!r}: unknown type {t!r}")
+        preds[pr.items[0].value] = [t for _, t in params]
+    return preds
+
+
+def _action(node: Node, types: dict[str, str | None], p: str) -> Action:
+    name = node.items[1].value if len(node.items) > 1 and isinstance(node.items[1], Tok) else "?"
+    params: list[tuple[str, str]] = []
+    items = node.items
+    for k, it in enumerate(items):
+        if isinstance(it, Tok) and it.value.lower() == ":parameters" and k + 1 < len(items) and isinstance(items[k + 1], Node):
+            params = typed(items[k + 1].items, p, items[k + 1].line)
+    if len(params) != 1:
+        raise ProblemError(f"{p}:{node.line}: action {name!r} must take exactly one object parameter (its target), got {len(params)}")
+    var, typ = params[0]
+    if typ not in types and typ != "object":
+        raise ProblemError(f"{p}:{node.line}: action {name!r}: unknown type {typ!r} (domain types: {', '.join(types)})")
+    return Action(name, var, typ, node.line)
+
+
+def read_problem(path: str | Path, domain: Domain | None = None) -> Problem:
+    """Read a problem: objects, goal literals (bare, negated or an ``(and ...)``), scene."""
+    path, text, root, secs = _read(path, "problem")
+    p = str(path)
+    name = name_of(root, "problem", p)
+    dom_node = secs.get(":domain")
+    if dom_node is None or len(dom_node.items) < 2 or not isinstance(dom_node.items[1], Tok):
+        raise ProblemError(f"{p}:{root.line}: problem lacks (:domain NAME)")
+    dom_name = dom_node.items[1].value
+    domain = domain if domain is not None else _domain_beside(path, dom_node.line, dom_name)
+    if dom_name.lower() != domain.name.lower():
+        raise ProblemError(f"{p}:{dom_node.line}: problem is for domain {dom_name!r}, but {domain.path} defines {domain.name!r}")
+    if ":goal" not in secs:
+        raise ProblemError(f"{p}:{root.line}: problem has no (:goal ...)")
+    objects: dict[str, str] = {}
+    obj_node = secs.get(":objects")
+    for obj, t in (typed(obj_node.items[1:], p, obj_node.line) if obj_node is not None else []):
+        t = SEGMENT_TYPE if t == "object" else t
+        if t not in domain.types:
+            raise ProblemError(f"{p}:{obj_node.line}: object {obj!r} has unknown type {t!r} (domain types: {', '.join(domain.types)})")
+        objects[obj] = t
+    goal = _unique(_goal_literals(secs[":goal"], p, domain, objects), p)
+    scene = directives(text).get("scene")
+    return Problem(name, path, domain, objects, goal, (path.parent / scene[0]).resolve() if scene else None)
+
+
+def _domain_beside(path: Path, line: int, dom_name: str) -> Domain:
+    cand = path.parent.parent / "domain.pddl"
+    if not cand.exists():
+        cand = path.parent / "domain.pddl"
+    if not cand.exists():
+        raise ProblemError(f"{path}:{line}: no domain.pddl next to the problem or one folder up (domain {dom_name!r})")
+    return read_domain(cand)
+
+
+def _unique(goal: list[Literal], p: str) -> list[Literal]:
+    """The goal without repeats; a literal and its negation together are a contradiction."""
+    seen: dict[tuple, Literal] = {}
+    for lit in goal:
+        key = (lit.atom.predicate, lit.atom.args)
+        other = seen.get(key)
+        if other is not None and other.atom.negated != lit.atom.negated:
+            raise ProblemError(f"{p}:{lit.line}: contradictory goal: {lit} and {other} (line {other.line})")
+        seen[key] = lit
+    return list({(lit.atom.predicate, lit.atom.args, lit.atom.negated): lit for lit in goal}.values())
+
+
+def _goal_literals(goal: Node, p: str, domain: Domain, objects: dict[str, str]) -> list[Literal]:
+    if len(goal.items) != 2 or not isinstance(goal.items[1], Node):
+        raise ProblemError(f"{p}:{goal.line}: (:goal ...) takes one formula: a literal or an (and ...) of literals")
+    body = goal.items[1]
+    out = [_literal(part, p, domain, objects) for part in (body.items[1:] if body.head() == "and" else [body])]
+    if not out:
+        raise ProblemError(f"{p}:{goal.line}: empty goal")
+    return out
+
+
+def _literal(part, p: str, domain: Domain, objects: dict[str, str]) -> Literal:
+    if not isinstance(part, Node):
+        raise ProblemError(f"{p}:{part.line}: expected a literal, got {part.value[:40]!r}")
+    neg = part.head() == "not"
+    atom = part
+    if neg:
+        if len(part.items) != 2 or not isinstance(part.items[1], Node):
+            raise ProblemError(f"{p}:{part.line}: (not ...) takes one atom")
+        atom = part.items[1]
+    head = atom.head()
+    if head in CONNECTIVES or head is None:
+        raise ProblemError(f"{p}:{atom.line}: goals are conjunctions of literals; {head!r} is not supported here")
+    args = [t.value for t in atom.items[1:] if isinstance(t, Tok)]
+    shown = f"({head} {' '.join(args)})"
+    if len(args) != len(atom.items) - 1:
+        raise ProblemError(f"{p}:{atom.line}: arguments of {head!r} must be object names")
+    if head not in domain.predicates:
+        raise ProblemError(f"{p}:{atom.line}: unknown predicate {head!r} (domain predicates: {', '.join(domain.predicates)})")
+    want = domain.predicates[head]
+    if len(args) != len(want):
+        raise ProblemError(f"{p}:{atom.line}: predicate {head!r} takes {len(want)} argument(s), got {len(args)} in {shown}")
+    for a in args:
+        if a not in objects:
+            raise ProblemError(f"{p}:{atom.line}: unknown object {a!r} in {shown} (objects: {', '.join(objects)})")
+    if len(set(args)) != len(args):
+        raise ProblemError(f"{p}:{atom.line}: {shown} relates an object to itself")
+    return Literal(GroundAtom(head, tuple(args), neg), atom.line)
