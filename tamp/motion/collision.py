@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet as p
 
-from tamp.motion.panda import ARM_JOINTS, FINGER_JOINTS, FINGER_OPEN, READY, PandaKinematics, RobotBase, check_joint_tables, urdf_path
+from tamp.motion.panda import ARM_JOINTS, FINGER_JOINTS, FINGER_OPEN, READY, PandaKinematics, RobotBase, load_panda, urdf_path
 
 CLEARANCE = 0.003  # m: a contact closer than this (or penetrating) is a collision
 SWING_STARTS = 3  # colliding IK solutions whose self-motion ``solve`` walks before it gives up on a pose
@@ -70,11 +70,7 @@ class CollisionScene:
             self.client = p.connect(p.DIRECT)
             p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
         c = self.client
-        orn = p.getQuaternionFromEuler([0.0, 0.0, self.base.yaw])
-        self.robot = p.loadURDF(urdf_path(), list(self.base.position), orn, useFixedBase=True,
-                                flags=p.URDF_USE_SELF_COLLISION, physicsClientId=c)
-        check_joint_tables(c, self.robot, self.kin)
-        idx = {p.getJointInfo(self.robot, j, physicsClientId=c)[1].decode(): j for j in range(p.getNumJoints(self.robot, physicsClientId=c))}
+        self.robot, idx = load_panda(c, self.base, self.kin, flags=p.URDF_USE_SELF_COLLISION)
         self.arm = [idx[n] for n in ARM_JOINTS]
         for n in FINGER_JOINTS:
             p.resetJointState(self.robot, idx[n], FINGER_OPEN, physicsClientId=c)

@@ -20,7 +20,7 @@ from typing import Callable
 import numpy as np
 import pybullet as p
 
-from tamp.motion.panda import ARM_JOINTS, FINGER_JOINTS, FINGER_OPEN, PandaKinematics, RobotBase, check_joint_tables, urdf_path
+from tamp.motion.panda import ARM_JOINTS, FINGER_JOINTS, FINGER_OPEN, PandaKinematics, RobotBase, load_panda
 from tamp.world.sim import TIME_STEP, World
 
 JOINT_SPEED = 1.2  # rad/s, largest joint speed along a trajectory
@@ -44,11 +44,8 @@ class PandaArm:
         self.base = base
         c = world.client
         self.client = c
-        orn = p.getQuaternionFromEuler([0.0, 0.0, base.yaw])
-        self.body = p.loadURDF(urdf_path(), list(base.position), orn, useFixedBase=True, physicsClientId=c)
         self.kin = PandaKinematics(base)
-        check_joint_tables(c, self.body, self.kin)
-        idx = {p.getJointInfo(self.body, j, physicsClientId=c)[1].decode(): j for j in range(p.getNumJoints(self.body, physicsClientId=c))}
+        self.body, idx = load_panda(c, base, self.kin)
         self.arm = [idx[n] for n in ARM_JOINTS]
         self.fingers = [idx[n] for n in FINGER_JOINTS]
         self.hand = idx["panda_hand_joint"]

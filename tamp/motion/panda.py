@@ -265,11 +265,33 @@ def tool_pose(position: np.ndarray, approach: np.ndarray, closing: np.ndarray) -
     return t
 
 
+def load_panda(client: int, base: RobotBase | None = None, kin: PandaKinematics | None = None, flags: int = 0) -> tuple[int, dict[str, int]]:
+    """The Panda's URDF loaded into a pybullet client at ``base`` (fixed), and its joint indices by name.
+
+    With ``kin``, pybullet's joint table is checked against Pinocchio's (``check_joint_tables``).
+    """
+    import pybullet as p
+
+    position, yaw = (base.position, base.yaw) if base is not None else ((0.0, 0.0, 0.0), 0.0)
+    body = p.loadURDF(urdf_path(), list(position), p.getQuaternionFromEuler([0.0, 0.0, yaw]), useFixedBase=True, flags=flags,
+                      physicsClientId=client)
+    if kin is not None:
+        check_joint_tables(client, body, kin)
+    return body, joint_index(client, body)
+
+
+def joint_index(client: int, body: int) -> dict[str, int]:
+    """A pybullet body's joint indices by joint name."""
+    import pybullet as p
+
+    return {p.getJointInfo(body, j, physicsClientId=client)[1].decode(): j for j in range(p.getNumJoints(body, physicsClientId=client))}
+
+
 def check_joint_tables(client: int, body: int, kin: PandaKinematics) -> None:
     """Raise unless pybullet's joint names and limits for ``body`` match Pinocchio's model."""
     import pybullet as p
 
-    names = {p.getJointInfo(body, j, physicsClientId=client)[1].decode(): j for j in range(p.getNumJoints(body, physicsClientId=client))}
+    names = joint_index(client, body)
     for k, n in enumerate(ARM_JOINTS):
         if n not in names:
             raise RuntimeError(f"{urdf_path()}: pybullet has no joint {n}")

@@ -183,7 +183,7 @@ def arm_occlusion(spec, bases: list[RobotBase], stows: list[np.ndarray]) -> np.n
     """
     import pybullet as p
 
-    from tamp.motion.panda import ARM_JOINTS, urdf_path
+    from tamp.motion.panda import ARM_JOINTS, load_panda
 
     eye = np.asarray(spec.camera.eye, float)
     pts = [(_body_points(b) if b.kind != "shelf_frame" else np.zeros((0, 3))) for b in spec.bodies]
@@ -194,8 +194,7 @@ def arm_occlusion(spec, bases: list[RobotBase], stows: list[np.ndarray]) -> np.n
         return out
     c = p.connect(p.DIRECT)
     try:
-        body = p.loadURDF(urdf_path(), useFixedBase=True, physicsClientId=c)
-        idx = {p.getJointInfo(body, j, physicsClientId=c)[1].decode(): j for j in range(p.getNumJoints(body, physicsClientId=c))}
+        body, idx = load_panda(c)
         joints = [idx[n] for n in ARM_JOINTS]
         h = max(bases[0].position[2], 0.01)
         col = p.createCollisionShape(p.GEOM_CYLINDER, radius=0.09, height=h, physicsClientId=c)
