@@ -56,15 +56,20 @@ def test_plan_from_a_recorded_observation_matches_the_simulated_one(tiny_checkpo
         assert [sa["p_goal"][k] for k in sa["p_goal"]] == pytest.approx([sb["p_goal"][k] for k in sa["p_goal"]], abs=1e-4)
 
 
-def test_ground_prints_init_facts(tiny_checkpoint):
+def test_ground_prints_init_facts(tiny_checkpoint, tmp_path):
     r = tamp("ground", SHELF / "left.pddl", "--checkpoint", tiny_checkpoint, "--any-domain", "--min-p", "0")
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
-    assert "(:init" in lines and lines[-1] == ")"
-    facts = [ln for ln in lines if ln.startswith("  (")]
+    assert "  (:init" in lines
+    facts = [ln for ln in lines if "; p = " in ln]
     n = 6  # segments of two_boards.yaml
     assert len(facts) == n * (n - 1) * 8 + n  # every relation of every ordered pair, plus movable
-    assert all("; p = " in f for f in facts)
+    from tamp.pddl import read_problem
+
+    out = tmp_path / "grounded.pddl"  # what it prints is a problem that reads back, with the same goal
+    out.write_text(r.stdout)
+    back = read_problem(out, read_problem(SHELF / "left.pddl").domain)
+    assert [str(g) for g in back.goal] == [str(g) for g in read_problem(SHELF / "left.pddl").goal] and len(back.objects) == n
 
 
 def write(tmp_path, domain, name, goal, objects):

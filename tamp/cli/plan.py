@@ -42,7 +42,7 @@ def add_parsers(sub) -> None:
     pl.add_argument("--record", default=None, metavar="DIR", help="with --robot: write before.png, after.png and execution.gif here")
     pl.set_defaults(func=cmd_plan)
 
-    gr = sub.add_parser("ground", help="print the perceived state as PDDL :init facts with their probabilities")
+    gr = sub.add_parser("ground", help="print the problem as PDDL with the perceived state as its :init (facts with their probabilities)")
     _add_problem_args(gr)
     gr.add_argument("--min-p", type=real("--min-p", 0.0, 1.0), default=0.5, help="print facts at least this probable")
     gr.set_defaults(func=cmd_ground)
@@ -200,15 +200,19 @@ def _print_plan(res: dict) -> None:
 
 
 def cmd_ground(args: argparse.Namespace) -> int:
+    """The problem as PDDL with the perceived state as its ``(:init ...)``: facts at least ``--min-p`` probable."""
+    import dataclasses
+
     from tamp.predicates.grounding import Grounding
 
     with _open_session(args) as session:
         latent = session.planner.encode(session.perceived)
-    facts = Grounding(session.model, session.perceived.names).all_facts(latent)
+    names = session.perceived.names
+    facts = Grounding(session.model, names).all_facts(latent)
     kept = sorted((f for f in facts if f[1] >= args.min_p), key=lambda f: (f[0].predicate, f[0].args))
-    print(f"; perceived state of {session.problem.path} with {session.checkpoint.name}: {len(kept)} of {len(facts)} facts with p >= {args.min_p}")
-    print("(:init")
-    for atom, p in kept:
-        print(f"  {atom.pddl_str():<48} ; p = {p:.3f}")
-    print(")")
+    problem = session.problem
+    objects = {**problem.objects, **{n: "segment" for n in names if n not in problem.objects}}  # every segment a fact names
+    grounded = dataclasses.replace(problem, objects=objects)
+    print(f"; perceived state of {problem.path} with {session.checkpoint.name}: {len(kept)} of {len(facts)} facts with p >= {args.min_p}")
+    print(grounded.pddl_str(init=[a for a, _ in kept], comments={a: f"p = {p:.3f}" for a, p in kept}), end="")
     return 0

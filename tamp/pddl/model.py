@@ -102,5 +102,6 @@ class Problem:
         goal = " ".join(lit.pddl_str() for lit in self.goal)
         goal = goal if len(self.goal) == 1 else f"(and {goal})"
         scene = f"; @scene {self.scene}\n" if self.scene else ""
+        init = f"(:init{facts}\n  )" if facts else "(:init)"  # the closing parenthesis apart from a fact's trailing comment
         return (f"{scene}(define (problem {self.name}) (:domain {self.domain.name})\n  (:objects {objects})\n"
-                f"  (:init{facts})\n  (:goal {goal}))\n")
+                f"  {init}\n  (:goal {goal}))\n")
