@@ -43,12 +43,22 @@ class SkillOutcome:
 class Skill(ABC):
     """A parametric skill applied to one target segment (a movable object).
 
-    Subclasses set ``name``, ``params`` and implement ``sample`` and ``execute``.
+    Subclasses set ``name``, ``params`` and implement ``sample`` and ``execute``
+    (what the data generator needs); ``propose``, ``repair`` and ``imagine``
+    serve the planner. What the arm's reachability checks need
+    (``tamp.motion.reach``) is the last group: ``key_poses`` (the motion as waypoints,
+    ``tamp.motion.reach.Waypoint``, or a reason it cannot be done),
+    ``reach_points`` with their ``reach_names`` for the cheap prefilter,
+    ``feasible`` / ``why_infeasible`` for the skill's own rule, and
+    ``fixed_poses``; the defaults say "no arm motion declared", and the arm
+    then treats the skill as unchecked.
     """
 
     name: ClassVar[str]
     params: ClassVar[tuple[Param, ...]]
     target_type: ClassVar[str] = "movable"
+    fixed_poses: ClassVar[tuple[str, ...]] = ()  # key poses the parameters do not move (a pick's grasp)
+    reach_names: ClassVar[tuple[str, ...]] = ()  # names of the points reach_points returns, in order
 
     @property
     def dim(self) -> int:
@@ -154,6 +164,23 @@ class Skill(ABC):
         Only proposals use it; the learned dynamics decide what happens.
         """
         return geometry
+
+    # ------------------------------------------------------------------ for the arm (tamp.motion.reach)
+    def key_poses(self, geometry: Any, target: int, theta: np.ndarray, context: Any) -> list | str | None:
+        """Alternatives, each a list of waypoints the hand passes through; a string says why it cannot be done; None: none declared."""
+        return None
+
+    def reach_points(self, geometry: Any, target: int, theta: np.ndarray, context: Any) -> np.ndarray | None:
+        """(n, R, 3) points the hand must reach for each of n candidates (the prefilter's cheap test); None: none declared."""
+        return None
+
+    def feasible(self, geometry: Any, target: int, theta: np.ndarray, context: Any) -> np.ndarray:
+        """(n,) bool: candidates the skill's own rule allows (before any IK)."""
+        return np.ones(len(theta), bool)
+
+    def why_infeasible(self, geometry: Any, target: int, theta: np.ndarray, context: Any) -> str | None:
+        """Why ``feasible`` turns a candidate down, in words; None: no reason beyond ``key_poses``."""
+        return None
 
     def describe(self) -> dict[str, Any]:
         """JSON-able layout of the skill (saved in manifests and checkpoints)."""

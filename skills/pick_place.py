@@ -45,6 +45,7 @@ FRONT_PITCH = np.deg2rad(25.0)  # a front grasp or push also tried with the hand
 class PickPlace(Skill):
     name = "pick_place"
     fixed_poses = ("pre_grasp", "grasp", "lift", "withdraw")  # key poses the parameters do not move (see tamp.search.cem)
+    reach_names = ("object", "goal")
     params = (
         Param("x", "m", -0.2, 1.5, "goal x of the object's box centre", frame="x"),
         Param("y", "m", -0.9, 0.9, "goal y of the object's box centre", frame="y"),

@@ -40,6 +40,7 @@ SPEED = 0.2  # m/s
 
 class Push(Skill):
     name = "push"
+    reach_names = ("push_start", "push_end")
     params = (
         Param("height", "1", 0.15, 0.85, "contact height, fraction of object height"),
         Param("offset", "m", -0.03, 0.03, "lateral contact offset from the centre line"),

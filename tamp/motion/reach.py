@@ -155,8 +155,8 @@ class Reachability:
     # ------------------------------------------------------------------ cheap
     def prefilter(self, skill, geometry, target: int, thetas: np.ndarray, wide: bool = False) -> np.ndarray:
         """(n,) bool: every reach point of each candidate within the arm's reach (no IK); ``wide``: it or the flange behind it."""
-        pts = skill.reach_points(geometry, target, thetas, self.context) if hasattr(skill, "reach_points") else None
-        ok = skill.feasible(geometry, target, thetas, self.context) if hasattr(skill, "feasible") else np.ones(len(thetas), bool)
+        pts = skill.reach_points(geometry, target, thetas, self.context)
+        ok = skill.feasible(geometry, target, thetas, self.context)
         if pts is None:
             return ok
         return ok & np.all(self.reach_distance(pts, wide) < REACH - REACH_MARGIN, axis=1)
@@ -181,11 +181,11 @@ class Reachability:
 
     def explain_prefilter(self, skill, geometry, target: int, theta: np.ndarray, wide: bool = False) -> Verdict:
         """The verdict for a candidate the prefilter rejected: which reach point lies how far out."""
-        if hasattr(skill, "feasible") and not skill.feasible(geometry, target, np.asarray(theta, float)[None], self.context)[0]:
-            if hasattr(skill, "why_infeasible"):  # the skill's own reason (e.g. too wide to grasp)
-                why = skill.why_infeasible(geometry, target, np.asarray(theta, float), self.context)
+        if not skill.feasible(geometry, target, np.asarray(theta, float)[None], self.context)[0]:
+            why = skill.why_infeasible(geometry, target, np.asarray(theta, float), self.context)
+            if why is not None:  # the skill's own reason (e.g. too wide to grasp)
                 return Verdict(False, "prefilter", "grasp", why, geometry_centre(geometry, target))
-            why = skill.key_poses(geometry, target, np.asarray(theta, float), self.context) if hasattr(skill, "key_poses") else None
+            why = skill.key_poses(geometry, target, np.asarray(theta, float), self.context)
             if isinstance(why, str):
                 return Verdict(False, "prefilter", "grasp", why, geometry_centre(geometry, target))
             return Verdict(False, "prefilter", "approach", f"{skill.name} cannot be approached this way through the open side",
@@ -193,7 +193,7 @@ class Reachability:
         pts = skill.reach_points(geometry, target, np.asarray(theta, float)[None], self.context)[0]
         d = self.reach_distance(pts, wide)
         k = int(np.argmax(d))
-        names = ("object", "goal") if skill.name == "pick_place" else ("push_start", "push_end") if skill.name == "push" else tuple(f"point_{i}" for i in range(len(pts)))
+        names = skill.reach_names
         return Verdict(False, "prefilter", names[k] if k < len(names) else f"point_{k}",
                        f"{'the hand flange behind it ' if wide else ''}{d[k]:.3f} m from the shoulder, beyond {REACH - REACH_MARGIN:.3f} m (the arm's {REACH} m reach less "
                        f"{100 * REACH_MARGIN:.0f} cm)", [float(v) for v in pts[k]])
@@ -211,7 +211,7 @@ class Reachability:
         if key in self.cache:
             return self.cache[key]
         t0 = time.perf_counter()
-        alts = skill.key_poses(geometry, target, np.asarray(theta, float), self.context) if hasattr(skill, "key_poses") else None
+        alts = skill.key_poses(geometry, target, np.asarray(theta, float), self.context)
         if alts is None:
             v = Verdict(True, "unchecked", reason=f"skill {skill.name} names no key poses")
             self.cache[key] = v
