@@ -148,4 +148,4 @@ def test_scene_flag_overrides_the_problems_scene(tiny_checkpoint):
     scene = ROOT / "domains" / "table" / "scenes" / "stack_four.yaml"  # 5 segments instead of three_blocks' 4
     r = tamp("ground", TABLE / "left.pddl", "--checkpoint", tiny_checkpoint, "--min-p", "0", "--scene", scene)
     assert r.returncode == 0, r.stderr
-    assert len([ln for ln in r.stdout.splitlines() if ln.startswith("  (")]) == 5 * 4 * 8 + 5
+    assert len([ln for ln in r.stdout.splitlines() if "; p = " in ln]) == 5 * 4 * 8 + 5
