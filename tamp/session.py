@@ -34,11 +34,14 @@ class PlanningSession:
     """World (or a recorded observation), the Panda, its reachability checker and the model, for one problem."""
 
     def __init__(self, problem: Problem, model, spec=None, perceived: Perceived | None = None, robot: bool = False,
-                 reach: bool = True, seed: int = 0, path_budget: float | None = None, path_checks: int | None = None) -> None:
-        """``spec``: the scene to simulate, or ``perceived``: a recorded observation (no world, no arm)."""
+                 reach: bool = True, seed: int = 0, path_budget: float | None = None, path_checks: int | None = None,
+                 planner: Planner | None = None) -> None:
+        """``spec``: the scene to simulate, or ``perceived``: a recorded observation (no world, no arm);
+        ``planner``: one with the caller's skills (default: the model's registered skills)."""
         if (spec is None) == (perceived is None):
             raise ValueError("a planning session needs a scene spec or a recorded observation, not both")
-        self.problem, self.model, self.planner = problem, model, Planner(model)
+        self.problem, self.model, self.planner = problem, model, planner or Planner(model)
+        self.checkpoint: Path | None = None  # the checkpoint folder, when ``open`` resolved one
         self.world = self.arm = self.checker = self.base = None
         self.reach = reach
         try:
@@ -97,8 +100,6 @@ class PlanningSession:
             session = cls(problem, model, spec=spec, robot=robot, reach=reach, seed=seed, path_budget=path_budget, path_checks=path_checks)
         session.checkpoint = folder
         return session
-
-    checkpoint: Path | None = None
 
     def plan(self, config: PlanConfig, perceived: Perceived | None = None) -> PlanOutcome:
         """Search a plan from the session's observation (or ``perceived``), with the arm's checks unless ``reach`` is off."""

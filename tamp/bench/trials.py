@@ -169,8 +169,7 @@ def run_trial(trial: Trial, planner, config, robot: bool = False, reach: bool = 
     spec = SceneSpec.from_dict(trial.record.scene)
     if robot and not _goal_in_workspace(trial, spec):
         return {"skipped": "outside workspace"}
-    with PlanningSession(prob, planner.model, spec=spec, robot=robot, reach=robot and reach, seed=trial.index) as session:
-        session.planner = planner  # the caller's skills
+    with PlanningSession(prob, planner.model, spec=spec, robot=robot, reach=robot and reach, seed=trial.index, planner=planner) as session:
         simulator = _physics_twin(session, spec) if physics else None
         try:
             out = session.planner.plan(prob, session.perceived, config, session.checker if session.reach else None, simulator=simulator)

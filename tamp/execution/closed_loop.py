@@ -106,12 +106,12 @@ class ClosedLoop:
     def run(self) -> dict[str, Any]:
         while self.steps:
             s = self.steps.pop(0)
-            verdict, geometry = self._check(s)
+            verdict, geometry, entry = self._check(s)
             if not verdict.ok:
                 if self._replan(f"{s.skill}({self.world.names[s.target]}) unreachable at {verdict.failed_pose}"):
                     continue
                 break
-            decision = self._carry_out(s, verdict, geometry)
+            decision = self._carry_out(s, verdict, geometry, entry)
             if decision.action == "done":
                 break
             if decision.action == "stop":
@@ -122,24 +122,24 @@ class ClosedLoop:
         return self._result()
 
     def _check(self, s):
-        """(verdict, geometry) of a step's motion against the latest observation (an unreachable one goes in the report)."""
+        """(verdict, geometry, report entry) of a step's motion against the latest observation (an unreachable one goes in the report)."""
         name = self.world.names[s.target]
         geometry = self.perceived.geometry()
         pm = self.grounding.movable_probability(self.latent)
         if pm is not None:
             geometry.movable = (pm > self.thresholds.movable).numpy()
         verdict = self.reach.check(self.planner.skills[s.skill], geometry, s.target, s.theta, paths=True)
-        self._entry = {"step": self.executed + 1, "skill": s.skill, "object": name, "reachability": verdict.to_json()}
+        entry = {"step": self.executed + 1, "skill": s.skill, "object": name, "reachability": verdict.to_json()}
         if not verdict.ok:
-            self._entry["executed"] = False
-            self.report.append(self._entry)
+            entry["executed"] = False
+            self.report.append(entry)
             self.say(f"step {s.skill}({name}): unreachable at {verdict.failed_pose} ({verdict.reason})")
-            return verdict, geometry
+            return verdict, geometry, entry
         if verdict.stage == "unchecked":
             raise ValueError(f"skill {s.skill} names no key poses; the robot cannot carry it out (run without --robot)")
-        return verdict, geometry
+        return verdict, geometry, entry
 
-    def _carry_out(self, s, verdict, geometry) -> Decision:
+    def _carry_out(self, s, verdict, geometry, entry: dict[str, Any]) -> Decision:
         """The arm runs the step; the scene is observed and the step verified; the next move decided."""
         from tamp.perception.observation import perceive
 
@@ -156,9 +156,9 @@ class ClosedLoop:
         expect = [k for k, p in enumerate(s.probs) if p > config.threshold]
         ok_learned = all(probs[k] > config.threshold for k in expect)
         truth = true_literals(world, self.outcome.goal)
-        self._entry.update(executed=True, motion=run, expected=[self.goal_str[k] for k in expect],
+        entry.update(executed=True, motion=run, expected=[self.goal_str[k] for k in expect],
                            learned={g: float(p) for g, p in zip(self.goal_str, probs)}, truth=truth, verified=bool(ok_learned and run["ok"]))
-        self.report.append(self._entry)
+        self.report.append(entry)
         extra = {k: v for k, v in run.items() if k not in ("ok", "reason")}
         self.say(f"step {self.executed} {s.skill}({world.names[s.target]}): {'ok' if run['ok'] else run['reason'] + ' ' + str(extra)}; subgoal "
                  f"{'holds' if ok_learned else 'does NOT hold'} (learned; goal literals planned "
