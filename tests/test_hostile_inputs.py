@@ -410,3 +410,13 @@ def test_a_given_position_must_rest_on_a_support(tmp_path, z, ok):
     else:
         with pytest.raises(SceneFileError, match="rests on nothing"):
             load_scene(scene)
+
+
+@pytest.mark.parametrize("override, needle", [
+    ("d_model=32", "model 'erdt' has no hyperparameter 'd_model'; it has: "),
+    ("skills=3", "--set skills: taken from the data"),
+    ("points=64", "--set points: taken from the data"),
+])
+def test_train_set_keys_are_checked_before_the_data_are_read(capsys, tmp_path, tiny_table, override, needle):
+    _, line = run_cli(capsys, tmp_path, "train", "--data", tiny_table, "--epochs", "1", "--out", tmp_path / "run", "--set", override)
+    assert needle in line, line

@@ -73,7 +73,7 @@ def test_training_is_deterministic_and_resumes(tiny_table, tmp_path):
 
 
 def test_nan_loss_stops_and_keeps_last_checkpoint(tiny_table, tmp_path, monkeypatch):
-    import tamp.training.train as tr
+    import tamp.training.losses as tr
 
     out = tmp_path / "nan"
     train(cfg(tiny_table, epochs=1), out)
@@ -184,7 +184,7 @@ def test_cosine_learning_rate_schedule():
 def test_latent_consistency_skips_segments_the_camera_did_not_see():
     from tamp.models import build_model, model_config
     from tamp.models.common import latent_index
-    from tamp.training.train import compute_losses, observed
+    from tamp.training.losses import compute_losses, observed
 
     torch.manual_seed(0)
     model = build_model(model_config("erdt", skills={"push": 5}, **SMALL_ERDT))

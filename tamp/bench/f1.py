@@ -74,17 +74,13 @@ def _trained(run: Path, cfg) -> bool:
 
 
 def run(args: argparse.Namespace) -> Path:
-    from tamp.training.checkpoint import load_checkpoint
-    from tamp.training.data import load_sequences
-    from tamp.training.train import TrainConfig, evaluate, train
+    from tamp.data.generate import load_manifest
 
     mode = "quick" if args.quick else "full"
     n_train, n_test, epochs = RECIPES[mode]
     epochs = args.epochs or epochs
     out = Path(args.out)
     rep = Report(out, "f1", "Relation F1 of every model row (table domain, one recipe)", args.quick)
-    from tamp.data.generate import load_manifest
-
     for given in (args.train, args.test):  # a wrong path fails before anything is generated or trained
         if given is not None:
             load_manifest(Path(given))
@@ -92,25 +88,38 @@ def run(args: argparse.Namespace) -> Path:
     test_dir = args.test or ensure_dataset(out / "data" / "test", n_test, 9100, workers=args.workers, domain="table", steps=3,
                                            carry_out_of_view=False)
     recipe = dict(batch_size=16, lr=1e-3, lr_schedule="cosine", seed=0, val_fraction=0.1)
-    results = []
-    for row in args.rows:
-        model_name, extra = ROWS[row]
-        cfg = TrainConfig(data=[str(train_dir)], model=model_name, epochs=epochs, **recipe, **extra)
-        run_dir = out / "runs" / row
-        t0 = time.perf_counter()
-        if not _trained(run_dir, cfg):
-            say(f"f1: training {row} ({epochs} epochs) into {run_dir}")
-            train(cfg, run_dir, resume=(run_dir / "train_config.json").exists())
-        state = json.loads((run_dir / "last" / "train_state.json").read_text())
-        which = "best" if (run_dir / "best").exists() else "last"
-        model, _ = load_checkpoint(run_dir / which)
-        data = load_sequences([str(test_dir)], skills=model.config.skills, max_segments=model.config.max_segments)
-        m = evaluate(model, data)
-        results.append({"row": row, "model": model_name, "train": {k: v for k, v in cfg.__dict__.items() if k != "data"},
-                        "train_time_s": float(state.get("elapsed_s", time.perf_counter() - t0)),
-                        "checkpoint": str(run_dir / which), **{k: m[k] for k in ("prediction_f1", "detection_f1", "env_f1", "per_relation")},
-                        "test_transitions": m["transitions"]})
-        say(f"f1: {row}: prediction {m['prediction_f1']:.3f}, detection {m['detection_f1']:.3f}")
+    results = [_row(row, out, train_dir, test_dir, epochs, recipe) for row in args.rows]
+    _report(rep, results, train_dir, test_dir, epochs, recipe)
+    rep.data["rows"] = results
+    return rep.save(_figure(results, mode))
+
+
+def _row(row: str, out: Path, train_dir: Path, test_dir: Path, epochs: int, recipe: dict[str, Any]) -> dict[str, Any]:
+    """Train one row (or reuse its finished run) and evaluate its best checkpoint on the test data."""
+    from tamp.training.checkpoint import load_checkpoint
+    from tamp.training.data import load_sequences
+    from tamp.training.train import TrainConfig, evaluate, train
+
+    model_name, extra = ROWS[row]
+    cfg = TrainConfig(data=[str(train_dir)], model=model_name, epochs=epochs, **recipe, **extra)
+    run_dir = out / "runs" / row
+    t0 = time.perf_counter()
+    if not _trained(run_dir, cfg):
+        say(f"f1: training {row} ({epochs} epochs) into {run_dir}")
+        train(cfg, run_dir, resume=(run_dir / "train_config.json").exists())
+    state = json.loads((run_dir / "last" / "train_state.json").read_text())
+    which = "best" if (run_dir / "best").exists() else "last"
+    model, _ = load_checkpoint(run_dir / which)
+    data = load_sequences([str(test_dir)], skills=model.config.skills, max_segments=model.config.max_segments)
+    m = evaluate(model, data)
+    say(f"f1: {row}: prediction {m['prediction_f1']:.3f}, detection {m['detection_f1']:.3f}")
+    return {"row": row, "model": model_name, "train": {k: v for k, v in cfg.__dict__.items() if k != "data"},
+            "train_time_s": float(state.get("elapsed_s", time.perf_counter() - t0)),
+            "checkpoint": str(run_dir / which), **{k: m[k] for k in ("prediction_f1", "detection_f1", "env_f1", "per_relation")},
+            "test_transitions": m["transitions"]}
+
+
+def _report(rep: Report, results: list[dict[str, Any]], train_dir: Path, test_dir: Path, epochs: int, recipe: dict[str, Any]) -> None:
     tm = json.loads((Path(train_dir) / "manifest.json").read_text())
     rep.add("Recipe", f"""
 Training data `{train_dir}`: {tm['totals']['episodes']} episodes, {tm['totals']['transitions']} transitions, seed {tm['seed']}.
@@ -138,10 +147,12 @@ reused, not retrained, so this command's run time can be shorter).""")
         paper_ok = all(base.get("erdt", 0) > base.get(k, -1) for k in ("ergnn", "rdgnn", "erdt-mlp-dyn") if k in base)
         rep.add("Ordering", f"Prediction F1, best first: {order}.\n\nThe paper's ordering (erdt above ergnn, rdgnn and erdt-mlp-dyn) "
                             f"{'holds' if paper_ok else 'does not hold'} here.")
-    rep.data["rows"] = results
-    fig, (ax,) = figure(1, width=9.0, height=3.6)
+
+
+def _figure(results: list[dict[str, Any]], mode: str) -> Any:
     import numpy as np
 
+    fig, (ax,) = figure(1, width=9.0, height=3.6)
     x = np.arange(len(results))
     w = 0.2
     for k, (key, label) in enumerate((("prediction_f1", "prediction"), ("detection_f1", "detection"))):
@@ -153,4 +164,4 @@ reused, not retrained, so this command's run time can be shorter).""")
     ax.set_ylabel("F1")
     ax.set_title(f"F1 on {results[0]['test_transitions'] if results else 0} held-out transitions ({mode} recipe)")
     ax.legend(fontsize=8, loc="lower left")
-    return rep.save(fig)
+    return fig

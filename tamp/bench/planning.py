@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -97,6 +98,19 @@ def _summary(rs: list[dict[str, Any]]) -> dict[str, Any]:
             "per_trial": [{k: r[k] for k in TRIAL_FIELDS} for r in rs]}  # which trials failed, and how, to rerun them alone
 
 
+@dataclass
+class _Bench:
+    """What every section of the planning benchmark shares."""
+
+    args: argparse.Namespace
+    m: dict[str, Any]
+    rep: Report
+    compare: tuple[dict[str, str], str]
+    planners: dict[str, Any]
+    base: dict[str, Any]
+    results: dict[str, Any] = field(default_factory=dict)
+
+
 def run(args: argparse.Namespace) -> Path:
     from tamp.planner import Planner
     from tamp.training.checkpoint import load_checkpoint
@@ -105,136 +119,188 @@ def run(args: argparse.Namespace) -> Path:
     rep = Report(args.out, "planning", "Planning success, executed in simulation and judged by ground truth", args.quick)
     compare = _compare_runs(args.compare)  # bad --compare fails before any work
     planners = {d: Planner(load_checkpoint(f"erdt-{d}")[0]) for d in m["domains"]}
-    base = {"samples": args.samples}
-    results: dict[str, Any] = {}
+    b = _Bench(args, m, rep, compare, planners, {"samples": args.samples})
     fig, ax = figure(3, height=3.2, nrows=2)
     for a in ax:
         a.set_ylim(0, 1.05)
-
-    if "steps" in args.sections:
-        rows = []
-        for d in m["domains"]:
-            for s in m["steps"]:
-                sm = _summary(_sweep(planners[d], d, s, args.seed, m["trials"], dict(base)))
-                rows.append({"domain": d, "steps": s, **sm})
-                say(f"planning: {d} {s}-step: {pct(sm['success'])} of {sm['trials']}")
-        results["by_steps"] = rows
-        rep.add("Success by plan length (shipped erdt-table / erdt-shelf, fast executors)", md_table(
-            ["domain", "goal from k random steps", "trials", "success", "median planning s", "mean plan length"],
-            [[r["domain"], r["steps"], r["trials"], pct(r["success"]), r["median_time_s"], r["mean_length"]] for r in rows]))
-        for d in m["domains"]:
-            rr = [r for r in rows if r["domain"] == d]
-            ax[0].plot([r["steps"] for r in rr], [r["success"] for r in rr], "o-", label=d)
-        ax[0].set(xlabel="goal from k random steps", ylabel="success", title="by plan length")
-        ax[0].legend(fontsize=8)
-
-    if "objects" in args.sections:
-        rows = []
-        for k in m["objects"]:
-            sm = _summary(_sweep(planners["table"], "table", 1, args.seed + 100 * k, m["per_objects"], dict(base), objects=(k, k)))
-            rows.append({"objects": k, **sm})
-            say(f"planning: {k} objects: {pct(sm['success'])}")
-        results["by_objects"] = rows
-        rep.add("Success against the number of objects (table, 1-step goals; training saw 2-6)", md_table(
-            ["objects", "trials", "success", "median planning s"], [[r["objects"], r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))
-        ax[1].plot([r["objects"] for r in rows], [r["success"] for r in rows], "o-")
-        ax[1].set(xlabel="objects on the table", ylabel="success", title="by objects (table, 1 step)")
-
-    if "literals" in args.sections:
-        rows = []
-        for n_lit in m["literals"]:
-            sm = _summary(_sweep(planners["table"], "table", 2, args.seed + 5000 + n_lit, m["per_literals"], dict(base), literals=n_lit, fill=True))
-            rows.append({"literals": n_lit, **sm})
-            say(f"planning: {n_lit} literals: {pct(sm['success'])}")
-        results["by_literals"] = rows
-        rep.add("Success against the number of goal literals (table, goals from 2 random steps, filled up with kept relations)", md_table(
-            ["goal literals", "trials", "success", "median planning s", "mean plan length"],
-            [[r["literals"], r["trials"], pct(r["success"]), r["median_time_s"], r["mean_length"]] for r in rows]))
-        ax[2].plot([r["literals"] for r in rows], [r["success"] for r in rows], "o-")
-        ax[2].set(xlabel="goal literals", ylabel="success", title="by goal size (table, 2 steps)")
-
-    if "prune" in args.sections:
-        rows = []
-        for d in m["domains"]:
-            for prune in (True, False):
-                sm = _summary(_sweep(planners[d], d, 1, args.seed + 7000, m["prune"], {**base, "prune": prune}, typed=False))
-                rows.append({"domain": d, "prune": prune, **sm})
-        results["pruning"] = rows
-        labels = [f"{r['domain']}\n{'pruned' if r['prune'] else 'kept'}" for r in rows]
-        ax[3].bar(range(len(rows)), [r["success"] for r in rows], color=["tab:blue" if r["prune"] else "tab:gray" for r in rows])
-        for k, r in enumerate(rows):
-            ax[3].text(k, 0.03, f"{r['median_time_s']:.2f} s", ha="center", fontsize=7, color="white")
-        ax[3].set_xticks(range(len(rows)), labels, fontsize=8)
-        ax[3].set(ylabel="success", title="immobile pruning (1 step; median s)")
-        rep.add("Pruning segments predicted immobile (1-step goals; problems leave every object untyped, so only the movable "
-                "head tells fixtures from objects)", md_table(
-            ["domain", "pruning", "trials", "success", "median planning s"],
-            [[r["domain"], "on" if r["prune"] else "off", r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))
-
-    if "reach" in args.sections:
-        rows = []
-        # (goals, steps, reachability): goals from the data's floating-gripper skills, with and without
-        # reachability, then goals from skills the arm itself can carry out (``trials(arm=True)``)
-        variants = [("gripper", 1, True), ("gripper", 1, False)] + [("arm", s, True) for s in m["arm_steps"]]
-        for d in m["domains"][: 1 if args.quick else None]:
-            for goals, steps, reach in variants:
-                sm = _summary(_sweep(planners[d], d, steps, args.seed, m["robot"], dict(base), robot=True, reach=reach,
-                                     arm=goals == "arm"))
-                rows.append({"domain": d, "goals": goals, "steps": steps, "reach": reach, **sm})
-                say(f"planning: {d} arm, {goals} goals, {steps}-step, reach={reach}: {pct(sm['success'])}")
-        results["reachability"] = rows
-        rep.add("The Franka Panda executing closed loop: with and without reachability in planning, and goals the arm can "
-                "achieve", md_table(
-            ["domain", "goals from", "steps", "reachability in planning", "trials", "success", "median planning s",
-             "steps unreachable at execution", "replans"],
-            [[r["domain"], GOAL_SOURCES[r["goals"]], r["steps"], "on" if r["reach"] else "off (--no-reach)", r["trials"],
-              pct(r["success"]), r["median_time_s"], r["unreachable_at_execution"], r["replans"]] for r in rows])
-            + "\n\nTrials whose goal involves an object outside the arm's documented workspace are replaced by the next trial. "
-            "Goals from floating-gripper skills come from random actions of the gripper the data were made with, many of which "
-            "no Panda can perform (objects wider than its hand, hand poses inside a board); arm-achievable goals come from "
-            "random actions that passed the same IK and path checks as planning.")
-        ax[4].bar(range(len(rows)), [r["success"] for r in rows], color=[
-            "tab:gray" if not r["reach"] else ("tab:green" if r["goals"] == "gripper" else "tab:olive") for r in rows])
-        for k, r in enumerate(rows):
-            ax[4].text(k, 0.03, f"{r['unreachable_at_execution']} unr.", ha="center", fontsize=6, color="white", rotation=90)
-        ax[4].set_xticks(range(len(rows)), [f"{r['domain'][:2]} {r['goals'][:3]}\n{r['steps']}s{'' if r['reach'] else ' nr'}"
-                                            for r in rows], fontsize=6)
-        ax[4].set(ylabel="success", title="arm, closed loop")
-
-    if "models" in args.sections:
-        from tamp.training.checkpoint import CheckpointError, resolve_checkpoint
-
-        runs, where = compare
-
-        missing = []
-        for r, path in runs.items():
-            try:
-                if not (resolve_checkpoint(path) / "config.json").exists():
-                    missing.append(r)
-            except CheckpointError:
-                missing.append(r)
-        if missing:
-            rep.add("Model against model", f"Not run: no checkpoint for {', '.join(missing)} ({where}); run `tamp bench f1` first, "
-                                           f"or pass `--compare NAME=CHECKPOINT ...`.")
-            ax[5].text(0.5, 0.5, "model vs model: not run", ha="center", transform=ax[5].transAxes)
-        else:
-            rows = []
-            for r, path in runs.items():
-                pl = Planner(load_checkpoint(path)[0])
-                for s in (1, 2):
-                    sm = _summary(_sweep(pl, "table", s, args.seed + 9000, m["compare"], dict(base)))
-                    rows.append({"model": r, "steps": s, **sm})
-                    say(f"planning: {r} {s}-step: {pct(sm['success'])}")
-            results["models"] = rows
-            for k, s in enumerate((1, 2)):
-                rr = [r for r in rows if r["steps"] == s]
-                ax[5].bar(np.arange(len(rr)) + 0.4 * k - 0.2, [r["success"] for r in rr], 0.4, label=f"{s} step{'s' if s > 1 else ''}")
-            ax[5].set_xticks(range(len(runs)), list(runs), fontsize=8)
-            ax[5].set(ylabel="success", title="model vs model (table)")
-            ax[5].legend(fontsize=8)
-            rep.add(f"Model against model (table, fast executors; {where})", md_table(
-                ["model", "goal from k random steps", "trials", "success", "median planning s"],
-                [[r["model"], r["steps"], r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))
-    rep.data.update(results)
+    sections = {"steps": _section_steps, "objects": _section_objects, "literals": _section_literals,
+                "prune": _section_prune, "reach": _section_reach, "models": _section_models}
+    for k, (name, section) in enumerate(sections.items()):
+        if name in args.sections:
+            section(b, ax[k])
+    rep.data.update(b.results)
     return rep.save(fig)
 
+
+def _section_steps(b: _Bench, ax: Any) -> None:
+    """Success by plan length, per domain."""
+    m = b.m
+    args = b.args
+    planners = b.planners
+    base = b.base
+    rep = b.rep
+    results = b.results
+    rows = []
+    for d in m["domains"]:
+        for s in m["steps"]:
+            sm = _summary(_sweep(planners[d], d, s, args.seed, m["trials"], dict(base)))
+            rows.append({"domain": d, "steps": s, **sm})
+            say(f"planning: {d} {s}-step: {pct(sm['success'])} of {sm['trials']}")
+    results["by_steps"] = rows
+    rep.add("Success by plan length (shipped erdt-table / erdt-shelf, fast executors)", md_table(
+        ["domain", "goal from k random steps", "trials", "success", "median planning s", "mean plan length"],
+        [[r["domain"], r["steps"], r["trials"], pct(r["success"]), r["median_time_s"], r["mean_length"]] for r in rows]))
+    for d in m["domains"]:
+        rr = [r for r in rows if r["domain"] == d]
+        ax.plot([r["steps"] for r in rr], [r["success"] for r in rr], "o-", label=d)
+    ax.set(xlabel="goal from k random steps", ylabel="success", title="by plan length")
+    ax.legend(fontsize=8)
+
+
+def _section_objects(b: _Bench, ax: Any) -> None:
+    """Success against the number of objects on the table."""
+    m = b.m
+    args = b.args
+    planners = b.planners
+    base = b.base
+    rep = b.rep
+    results = b.results
+    rows = []
+    for k in m["objects"]:
+        sm = _summary(_sweep(planners["table"], "table", 1, args.seed + 100 * k, m["per_objects"], dict(base), objects=(k, k)))
+        rows.append({"objects": k, **sm})
+        say(f"planning: {k} objects: {pct(sm['success'])}")
+    results["by_objects"] = rows
+    rep.add("Success against the number of objects (table, 1-step goals; training saw 2-6)", md_table(
+        ["objects", "trials", "success", "median planning s"], [[r["objects"], r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))
+    ax.plot([r["objects"] for r in rows], [r["success"] for r in rows], "o-")
+    ax.set(xlabel="objects on the table", ylabel="success", title="by objects (table, 1 step)")
+
+
+def _section_literals(b: _Bench, ax: Any) -> None:
+    """Success against the number of goal literals."""
+    m = b.m
+    args = b.args
+    planners = b.planners
+    base = b.base
+    rep = b.rep
+    results = b.results
+    rows = []
+    for n_lit in m["literals"]:
+        sm = _summary(_sweep(planners["table"], "table", 2, args.seed + 5000 + n_lit, m["per_literals"], dict(base), literals=n_lit, fill=True))
+        rows.append({"literals": n_lit, **sm})
+        say(f"planning: {n_lit} literals: {pct(sm['success'])}")
+    results["by_literals"] = rows
+    rep.add("Success against the number of goal literals (table, goals from 2 random steps, filled up with kept relations)", md_table(
+        ["goal literals", "trials", "success", "median planning s", "mean plan length"],
+        [[r["literals"], r["trials"], pct(r["success"]), r["median_time_s"], r["mean_length"]] for r in rows]))
+    ax.plot([r["literals"] for r in rows], [r["success"] for r in rows], "o-")
+    ax.set(xlabel="goal literals", ylabel="success", title="by goal size (table, 2 steps)")
+
+
+def _section_prune(b: _Bench, ax: Any) -> None:
+    """Success and time with and without pruning the segments predicted immobile."""
+    m = b.m
+    args = b.args
+    planners = b.planners
+    base = b.base
+    rep = b.rep
+    results = b.results
+    rows = []
+    for d in m["domains"]:
+        for prune in (True, False):
+            sm = _summary(_sweep(planners[d], d, 1, args.seed + 7000, m["prune"], {**base, "prune": prune}, typed=False))
+            rows.append({"domain": d, "prune": prune, **sm})
+    results["pruning"] = rows
+    labels = [f"{r['domain']}\n{'pruned' if r['prune'] else 'kept'}" for r in rows]
+    ax.bar(range(len(rows)), [r["success"] for r in rows], color=["tab:blue" if r["prune"] else "tab:gray" for r in rows])
+    for k, r in enumerate(rows):
+        ax.text(k, 0.03, f"{r['median_time_s']:.2f} s", ha="center", fontsize=7, color="white")
+    ax.set_xticks(range(len(rows)), labels, fontsize=8)
+    ax.set(ylabel="success", title="immobile pruning (1 step; median s)")
+    rep.add("Pruning segments predicted immobile (1-step goals; problems leave every object untyped, so only the movable "
+            "head tells fixtures from objects)", md_table(
+        ["domain", "pruning", "trials", "success", "median planning s"],
+        [[r["domain"], "on" if r["prune"] else "off", r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))
+
+
+def _section_reach(b: _Bench, ax: Any) -> None:
+    """The Panda in closed loop, with and without reachability in planning."""
+    m = b.m
+    args = b.args
+    planners = b.planners
+    base = b.base
+    rep = b.rep
+    results = b.results
+    rows = []
+    # (goals, steps, reachability): goals from the data's floating-gripper skills, with and without
+    # reachability, then goals from skills the arm itself can carry out (``trials(arm=True)``)
+    variants = [("gripper", 1, True), ("gripper", 1, False)] + [("arm", s, True) for s in m["arm_steps"]]
+    for d in m["domains"][: 1 if args.quick else None]:
+        for goals, steps, reach in variants:
+            sm = _summary(_sweep(planners[d], d, steps, args.seed, m["robot"], dict(base), robot=True, reach=reach,
+                                 arm=goals == "arm"))
+            rows.append({"domain": d, "goals": goals, "steps": steps, "reach": reach, **sm})
+            say(f"planning: {d} arm, {goals} goals, {steps}-step, reach={reach}: {pct(sm['success'])}")
+    results["reachability"] = rows
+    rep.add("The Franka Panda executing closed loop: with and without reachability in planning, and goals the arm can "
+            "achieve", md_table(
+        ["domain", "goals from", "steps", "reachability in planning", "trials", "success", "median planning s",
+         "steps unreachable at execution", "replans"],
+        [[r["domain"], GOAL_SOURCES[r["goals"]], r["steps"], "on" if r["reach"] else "off (--no-reach)", r["trials"],
+          pct(r["success"]), r["median_time_s"], r["unreachable_at_execution"], r["replans"]] for r in rows])
+        + "\n\nTrials whose goal involves an object outside the arm's documented workspace are replaced by the next trial. "
+        "Goals from floating-gripper skills come from random actions of the gripper the data were made with, many of which "
+        "no Panda can perform (objects wider than its hand, hand poses inside a board); arm-achievable goals come from "
+        "random actions that passed the same IK and path checks as planning.")
+    ax.bar(range(len(rows)), [r["success"] for r in rows], color=[
+        "tab:gray" if not r["reach"] else ("tab:green" if r["goals"] == "gripper" else "tab:olive") for r in rows])
+    for k, r in enumerate(rows):
+        ax.text(k, 0.03, f"{r['unreachable_at_execution']} unr.", ha="center", fontsize=6, color="white", rotation=90)
+    ax.set_xticks(range(len(rows)), [f"{r['domain'][:2]} {r['goals'][:3]}\n{r['steps']}s{'' if r['reach'] else ' nr'}"
+                                        for r in rows], fontsize=6)
+    ax.set(ylabel="success", title="arm, closed loop")
+
+
+def _section_models(b: _Bench, ax: Any) -> None:
+    """Model against model, on the same table trials."""
+    m = b.m
+    args = b.args
+    base = b.base
+    rep = b.rep
+    results = b.results
+    compare = b.compare
+    from tamp.planner import Planner
+    from tamp.training.checkpoint import CheckpointError, load_checkpoint, resolve_checkpoint
+
+    runs, where = compare
+
+    missing = []
+    for r, path in runs.items():
+        try:
+            if not (resolve_checkpoint(path) / "config.json").exists():
+                missing.append(r)
+        except CheckpointError:
+            missing.append(r)
+    if missing:
+        rep.add("Model against model", f"Not run: no checkpoint for {', '.join(missing)} ({where}); run `tamp bench f1` first, "
+                                       f"or pass `--compare NAME=CHECKPOINT ...`.")
+        ax.text(0.5, 0.5, "model vs model: not run", ha="center", transform=ax.transAxes)
+    else:
+        rows = []
+        for r, path in runs.items():
+            pl = Planner(load_checkpoint(path)[0])
+            for s in (1, 2):
+                sm = _summary(_sweep(pl, "table", s, args.seed + 9000, m["compare"], dict(base)))
+                rows.append({"model": r, "steps": s, **sm})
+                say(f"planning: {r} {s}-step: {pct(sm['success'])}")
+        results["models"] = rows
+        for k, s in enumerate((1, 2)):
+            rr = [r for r in rows if r["steps"] == s]
+            ax.bar(np.arange(len(rr)) + 0.4 * k - 0.2, [r["success"] for r in rr], 0.4, label=f"{s} step{'s' if s > 1 else ''}")
+        ax.set_xticks(range(len(runs)), list(runs), fontsize=8)
+        ax.set(ylabel="success", title="model vs model (table)")
+        ax.legend(fontsize=8)
+        rep.add(f"Model against model (table, fast executors; {where})", md_table(
+            ["model", "goal from k random steps", "trials", "success", "median planning s"],
+            [[r["model"], r["steps"], r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))

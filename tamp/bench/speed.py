@@ -51,11 +51,7 @@ def _median(v: list[float]) -> float:
 
 
 def run(args: argparse.Namespace) -> Path:
-    import torch
-
-    from tamp.bench.trials import run_trial, trials
-    from tamp.planner import PlanConfig, Planner
-    from tamp.search.cem import CEMConfig
+    from tamp.planner import Planner
     from tamp.training.checkpoint import load_checkpoint
 
     m = MODES["quick" if args.quick else "full"]
@@ -63,8 +59,20 @@ def run(args: argparse.Namespace) -> Path:
     model, _ = load_checkpoint(args.checkpoint)
     planner = Planner(model)
     data: dict[str, Any] = {}
+    _latent_vs_physics(args, m, planner, rep, data)
+    _batched_vs_sequential(args, m, planner, rep, data)
+    _scaling(args, m, planner, rep, data)
+    _throughput_section(model, m, rep, data)
+    rep.data.update(data)
+    return rep.save(_figure(m, data))
 
-    # 1. latent vs physics in the loop, equal candidates ------------------------------------------------
+
+def _latent_vs_physics(args: argparse.Namespace, m: dict[str, Any], planner: Any, rep: Report, data: dict[str, Any]) -> None:
+    """Section 1: the latent planner against physics in the loop, with equal candidates."""
+    from tamp.bench.trials import run_trial, trials
+    from tamp.planner import PlanConfig
+    from tamp.search.cem import CEMConfig
+
     rows, per_trial = [], []
     for steps, n_trials in m["phys_trials"].items():
         lat_t, phy_t, lat_ok, phy_ok, sims = [], [], [], [], []
@@ -104,7 +112,13 @@ iteration. Both plans are executed in the same table scenes with the fast execut
 {verdict}""")
     data["ratio"], data["latent_success"], data["physics_success"] = ratio, ok_l, ok_p
 
-    # 2. batched vs one candidate at a time ----------------------------------------------------------------
+
+def _batched_vs_sequential(args: argparse.Namespace, m: dict[str, Any], planner: Any, rep: Report, data: dict[str, Any]) -> None:
+    """Section 2: batched CEM against one candidate at a time."""
+    from tamp.bench.trials import run_trial, trials
+    from tamp.planner import PlanConfig
+    from tamp.search.cem import CEMConfig
+
     bt, st, same = [], [], []
     for t in itertools.islice(trials("table", 1, args.seed + 5), m["seq_trials"]):
         cfg = PlanConfig(seed=t.index, timeout=600.0, cem=CEMConfig(samples=m["seq_samples"]))
@@ -120,7 +134,12 @@ iteration on all candidates, or once per candidate.
 {md_table(["trials", "batched s/plan", "one at a time s/plan", "ratio", "same outcome"],
           [[len(bt), _mean(bt), _mean(st), f"{_mean(st) / _mean(bt):.0f}x" if bt else "n/a", f"{sum(same)}/{len(same)}"]])}""")
 
-    # 3. planning time against objects and plan length ---------------------------------------------------------
+
+def _scaling(args: argparse.Namespace, m: dict[str, Any], planner: Any, rep: Report, data: dict[str, Any]) -> None:
+    """Section 3: planning time against the number of objects and the plan length."""
+    from tamp.bench.trials import run_trial, trials
+    from tamp.planner import PlanConfig
+
     obj_rows = []
     for k in m["objects"]:
         ts, ok = [], []
@@ -140,7 +159,11 @@ iteration on all candidates, or once per candidate.
             md_table(["objects on the table", "trials", "median planning s", "success"], obj_rows) + "\n\n"
             + md_table(["goal from k random steps", "trials", "median planning s", "mean plan length", "success"], step_rows))
 
-    # 4. throughput -------------------------------------------------------------------------------------------
+
+def _throughput_section(model: Any, m: dict[str, Any], rep: Report, data: dict[str, Any]) -> None:
+    """Section 4: rollouts, training and data generation per second."""
+    import torch
+
     tput = _throughput(model, m)
     data["throughput"] = tput
     rep.add("Throughput", md_table(["what", "figure"], [
@@ -149,8 +172,12 @@ iteration on all candidates, or once per candidate.
         ["data generation, 1 worker", f"{tput['gen_tps'][1]:.1f} transitions/s"],
         ["data generation, 2 workers", f"{tput['gen_tps'][2]:.1f} transitions/s"],
     ]) + f"\n\nTorch threads: {torch.get_num_threads()}.")
-    rep.data.update(data)
 
+
+def _figure(m: dict[str, Any], data: dict[str, Any]) -> Any:
+    rows = data["latent_vs_physics"]["rows"]
+    bt, st = data["batched_vs_sequential"]["batched_s"], data["batched_vs_sequential"]["sequential_s"]
+    obj_rows, step_rows = data["time_vs_objects"], data["time_vs_steps"]
     fig, ax = figure(4, width=4.0)
     x = np.arange(len(rows))
     ax[0].bar(x - 0.2, [r["latent_s"] for r in rows], 0.4, label="latent (batched)")
@@ -170,7 +197,7 @@ iteration on all candidates, or once per candidate.
     ax[3].set(xlabel="goal from k random steps", ylabel="median planning s", title="time vs plan length")
     for a in ax[2:]:
         a.set_ylim(bottom=0)
-    return rep.save(fig)
+    return fig
 
 
 def rollout_times(model, segments: int = 6, batch: int = 1024, repeats: int = 10) -> dict[str, float]:

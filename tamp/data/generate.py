@@ -151,16 +151,50 @@ def generate(
 ) -> dict[str, Any]:
     """Generate (or resume) a dataset in ``out``; returns the final manifest."""
     cfg.validate()
-    if episodes < 1:
-        raise DatasetError(f"--episodes {episodes}: need at least 1")
-    if workers < 1:
-        raise DatasetError(f"--workers {workers}: need at least 1")
-    if shard_size < 1:
-        raise DatasetError(f"--shard-size {shard_size}: need at least 1")
+    _check_counts(episodes=episodes, workers=workers, shard_size=shard_size)
     if seed < 0:
         raise DatasetError(f"--seed {seed}: must be non-negative")
     out = Path(out)
     base = _manifest_base(cfg, episodes, seed, shard_size)
+    created = _prepare_folder(out, base, resume)
+    jobs = plan_shards(episodes, shard_size)
+    done = _shards_done(out, jobs, seed)
+    if progress is not None and done:
+        progress(sum(d["episodes"] + len(d["failed_episodes"]) for d in done.values()), sum(d["transitions"] for d in done.values()))
+    manifest = dict(base, created_utc=created)
+    _write_manifest(out, manifest, len(jobs), done)
+    pending = [j for j in jobs if j.index not in done]
+    if not pending:
+        return manifest
+
+    def finish(job: ShardJob, data: bytes, stats: dict[str, Any]) -> None:
+        atomic_write_bytes(out / shard_name(job.index), data)
+        done[job.index] = _entry(job, data, stats)
+        _write_manifest(out, manifest, len(jobs), done)
+
+    cfg_dict, version = cfg.to_dict(), code_version()
+    if ray_address is not None:
+        _run_ray(pending, cfg_dict, seed, version, workers, ray_address, finish, progress)
+    elif workers == 1:
+        for job in pending:
+            data, stats = build_shard(cfg_dict, seed, job, version, _CallbackQueue(progress))
+            finish(job, data, stats)
+    else:
+        _run_pool(pending, cfg_dict, seed, version, workers, finish, progress)
+    return manifest
+
+
+def _check_counts(**counts: int) -> None:
+    for name, value in counts.items():
+        if value < 1:
+            raise DatasetError(f"--{name.replace('_', '-')} {value}: need at least 1")
+
+
+def _prepare_folder(out: Path, base: dict[str, Any], resume: bool) -> str:
+    """Check that ``out`` is new or (with ``resume``) holds this same dataset; remove this generator's half-written files.
+
+    Returns the dataset's creation time.
+    """
     created = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     if (out / MANIFEST).exists():
         if not resume:
@@ -176,8 +210,11 @@ def generate(
     for pattern in ("shard_*.h5.tmp", ".shard_*.tmp", f".{MANIFEST}.*.tmp"):  # this generator's own half-written files (a killed run)
         for tmp in out.glob(pattern):
             tmp.unlink()
+    return created
 
-    jobs = plan_shards(episodes, shard_size)
+
+def _shards_done(out: Path, jobs: list[ShardJob], seed: int) -> dict[int, dict[str, Any]]:
+    """Manifest entries of the shards already written whole, with this seed and range; others are deleted."""
     done: dict[int, dict[str, Any]] = {}
     for job in jobs:
         path = out / shard_name(job.index)
@@ -189,55 +226,32 @@ def generate(
             log.warning("%s: regenerating (%s)", path.name, problems[0] if problems else "different range or seed")
             path.unlink()
             continue
-        data = path.read_bytes()
-        done[job.index] = _entry(job, data, {
+        done[job.index] = _entry(job, path.read_bytes(), {
             "episodes": int(attrs["episodes"]), "transitions": int(attrs["transitions"]),
             "rejected": attrs.get("rejected", {}), "failed_episodes": list(attrs.get("failed_episodes", [])),
         })
-    if progress is not None and done:
-        progress(sum(d["episodes"] + len(d["failed_episodes"]) for d in done.values()), sum(d["transitions"] for d in done.values()))
+    return done
 
-    manifest = dict(base, created_utc=created)
 
-    def write_manifest(complete: bool) -> None:
-        shards = [done[i] for i in sorted(done)]
-        rejected: Counter = Counter()
-        for s in shards:
-            rejected.update(s["rejected"])
-        manifest.update(
-            updated_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            shards=shards,
-            totals={
-                "shards_planned": len(jobs), "shards_done": len(shards),
-                "episodes": sum(s["episodes"] for s in shards),
-                "transitions": sum(s["transitions"] for s in shards),
-                "failed_episodes": sorted(e for s in shards for e in s["failed_episodes"]),
-                "rejected_attempts": dict(sorted(rejected.items())),
-            },
-            complete=complete,
-        )
-        atomic_write_json(out / MANIFEST, manifest)
-
-    write_manifest(complete=len(done) == len(jobs))
-    pending = [j for j in jobs if j.index not in done]
-    if not pending:
-        return manifest
-
-    def finish(job: ShardJob, data: bytes, stats: dict[str, Any]) -> None:
-        atomic_write_bytes(out / shard_name(job.index), data)
-        done[job.index] = _entry(job, data, stats)
-        write_manifest(complete=len(done) == len(jobs))
-
-    cfg_dict, version = cfg.to_dict(), code_version()
-    if ray_address is not None:
-        _run_ray(pending, cfg_dict, seed, version, workers, ray_address, finish, progress)
-    elif workers == 1:
-        for job in pending:
-            data, stats = build_shard(cfg_dict, seed, job, version, _CallbackQueue(progress))
-            finish(job, data, stats)
-    else:
-        _run_pool(pending, cfg_dict, seed, version, workers, finish, progress)
-    return manifest
+def _write_manifest(out: Path, manifest: dict[str, Any], planned: int, done: dict[int, dict[str, Any]]) -> None:
+    """Update ``manifest`` with the shards done and their totals, and write it atomically."""
+    shards = [done[i] for i in sorted(done)]
+    rejected: Counter = Counter()
+    for s in shards:
+        rejected.update(s["rejected"])
+    manifest.update(
+        updated_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        shards=shards,
+        totals={
+            "shards_planned": planned, "shards_done": len(shards),
+            "episodes": sum(s["episodes"] for s in shards),
+            "transitions": sum(s["transitions"] for s in shards),
+            "failed_episodes": sorted(e for s in shards for e in s["failed_episodes"]),
+            "rejected_attempts": dict(sorted(rejected.items())),
+        },
+        complete=len(done) == planned,
+    )
+    atomic_write_json(out / MANIFEST, manifest)
 
 
 def _entry(job: ShardJob, data: bytes, stats: dict[str, Any]) -> dict[str, Any]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Callable
 
 from tamp.models.common import LatentModel, ModelConfig
@@ -25,6 +26,10 @@ def model_config(name: str, **kw: Any) -> ModelConfig:
     if name not in MODELS:
         raise KeyError(f"unknown model {name!r}; known models: {', '.join(MODELS)}")
     cls, _, overrides = MODELS[name]
+    known = {f.name for f in dataclasses.fields(cls)} - {"model"}
+    unknown = sorted(set(kw) - known)
+    if unknown:
+        raise ValueError(f"model {name!r} has no hyperparameter {', '.join(map(repr, unknown))}; it has: {', '.join(sorted(known))}")
     return cls(model=name, **{**overrides, **kw})
 
 

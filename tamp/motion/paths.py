@@ -74,6 +74,25 @@ def plan_free(
         return done(None, "invalid_goal")
     if segment_valid(scene, q0, q1, check):
         return done([q0, q1], "direct")
+    ss = _rrt_connect(scene, q0, q1, check, seed)
+    if time.perf_counter() >= deadline:
+        return done(None, "timeout")
+    if scene.checks >= limit:
+        return done(None, "no_path")
+    from ompl import base as ob
+
+    ss.solve(ob.PlannerTerminationCondition(lambda: scene.checks >= limit or time.perf_counter() >= deadline))
+    if not ss.haveExactSolutionPath():
+        return done(None, "no_path" if scene.checks >= limit else "timeout")
+    stop = scene.checks + SIMPLIFY_CHECKS
+    ss.simplifySolution(ob.PlannerTerminationCondition(lambda: scene.checks >= stop or time.perf_counter() >= deadline))
+    sol = ss.getSolutionPath()
+    path = [np.array([sol.getState(i)[k] for k in range(7)]) for i in range(sol.getStateCount())]
+    return done(path, "ok")
+
+
+def _rrt_connect(scene: CollisionScene, q0: np.ndarray, q1: np.ndarray, check, seed: int):
+    """An OMPL SimpleSetup for RRTConnect in the arm's joint box from ``q0`` to ``q1``, seeded."""
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -95,18 +114,7 @@ def plan_free(
         start[k], goal[k] = float(q0[k]), float(q1[k])
     ss.setStartAndGoalStates(start, goal)
     ss.setPlanner(og.RRTConnect(si))
-    if time.perf_counter() >= deadline:
-        return done(None, "timeout")
-    if scene.checks >= limit:
-        return done(None, "no_path")
-    ss.solve(ob.PlannerTerminationCondition(lambda: scene.checks >= limit or time.perf_counter() >= deadline))
-    if not ss.haveExactSolutionPath():
-        return done(None, "no_path" if scene.checks >= limit else "timeout")
-    stop = scene.checks + SIMPLIFY_CHECKS
-    ss.simplifySolution(ob.PlannerTerminationCondition(lambda: scene.checks >= stop or time.perf_counter() >= deadline))
-    sol = ss.getSolutionPath()
-    path = [np.array([sol.getState(i)[k] for k in range(7)]) for i in range(sol.getStateCount())]
-    return done(path, "ok")
+    return ss
 
 
 MAX_JUMP = 0.3  # rad: a joint moving further between neighbouring poses of a line is a branch switch

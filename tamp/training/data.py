@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -91,6 +92,34 @@ def load_sequences(dirs: list[str | Path], skills: dict[str, int] | None = None,
     they come from the data in the order found. Raises DataError naming what
     does not fit.
     """
+    episodes, found_skills = _read_episodes(dirs)
+    if skills is None:
+        skills = found_skills
+    missing = sorted(set(found_skills) - set(skills))
+    if missing:
+        raise DataError(f"data uses skill(s) {missing} that the model lacks (model skills: {sorted(skills)})")
+    t, n, k = _common_shape(episodes, max_segments)
+    s_count = len(episodes)
+    arrays = {
+        "points": np.zeros((s_count, t + 1, n, k, 3), np.float32), "mask": np.zeros((s_count, n), bool),
+        "relations": np.zeros((s_count, t + 1, n, n, len(RELATIONS)), np.uint8), "movable": np.zeros((s_count, n), bool),
+        "skill": np.zeros((s_count, t), np.int64), "target": np.zeros((s_count, t), np.int64),
+        "action": np.zeros((s_count, t, max(skills.values())), np.float32), "pose": np.zeros((s_count, t + 1, n, 9), np.float32),
+        "episode": np.zeros(s_count, np.int64),
+    }
+    skill_objs = {name: get_skill(name) for name in skills}
+    for s, (src, ep) in enumerate(episodes):
+        _fill(arrays, s, ep, skills, skill_objs)
+        arrays["episode"][s] = ep.index + 1_000_000 * src  # unique across folders
+    a = {key: torch.from_numpy(v) for key, v in arrays.items()}
+    return SequenceData(
+        a["points"], a["mask"], a["relations"], a["movable"], a["skill"], a["target"], a["action"], a["pose"],
+        a["episode"], dict(skills), RELATIONS, [str(d) for d in dirs],
+    )
+
+
+def _read_episodes(dirs: list[str | Path]) -> tuple[list[tuple[int, EpisodeRecord]], dict[str, int]]:
+    """Every episode of the folders with its folder's index, and the skills they use with their encoding widths."""
     episodes: list[tuple[int, EpisodeRecord]] = []
     found_skills: dict[str, int] = {}
     for di, d in enumerate(dirs):
@@ -102,58 +131,44 @@ def load_sequences(dirs: list[str | Path], skills: dict[str, int] | None = None,
         episodes += [(di, ep) for ep in iter_episodes(d)]
     if not episodes:
         raise DataError(f"no episodes in {', '.join(map(str, dirs))}")
-    if skills is None:
-        skills = found_skills
-    missing = sorted(set(found_skills) - set(skills))
-    if missing:
-        raise DataError(f"data uses skill(s) {missing} that the model lacks (model skills: {sorted(skills)})")
+    return episodes, found_skills
+
+
+def _common_shape(episodes: list[tuple[int, EpisodeRecord]], max_segments: int) -> tuple[int, int, int]:
+    """(steps, segments, points per segment) shared by all episodes, padded to the largest scene."""
     steps = {ep.n_steps for _, ep in episodes}
     if len(steps) != 1:
         raise DataError(f"episodes have different step counts {sorted(steps)}; use datasets generated with one --steps")
-    t = steps.pop()
     n = max(len(ep.names) for _, ep in episodes)
     if n > max_segments:
         raise DataError(f"scenes have up to {n} segments, more than the model's max_segments={max_segments}")
     k = episodes[0][1].points_world.shape[2]
     if any(ep.points_world.shape[2] != k for _, ep in episodes):
         raise DataError("datasets use different points per segment")
-    s_count = len(episodes)
-    e_max = max(skills.values())
+    return steps.pop(), n, k
+
+
+def _fill(a: dict[str, np.ndarray], s: int, ep: EpisodeRecord, skills: dict[str, int], skill_objs: dict[str, Any]) -> None:
+    """Write episode ``ep`` into row ``s`` of the arrays, in its network frame."""
+    rot, origin = episode_frame(ep)
+    m = len(ep.names)
+    pts = a["points"]
+    pts[s, :, :m] = (ep.points_world.astype(np.float64) - origin) @ rot.T
+    padded = ep.point_flags == PADDED
+    pts[s, :, :m][padded & (ep.n_visible == 0)] = 0.0
+    a["mask"][s, :m] = True
+    a["relations"][s, :, :m, :m] = ep.relations
+    a["movable"][s, :m] = ep.movable
+    a["pose"][s, :, :m, :3] = (ep.poses[..., :3].astype(np.float64) - origin) @ rot.T
+    a["pose"][s, :, :m, 3:] = _six_d(ep.poses[..., 3:].astype(np.float64), rot)
     order = {name: i for i, name in enumerate(skills)}
-    pts = np.zeros((s_count, t + 1, n, k, 3), np.float32)
-    mask = np.zeros((s_count, n), bool)
-    rel = np.zeros((s_count, t + 1, n, n, len(RELATIONS)), np.uint8)
-    mov = np.zeros((s_count, n), bool)
-    sk = np.zeros((s_count, t), np.int64)
-    tg = np.zeros((s_count, t), np.int64)
-    act = np.zeros((s_count, t, e_max), np.float32)
-    pose = np.zeros((s_count, t + 1, n, 9), np.float32)
-    epi = np.zeros(s_count, np.int64)
-    skill_objs = {name: get_skill(name) for name in skills}
-    for s, (src, ep) in enumerate(episodes):
-        rot, origin = episode_frame(ep)
-        m = len(ep.names)
-        pts[s, :, :m] = (ep.points_world.astype(np.float64) - origin) @ rot.T
-        padded = ep.point_flags == PADDED
-        pts[s, :, :m][padded & (ep.n_visible == 0)] = 0.0
-        mask[s, :m] = True
-        rel[s, :, :m, :m] = ep.relations
-        mov[s, :m] = ep.movable
-        pose[s, :, :m, :3] = (ep.poses[..., :3].astype(np.float64) - origin) @ rot.T
-        pose[s, :, :m, 3:] = _six_d(ep.poses[..., 3:].astype(np.float64), rot)
-        for step in range(t):
-            name = ep.action_skill[step]
-            sk[s, step] = order[name]
-            tg[s, step] = ep.action_target[step]
-            obj = skill_objs[name]
-            theta = ep.action_params[step, : obj.dim].astype(np.float64)
-            act[s, step, : skills[name]] = obj.encode(obj.to_frame(theta, rot, origin))
-        epi[s] = ep.index + 1_000_000 * src  # unique across folders
-    return SequenceData(
-        torch.from_numpy(pts), torch.from_numpy(mask), torch.from_numpy(rel), torch.from_numpy(mov),
-        torch.from_numpy(sk), torch.from_numpy(tg), torch.from_numpy(act), torch.from_numpy(pose),
-        torch.from_numpy(epi), dict(skills), RELATIONS, [str(d) for d in dirs],
-    )
+    for step in range(ep.n_steps):
+        name = ep.action_skill[step]
+        a["skill"][s, step] = order[name]
+        a["target"][s, step] = ep.action_target[step]
+        obj = skill_objs[name]
+        theta = ep.action_params[step, : obj.dim].astype(np.float64)
+        a["action"][s, step, : skills[name]] = obj.encode(obj.to_frame(theta, rot, origin))
 
 
 def split_by_episode(data: SequenceData, val_fraction: float, seed: int) -> tuple[Tensor, Tensor]:

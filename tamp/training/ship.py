@@ -136,7 +136,14 @@ def _config(saved: dict[str, Any]) -> TrainConfig:
 
 def model_card(name: str, run: Path, meta: dict[str, Any], cfg: TrainConfig, metrics: dict[str, Any], test: list[str], size_mb: float,
                notes: str = "") -> str:
-    m = meta["model"]
+    """The MODEL_CARD.md text: results on the test data, how it was trained, and the commands that reproduce it."""
+    lines = _card_results(name, meta["model"], metrics, test, size_mb) + _card_training(meta, cfg) + _card_reproduce(name, run, meta, cfg, test)
+    if notes:
+        lines += ["## Notes", "", notes.strip(), ""]
+    return "\n".join(lines)
+
+
+def _card_results(name: str, m: dict[str, Any], metrics: dict[str, Any], test: list[str], size_mb: float) -> list[str]:
     lines = [
         f"# {name}",
         "",
@@ -161,26 +168,33 @@ def model_card(name: str, run: Path, meta: dict[str, Any], cfg: TrainConfig, met
     lines += ["", "Per relation (prediction / detection):", "", "| relation | prediction F1 | detection F1 |", "| --- | ---: | ---: |"]
     for rel, v in metrics["per_relation"].items():
         lines.append(f"| {rel} | {v['prediction']:.3f} | {v['detection']:.3f} |")
-    lines += [
+    return lines + [
         "",
         "F1 pools every (ordered pair, relation) decision at threshold 0.5; env detection F1 takes the fixed",
         "(environment) segments as the positive class. Definitions: `tamp/training/metrics.py`.",
         "",
+    ]
+
+
+def _card_training(meta: dict[str, Any], cfg: TrainConfig) -> list[str]:
+    m = meta["model"]
+    return [
         "## Training",
         "",
-        f"- data: " + "; ".join(f"`{d['path']}` ({d['domain']}, {d['episodes']} episodes, {d['transitions']} transitions, seed {d['seed']})" for d in meta["data"]),
+        "- data: " + "; ".join(f"`{d['path']}` ({d['domain']}, {d['episodes']} episodes, {d['transitions']} transitions, seed {d['seed']})" for d in meta["data"]),
         f"- epochs: {meta['epoch']} of {cfg.epochs} (the checkpoint with the best validation score), batch size {cfg.batch_size}, Adam lr {cfg.lr:g}, seed {cfg.seed}, validation split {cfg.val_fraction:g} of episodes",
         f"- training time: {meta['training_time_s'] / 60:.1f} min on {meta['hardware']} (world size {meta.get('world_size', 1)})",
         *[f"- fine-tuned from `{i['checkpoint']}` (code version {i.get('code_version', '?')}), itself trained {i.get('epoch', '?')} epochs on "
           + ", ".join(f"`{d['path']}`" for d in i.get("data", [])) + f" in {i.get('training_time_s', 0) / 60:.1f} min"
           for i in reversed(init_chain(meta))],
-        f"- hyperparameters: " + ", ".join(f"{k}={v}" for k, v in sorted(m.items()) if k not in ("relations", "skills", "model")),
+        "- hyperparameters: " + ", ".join(f"{k}={v}" for k, v in sorted(m.items()) if k not in ("relations", "skills", "model")),
         f"- code version: {meta['code_version']}",
         "",
-        "## Reproduce",
-        "",
-        "```",
     ]
+
+
+def _card_reproduce(name: str, run: Path, meta: dict[str, Any], cfg: TrainConfig, test: list[str]) -> list[str]:
+    lines = ["## Reproduce", "", "```"]
     chain = init_chain(meta)
     seen: set[str] = set()
     for d in [d for i in chain for d in i.get("data", [])] + meta["data"]:
@@ -201,7 +215,4 @@ def model_card(name: str, run: Path, meta: dict[str, Any], cfg: TrainConfig, met
     lines.append(train_command(cfg, str(run), init=prev))
     lines.append(f"tamp ship {run} --name {name} --test {' '.join(test)}")
     lines.append(f"tamp eval --checkpoint {name} --data {' '.join(test)}")
-    lines += ["```", ""]
-    if notes:
-        lines += ["## Notes", "", notes.strip(), ""]
-    return "\n".join(lines)
+    return lines + ["```", ""]

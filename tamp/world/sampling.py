@@ -135,6 +135,20 @@ def _place_disjoint(
     return placed
 
 
+def _stack_on(rng: np.random.Generator, base: BodySpec, above: list[BodySpec]) -> None:
+    """Pile ``above`` on ``base``, each shifted a little from the base's centre and turned at random."""
+    top_z = base.position[2] + object_height(base) / 2.0
+    half_min = 0.3 * min(object_radius(base), 0.05)
+    for o in above:
+        off = rng.uniform(-half_min, half_min, size=2)
+        o.position = (
+            base.position[0] + float(off[0]), base.position[1] + float(off[1]),
+            top_z + object_height(o) / 2.0,
+        )
+        o.orientation = tuple(yaw_quat(float(rng.uniform(-np.pi, np.pi))))
+        top_z += object_height(o)
+
+
 def sample_table_scene(
     rng: np.random.Generator, fam: TableFamily | None = None, viewpoint: str = "train"
 ) -> SceneSpec:
@@ -179,17 +193,7 @@ def sample_table_scene(
         o.position = (float(xy[0]), float(xy[1]), h + object_height(o) / 2.0)
         o.orientation = tuple(yaw_quat(float(rng.uniform(-np.pi, np.pi))))
     if stack:
-        base = objs[0]
-        top_z = base.position[2] + object_height(base) / 2.0
-        half_min = 0.3 * min(object_radius(base), 0.05)
-        for o in objs[1:stack]:
-            off = rng.uniform(-half_min, half_min, size=2)
-            o.position = (
-                base.position[0] + float(off[0]), base.position[1] + float(off[1]),
-                top_z + object_height(o) / 2.0,
-            )
-            o.orientation = tuple(yaw_quat(float(rng.uniform(-np.pi, np.pi))))
-            top_z += object_height(o)
+        _stack_on(rng, objs[0], objs[1:stack])
     extent = 0.5 * float(np.hypot(sx, sy))
     cam = sample_camera(rng, target=np.array([cx, cy, h]), extent=extent, domain="table", viewpoint=viewpoint)
     return SceneSpec(

@@ -116,80 +116,104 @@ class World:
         )
 
     def _build(self, b: BodySpec) -> Segment:
-        c = self.client
+        build = {"cuboid": self._build_cuboid, "mesh": self._build_mesh, "table": self._build_table, "shelf_board": self._build_board}
+        seg = build.get(b.kind, self._build_frame)(b)
+        p.changeDynamics(seg.body_id, -1, lateralFriction=0.6, spinningFriction=0.001, rollingFriction=0.0001, physicsClientId=self.client)
+        return seg
+
+    def _build_cuboid(self, b: BodySpec) -> Segment:
+        """A box."""
         color = list(b.color)
         size = np.asarray(b.size, float)
         zero = np.zeros(3)
-        if b.kind == "cuboid":
-            half = size / 2.0
-            col, vis = self._shape(p.GEOM_BOX, half, color)
-            bid = p.createMultiBody(b.mass, col, vis, basePosition=b.position, baseOrientation=b.orientation, physicsClientId=c)
-            seg = Segment(b.name, bid, b.movable, b.kind, zero, half, _rect(half[0], half[1]))
-        elif b.kind == "mesh":
-            assert b.mesh is not None
-            scale = float(size[0]) / unit_extent(c, b.mesh)
-            bid = load_mesh_body(c, b.mesh, scale, b.mass)
-            lo, hi = (np.asarray(v) for v in p.getAABB(bid, physicsClientId=c))
-            base_pos = np.asarray(p.getBasePositionAndOrientation(bid, physicsClientId=c)[0])
-            local_c = (lo + hi) / 2.0 - base_pos
-            half = (hi - lo) / 2.0
-            pos = np.asarray(b.position) - quat_to_matrix(np.asarray(b.orientation)) @ local_c
-            p.resetBasePositionAndOrientation(bid, pos.tolist(), b.orientation, physicsClientId=c)
-            p.changeVisualShape(bid, -1, rgbaColor=color, physicsClientId=c)
-            if b.mass > 0:
-                p.changeDynamics(bid, -1, mass=b.mass, physicsClientId=c)
-            seg = Segment(b.name, bid, b.movable, b.kind, local_c, half, _rect(half[0], half[1]))
-        elif b.kind == "table":
-            sx, sy, h = size
-            t = TABLE_THICKNESS
-            top_off = [0.0, 0.0, h / 2.0 - t / 2.0]
-            leg_len = h - t
-            if b.shape == "rect":
-                top = self._shape(p.GEOM_BOX, np.array([sx / 2, sy / 2, t / 2]), color, offset=top_off)
-                fp = _rect(sx / 2, sy / 2)
-                inset = 0.05
-                leg_xy = [(sx / 2 - inset) * i for i in (-1, 1)], [(sy / 2 - inset) * j for j in (-1, 1)]
-                legs = [(x, y) for x in leg_xy[0] for y in leg_xy[1]]
+        c = self.client
+        half = size / 2.0
+        col, vis = self._shape(p.GEOM_BOX, half, color)
+        bid = p.createMultiBody(b.mass, col, vis, basePosition=b.position, baseOrientation=b.orientation, physicsClientId=c)
+        return Segment(b.name, bid, b.movable, b.kind, zero, half, _rect(half[0], half[1]))
+
+    def _build_mesh(self, b: BodySpec) -> Segment:
+        """A mesh scaled to the spec's size, its box centre placed at the spec's position."""
+        color = list(b.color)
+        size = np.asarray(b.size, float)
+        c = self.client
+        assert b.mesh is not None
+        scale = float(size[0]) / unit_extent(c, b.mesh)
+        bid = load_mesh_body(c, b.mesh, scale, b.mass)
+        lo, hi = (np.asarray(v) for v in p.getAABB(bid, physicsClientId=c))
+        base_pos = np.asarray(p.getBasePositionAndOrientation(bid, physicsClientId=c)[0])
+        local_c = (lo + hi) / 2.0 - base_pos
+        half = (hi - lo) / 2.0
+        pos = np.asarray(b.position) - quat_to_matrix(np.asarray(b.orientation)) @ local_c
+        p.resetBasePositionAndOrientation(bid, pos.tolist(), b.orientation, physicsClientId=c)
+        p.changeVisualShape(bid, -1, rgbaColor=color, physicsClientId=c)
+        if b.mass > 0:
+            p.changeDynamics(bid, -1, mass=b.mass, physicsClientId=c)
+        return Segment(b.name, bid, b.movable, b.kind, local_c, half, _rect(half[0], half[1]))
+
+    def _build_table(self, b: BodySpec) -> Segment:
+        """A rectangular, round or hexagonal top on legs."""
+        color = list(b.color)
+        size = np.asarray(b.size, float)
+        zero = np.zeros(3)
+        sx, sy, h = size
+        t = TABLE_THICKNESS
+        top_off = [0.0, 0.0, h / 2.0 - t / 2.0]
+        leg_len = h - t
+        if b.shape == "rect":
+            top = self._shape(p.GEOM_BOX, np.array([sx / 2, sy / 2, t / 2]), color, offset=top_off)
+            fp = _rect(sx / 2, sy / 2)
+            inset = 0.05
+            leg_xy = [(sx / 2 - inset) * i for i in (-1, 1)], [(sy / 2 - inset) * j for j in (-1, 1)]
+            legs = [(x, y) for x in leg_xy[0] for y in leg_xy[1]]
+        else:
+            r = sx / 2.0
+            if b.shape == "round":
+                top = self._shape(p.GEOM_CYLINDER, zero, color, offset=top_off, radius=r, length=t)
+                fp = _ngon(r, 32)
             else:
-                r = sx / 2.0
-                if b.shape == "round":
-                    top = self._shape(p.GEOM_CYLINDER, zero, color, offset=top_off, radius=r, length=t)
-                    fp = _ngon(r, 32)
-                else:
-                    ring = _ngon(r, 6)
-                    verts = [[x, y, z] for z in (-t / 2, t / 2) for x, y in ring]
-                    idx = []
-                    for k in range(6):  # side quads and top/bottom fans
-                        a, bb = k, (k + 1) % 6
-                        idx += [a, bb, 6 + bb, a, 6 + bb, 6 + a]
-                    for k in range(1, 5):
-                        idx += [0, k + 1, k, 6, 6 + k, 6 + k + 1]
-                    top = self._shape(-1, zero, color, offset=top_off, vertices=verts, indices=idx)
-                    fp = ring
-                legs = [(0.0, 0.0)]
-            leg_shapes = []
-            for x, y in legs:
-                col, vis = self._shape(p.GEOM_BOX, np.array([0.02, 0.02, leg_len / 2]), color)
-                leg_shapes.append((col, vis, [x, y, -t / 2.0]))
-            bid = self._compound(b, top, leg_shapes)
-            seg = Segment(b.name, bid, False, b.kind, zero, size / 2.0, fp)
-        elif b.kind == "shelf_board":
-            half = size / 2.0
-            base = self._shape(p.GEOM_BOX, half, color)
-            bid = self._compound(b, base, [])
-            seg = Segment(b.name, bid, False, b.kind, zero, half, _rect(half[0], half[1]))
-        else:  # shelf_frame: back panel as base, side panels as links; local +x is the open front
-            d, w, h = size
-            tp = PANEL_THICKNESS
-            back = self._shape(p.GEOM_BOX, np.array([tp / 2, w / 2, h / 2]), color, offset=[-d / 2 + tp / 2, 0, 0])
-            sides = []
-            for sgn in (-1, 1):
-                col, vis = self._shape(p.GEOM_BOX, np.array([d / 2, tp / 2, h / 2]), color)
-                sides.append((col, vis, [0.0, sgn * (w / 2 - tp / 2), 0.0]))
-            bid = self._compound(b, back, sides)
-            seg = Segment(b.name, bid, False, b.kind, zero, size / 2.0, _rect(d / 2, w / 2))
-        p.changeDynamics(bid, -1, lateralFriction=0.6, spinningFriction=0.001, rollingFriction=0.0001, physicsClientId=c)
-        return seg
+                ring = _ngon(r, 6)
+                verts = [[x, y, z] for z in (-t / 2, t / 2) for x, y in ring]
+                idx = []
+                for k in range(6):  # side quads and top/bottom fans
+                    a, bb = k, (k + 1) % 6
+                    idx += [a, bb, 6 + bb, a, 6 + bb, 6 + a]
+                for k in range(1, 5):
+                    idx += [0, k + 1, k, 6, 6 + k, 6 + k + 1]
+                top = self._shape(-1, zero, color, offset=top_off, vertices=verts, indices=idx)
+                fp = ring
+            legs = [(0.0, 0.0)]
+        leg_shapes = []
+        for x, y in legs:
+            col, vis = self._shape(p.GEOM_BOX, np.array([0.02, 0.02, leg_len / 2]), color)
+            leg_shapes.append((col, vis, [x, y, -t / 2.0]))
+        bid = self._compound(b, top, leg_shapes)
+        return Segment(b.name, bid, False, b.kind, zero, size / 2.0, fp)
+
+    def _build_board(self, b: BodySpec) -> Segment:
+        """One shelf board."""
+        color = list(b.color)
+        size = np.asarray(b.size, float)
+        zero = np.zeros(3)
+        half = size / 2.0
+        base = self._shape(p.GEOM_BOX, half, color)
+        bid = self._compound(b, base, [])
+        return Segment(b.name, bid, False, b.kind, zero, half, _rect(half[0], half[1]))
+
+    def _build_frame(self, b: BodySpec) -> Segment:
+        """The shelf frame: back panel as base, side panels as links; local +x is the open front."""
+        color = list(b.color)
+        size = np.asarray(b.size, float)
+        zero = np.zeros(3)
+        d, w, h = size
+        tp = PANEL_THICKNESS
+        back = self._shape(p.GEOM_BOX, np.array([tp / 2, w / 2, h / 2]), color, offset=[-d / 2 + tp / 2, 0, 0])
+        sides = []
+        for sgn in (-1, 1):
+            col, vis = self._shape(p.GEOM_BOX, np.array([d / 2, tp / 2, h / 2]), color)
+            sides.append((col, vis, [0.0, sgn * (w / 2 - tp / 2), 0.0]))
+        bid = self._compound(b, back, sides)
+        return Segment(b.name, bid, False, b.kind, zero, size / 2.0, _rect(d / 2, w / 2))
 
     # ------------------------------------------------------------------ state
     @property

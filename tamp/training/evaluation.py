@@ -1,0 +1,62 @@
+"""Prediction, detection and movable F1 of a model on sequences."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+
+from tamp.models import LatentModel
+from tamp.models.common import latent_index, pair_mask
+from tamp.training.data import SequenceData
+from tamp.training.losses import flatten_steps, batch_of, observed
+from tamp.training.metrics import F1Accumulator, f1
+
+
+@torch.no_grad()
+def evaluate(model: LatentModel, data: SequenceData, batch_size: int = 32, device: str | torch.device = "cpu") -> dict[str, Any]:
+    """Prediction, detection and environment F1 on ``data`` (IDs 0..N-1, as at test time)."""
+    model.eval()
+    device = torch.device(device)
+    pred = F1Accumulator(data.relation_names)
+    det = F1Accumulator(data.relation_names)
+    det_seen = F1Accumulator(data.relation_names)  # only segments with points in that observation
+    pairs_all = pairs_seen = 0
+    env = [0, 0, 0]
+    has_env = True
+    for start in range(0, len(data), batch_size):
+        batch = batch_of(data, torch.arange(start, min(start + batch_size, len(data))), device)
+        pts, mask, b, t1 = flatten_steps(batch)
+        n = mask.shape[1]
+        ids = torch.arange(n, device=device).expand(b * t1, n)
+        lat = model.encode(pts, mask, ids)
+        rel = batch["relations"].reshape(b * t1, n, n, -1)
+        rl = model.relation_logits(lat).cpu()
+        det.add(rl, rel.cpu(), pair_mask(mask).cpu())
+        seen = observed(pts, mask)  # (B*T1, N)
+        det_seen.add(rl, rel.cpu(), pair_mask(seen).cpu())
+        pairs_all += int(pair_mask(mask).sum())
+        pairs_seen += int(pair_mask(seen).sum())
+        mv = model.movable_logits(lat)
+        if mv is None:
+            has_env = False
+        else:
+            movable = batch["movable"][:, None].expand(b, t1, n).reshape(b * t1, n)
+            fixed_pred, fixed_true = (mv <= 0)[mask], (~movable)[mask]
+            env[0] += int((fixed_pred & fixed_true).sum())
+            env[1] += int((fixed_pred & ~fixed_true).sum())
+            env[2] += int((~fixed_pred & fixed_true).sum())
+        t = t1 - 1
+        sb = torch.arange(b, device=device).repeat_interleave(t)
+        ss = torch.arange(t, device=device).repeat(b)
+        nxt = model.step(latent_index(lat, sb * t1 + ss), batch["skill"][sb, ss], batch["target"][sb, ss], batch["action"][sb, ss])
+        pred.add(model.relation_logits(nxt).cpu(), rel[sb * t1 + ss + 1].cpu(), pair_mask(batch["mask"][sb]).cpu())
+    pp, dd = pred.per_relation(), det.per_relation()
+    return {
+        "prediction_f1": pred.micro(), "detection_f1": det.micro(), "detection_f1_observed": det_seen.micro(),
+        "observed_pair_fraction": pairs_seen / max(pairs_all, 1),
+        "prediction_f1_macro": pred.macro(), "detection_f1_macro": det.macro(),
+        "env_f1": f1(*env) if has_env else None,
+        "per_relation": {r: {"prediction": pp[r], "detection": dd[r]} for r in data.relation_names},
+        "transitions": len(data) * data.steps, "observations": len(data) * (data.steps + 1),
+    }
