@@ -49,7 +49,7 @@ from tamp.motion.execute import PandaArm
 from tamp.motion.placement import in_workspace, robot_base
 from tamp.motion.reach import MotionContext, Reachability
 from tamp.perception.observation import perceive
-from tamp.skills.pick_place import OVERHEAD, covered_by_board
+from tamp.skills._shelf import OVERHEAD, covered_by_board
 from tamp.skills.registry import get_skill
 
 

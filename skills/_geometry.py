@@ -1,17 +1,10 @@
-"""Geometry the built-in skills share: support extents, tops, riders, surfaces."""
+"""Geometry the built-in skills share: tops, riders, surfaces."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from tamp.geometry import quat_to_matrix
 from tamp.world.sim import World
-
-
-def support_extent(world: World, i: int, direction: np.ndarray, poses: np.ndarray) -> float:
-    """Half width (m) of segment i's oriented box along a horizontal unit ``direction`` (3,)."""
-    r = quat_to_matrix(poses[i, 3:])
-    return float(np.abs(direction @ r) @ world.segments[i].half_extents)
 
 
 def z_range(world: World, i: int, poses: np.ndarray) -> tuple[float, float]:

@@ -23,6 +23,7 @@ import numpy as np
 
 from tamp.geometry import heading, quat_multiply, yaw_quat
 from tamp.skills._geometry import inside_convex, riders, z_range
+from tamp.skills._shelf import FRONT_CONE, FRONT_PITCH, TOP_OVERHEAD, board_gaps, front_faces, holdable, pitch_down
 from tamp.skills.base import Param, Skill, SkillOutcome
 from tamp.world.effector import FloatingEffector
 from tamp.world.sim import World
@@ -32,14 +33,10 @@ GRASP_DEPTH = 0.03  # m: the fingertips reach at most this far past the face the
 EDGE_MARGIN = 0.02  # m: a placement's centre stays this far inside a surface's observed outline
 SPEED = 0.4  # m/s
 SURFACE_KINDS = ("table", "shelf_board")
-FRONT_CONE = np.deg2rad(50.0)  # a front grasp is square to a face of the object within this of straight into the shelf
-OVERHEAD = 0.25  # m: an object (or its goal) with a board closer than this above it stands under the board: a front grasp must point in there
-TOP_OVERHEAD = 0.32  # m: a board closer than this above an object (or its goal) rules out a grasp from above (the hand and wrist pointing down do not fit)
 MIN_SEEN_SIDE = 0.015  # m: an object whose observed footprint is narrower than this on a side is not grasped
 PRE_GRASP_BACK = (0.08, 0.03)  # m: a front grasp's pre-grasp this far back along the approach; the shorter is the fallback
 TOP_RISE = (0.10, 0.04)  # m: the hand's way into a grasp from above starts this far above it, and it lifts and releases as high; the lower under a board less than TOP_ROOM above
 TOP_ROOM = 0.45  # m over the object's top (or its goal's) to a board above
-FRONT_PITCH = np.deg2rad(25.0)  # a front grasp or push also tried with the hand tilted this far down (the wrist rises clear of the board below)
 
 
 class PickPlace(Skill):
@@ -240,11 +237,11 @@ class PickPlace(Skill):
         grasps = self.grasp_options(geometry, target, context)
         if context.approach != "front" or not grasps:
             return np.full(len(theta), any(mode == "top" for mode, _ in grasps))
-        here, there = _board_gaps(geometry, target, theta, context)
+        here, there = board_gaps(geometry, target, theta, context)
         turn = theta[:, 3] - geometry.footprint(target)[0]
         ok = np.zeros(len(theta), bool)
         for mode, e in grasps:
-            ok |= _holdable(mode, e, here, there, turn, context)
+            ok |= holdable(mode, e, here, there, turn, context)
         return ok
 
     def why_infeasible(self, geometry, target: int, theta: np.ndarray, context) -> str:
@@ -269,7 +266,7 @@ class PickPlace(Skill):
         h0, side_u, side_w, _ = geometry.footprint(target)
         if min(side_u, side_w) < MIN_SEEN_SIDE:  # a sliver of an object hidden behind others: where its sides are is a guess
             return []
-        out = [("front", e) for e, _, _ in _front_faces(h0, side_u, side_w, context)]
+        out = [("front", e) for e, _, _ in front_faces(h0, side_u, side_w, context)]
         if min(side_u, side_w) < MAX_GRASP_WIDTH:
             out.append(("top", np.array([0.0, 0.0, -1.0])))
         return out
@@ -297,25 +294,50 @@ class PickPlace(Skill):
         is taken modulo pi (a box held either way round), from the heading of
         the observed footprint.
         """
-        from tamp.motion.panda import MAX_GRASP_WIDTH, tool_pose
-        from tamp.motion.reach import Waypoint
+        from tamp.motion.panda import tool_pose
+
+        grasps = self._grasps(geometry, target, theta, context)
+        if isinstance(grasps, str):
+            return grasps
+        lo, hi = geometry.lo[target], geometry.hi[target]
+        c = 0.5 * (lo + hi)  # theta places the box centre c
+        x, y, z, yaw = np.asarray(theta, float)
+        dyaw = (yaw - geometry.footprint(target)[0] + np.pi / 2) % np.pi - np.pi / 2
+        cz, sz = np.cos(dyaw), np.sin(dyaw)
+        rz = np.array([[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]])
+        goal = np.array([x, y, z])
+        here, there = board_gaps(geometry, target, np.asarray(theta, float)[None], context)
+        # from above under a board (room to grasp from above, too little for the usual rise): the hand stays low
+        rise = tuple(TOP_RISE[1] if gap < TOP_ROOM else TOP_RISE[0] for gap in (here, float(there[0])))
+        out = []
+        for mode, a, closing, _, grasp_p, depth, pre in grasps:
+            place_p = goal + rz @ (grasp_p - c)
+            for sign in (1.0, -1.0):
+                g = tool_pose(grasp_p, a, sign * closing)
+                pl = np.eye(4)
+                pl[:3, :3], pl[:3, 3] = rz @ g[:3, :3], place_p
+                if mode == "front":
+                    out.append(_front_waypoints(g, pl, a, place_p, depth, pre, rz, context))
+                else:
+                    out.append(_top_waypoints(g, pl, rise))
+        return out
+
+    def _grasps(self, geometry, target: int, theta: np.ndarray, context) -> list[tuple] | str:
+        """(mode, approach, closing axis, width across the fingers, tool point, depth along the approach, pre-grasp
+        back-off) of every way to hold the target that serves this candidate, best first; or why there is none."""
+        from tamp.motion.panda import MAX_GRASP_WIDTH
 
         lo, hi = geometry.lo[target], geometry.hi[target]
-        c, size = 0.5 * (lo + hi), hi - lo  # theta places the box centre c
-        x, y, z, yaw = np.asarray(theta, float)
+        c, size = 0.5 * (lo + hi), hi - lo
+        yaw = float(np.asarray(theta, float)[3])
         h0, side_u, side_w, mid = geometry.footprint(target)
         fc = np.array([mid[0], mid[1], c[2]])  # the grasps centre on the footprint's rectangle, nearer the object's own centre
         if min(side_u, side_w) < MIN_SEEN_SIDE:
             return self.why_infeasible(geometry, target, theta, context)
         e1, e2 = np.array([np.cos(h0), np.sin(h0), 0.0]), np.array([-np.sin(h0), np.cos(h0), 0.0])
-        dyaw = (yaw - h0 + np.pi / 2) % np.pi - np.pi / 2
-        cz, sz = np.cos(dyaw), np.sin(dyaw)
-        rz = np.array([[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]])
-        goal = np.array([x, y, z])
         up = np.array([0.0, 0.0, 1.0])
-        grasps = []  # (approach, closing axis, width across the fingers, tool point, depth along the approach)
-        f = np.array([*context.front, 0.0])
-        for e, side_along, side_across in _front_faces(h0, side_u, side_w, context):  # through the open side, square to a face
+        grasps = []
+        for e, side_along, side_across in front_faces(h0, side_u, side_w, context):  # through the open side, square to a face
             p = fc - e * (0.5 * side_along) + e * min(0.5 * side_along, GRASP_DEPTH)
             p[2] = min(max(c[2], lo[2] + 0.05), hi[2] - 0.01)  # the hand's lower edge clears the board
             grasps.append(("front", e, np.array([-e[1], e[0], 0.0]), side_across, p, side_along))
@@ -325,128 +347,54 @@ class PickPlace(Skill):
         p[2] = hi[2] - min(0.5 * size[2], GRASP_DEPTH)
         top = [("top", -up, e1, side_u, p, size[2]), ("top", -up, e2, side_w, p, size[2])]  # across the footprint's sides
         grasps += sorted([gr for gr in top if gr[3] < MAX_GRASP_WIDTH], key=lambda gr: gr[3])
-        here, there = _board_gaps(geometry, target, np.asarray(theta, float)[None], context)
+        here, there = board_gaps(geometry, target, np.asarray(theta, float)[None], context)
         if context.approach == "front":  # the grasps the prefilter's rule allows (feasible)
-            grasps = [gr for gr in grasps if _holdable(gr[0], gr[1], here, there, np.array([yaw - h0]), context)[0]]
+            grasps = [gr for gr in grasps if holdable(gr[0], gr[1], here, there, np.array([yaw - h0]), context)[0]]
         if not grasps:
             return self.why_infeasible(geometry, target, theta, context)
         # a front grasp horizontal, then tilted down by FRONT_PITCH (fingertips where they were, the wrist higher)
         grasps = [(*gr[:1], pitch_down(gr[1], tilt), *gr[2:]) for tilt in (0.0, FRONT_PITCH) for gr in grasps
                   if tilt == 0.0 or gr[0] == "front"]
-        # from above under a board (room to grasp from above, too little for the usual rise): the hand stays low
-        rise = tuple(TOP_RISE[1] if gap < TOP_ROOM else TOP_RISE[0] for gap in (here, float(there[0])))
-        out = []
         # a slanted front grasp backed off 8 cm along its approach can put the hand into a side panel: every
         # front grasp again with the short back-off, after all the others
-        grasps = [(*gr, PRE_GRASP_BACK[0]) for gr in grasps] + [(*gr, PRE_GRASP_BACK[1]) for gr in grasps if gr[0] == "front"]
-        for mode, a, closing, _, grasp_p, depth, pre in grasps:
-            place_p = goal + rz @ (grasp_p - c)
-            for sign in (1.0, -1.0):
-                g = tool_pose(grasp_p, a, sign * closing)
-                pl = np.eye(4)
-                pl[:3, :3], pl[:3, 3] = rz @ g[:3, :3], place_p
-                if mode == "front":
-                    back = np.array([a[0], a[1], 0.0]) / max(1e-9, float(np.hypot(a[0], a[1])))  # in and out level, tilted or not
-                    fd = lambda p, m: f * max(0.05, context.outside(p, m))  # noqa: E731
-                    lift = _moved(g, 0.015 * up)
-                    wps = [
-                        Waypoint("pre_grasp", _moved(g, -pre * back)),
-                        Waypoint("grasp", g, "linear", "target", touch="fingers", gripper="close"),
-                        Waypoint("lift", lift, "linear", carrying=True),
-                        Waypoint("withdraw", _moved(lift, fd(lift[:3, 3], 0.02 + 0.5 * depth)), "linear", carrying=True),
-                        Waypoint("pre_place", _moved(pl, 0.015 * up + fd(place_p, 0.02 + 0.5 * depth)), "free", carrying=True),
-                        Waypoint("place_above", _moved(pl, 0.015 * up), "linear", carrying=True),
-                        Waypoint("place", pl, "linear", carrying=True, gripper="open"),
-                        Waypoint("retreat", _moved(pl, -0.08 * rz @ back), "linear", "target"),
-                    ]
-                else:
-                    rg, rp = rise
-                    wps = [
-                        Waypoint("pre_grasp", _moved(g, rg * up)),
-                        Waypoint("grasp", g, "linear", "target", touch="fingers", gripper="close"),
-                        Waypoint("lift", _moved(g, rg * up), "linear", carrying=True),
-                        Waypoint("pre_place", _moved(pl, rp * up), "free", carrying=True),
-                        Waypoint("place", pl, "linear", carrying=True, gripper="open"),
-                        Waypoint("retreat", _moved(pl, rp * up), "linear", "target"),
-                    ]
-                out.append(wps)
-        return out
+        return [(*gr, PRE_GRASP_BACK[0]) for gr in grasps] + [(*gr, PRE_GRASP_BACK[1]) for gr in grasps if gr[0] == "front"]
 
 
-def _front_faces(h0: float, side_u: float, side_w: float, context) -> list[tuple[np.ndarray, float, float]]:
-    """(approach (3,), side along it, side across it) for each face of the footprint rectangle (heading ``h0``) that
-    a front grasp can enter by: within ``FRONT_CONE`` of straight into the shelf, narrower across than the hand opens."""
-    from tamp.motion.panda import MAX_GRASP_WIDTH
+def _front_waypoints(g: np.ndarray, pl: np.ndarray, a: np.ndarray, place_p: np.ndarray, depth: float, pre: float,
+                     rz: np.ndarray, context) -> list:
+    """A front grasp's key poses: in level through the open side, grasp, lift, out past the front, in again, release, back."""
+    from tamp.motion.panda import translated
+    from tamp.motion.reach import Waypoint
 
-    if context.approach != "front":
-        return []
-    e1, e2 = np.array([np.cos(h0), np.sin(h0), 0.0]), np.array([-np.sin(h0), np.cos(h0), 0.0])
-    inward = -np.array([*context.front, 0.0])
-    faces = ((e1, side_u, side_w), (-e1, side_u, side_w), (e2, side_w, side_u), (-e2, side_w, side_u))
-    return [(e, along, across) for e, along, across in faces if float(e @ inward) >= np.cos(FRONT_CONE) and across < MAX_GRASP_WIDTH]
-
-
-def _board_gaps(geometry, target: int, theta: np.ndarray, context=None) -> tuple[float, np.ndarray]:
-    """(m from the target's top up to a board over it, (n,) the same at its goal in each candidate (n, 4)): ``board_gap``."""
-    half_h = 0.5 * float(geometry.hi[target, 2] - geometry.lo[target, 2])
-    c = geometry.centre(target)
-    here = float(board_gap(geometry, target, c[None, :2], geometry.hi[target, 2:3], context)[0])
-    return here, board_gap(geometry, target, theta[:, :2], theta[:, 2] + half_h, context)
-
-
-def _holdable(mode: str, e: np.ndarray, here: float, there: np.ndarray, turn: np.ndarray, context) -> np.ndarray:
-    """(n,) bool: a grasp (``mode`` "top" or "front", approach ``e``) serves both the grasp and the release in a shelf,
-    given the room over the object (``here``) and over its goal (``there``, (n,)): from above only with at least
-    ``TOP_OVERHEAD`` at both; from the front, at a goal under a board (less than ``OVERHEAD``), only if it still points
-    in there (``turn``: the yaw change, (n,))."""
-    if mode == "top":
-        return (there >= TOP_OVERHEAD) & (here >= TOP_OVERHEAD)
-    return (there >= OVERHEAD) | _points_in_at_release(e, turn, context)
+    up = np.array([0.0, 0.0, 1.0])
+    f = np.array([*context.front, 0.0])
+    back = np.array([a[0], a[1], 0.0]) / max(1e-9, float(np.hypot(a[0], a[1])))  # in and out level, tilted or not
+    fd = lambda p, m: f * max(0.05, context.outside(p, m))  # noqa: E731
+    lift = translated(g, 0.015 * up)
+    return [
+        Waypoint("pre_grasp", translated(g, -pre * back)),
+        Waypoint("grasp", g, "linear", "target", touch="fingers", gripper="close"),
+        Waypoint("lift", lift, "linear", carrying=True),
+        Waypoint("withdraw", translated(lift, fd(lift[:3, 3], 0.02 + 0.5 * depth)), "linear", carrying=True),
+        Waypoint("pre_place", translated(pl, 0.015 * up + fd(place_p, 0.02 + 0.5 * depth)), "free", carrying=True),
+        Waypoint("place_above", translated(pl, 0.015 * up), "linear", carrying=True),
+        Waypoint("place", pl, "linear", carrying=True, gripper="open"),
+        Waypoint("retreat", translated(pl, -0.08 * rz @ back), "linear", "target"),
+    ]
 
 
-def _points_in_at_release(e: np.ndarray, turn: np.ndarray, context) -> np.ndarray:
-    """(n,) bool: the front grasp's approach ``e`` (3,), turned by the yaw change ``turn`` (n,) taken modulo pi (as
-    ``key_poses`` turns the grasp), still points within ``FRONT_CONE`` of straight into the shelf."""
-    d = (np.asarray(turn, float) + np.pi / 2) % np.pi - np.pi / 2
-    turned = np.stack([np.cos(d) * e[0] - np.sin(d) * e[1], np.sin(d) * e[0] + np.cos(d) * e[1]], axis=1)
-    return turned @ -np.asarray(context.front, float) >= np.cos(FRONT_CONE)
+def _top_waypoints(g: np.ndarray, pl: np.ndarray, rise: tuple[float, float]) -> list:
+    """A grasp from above: down onto it, grasp, lift, carry, lower, release, up."""
+    from tamp.motion.panda import translated
+    from tamp.motion.reach import Waypoint
 
-
-def covered_by_board(geometry, target: int, xy: np.ndarray, top: np.ndarray, context=None) -> np.ndarray:
-    """(n,) bool: a board (``board_gap``) lies over ``xy`` (n, 2), less than ``OVERHEAD`` above ``top`` (n,)."""
-    return board_gap(geometry, target, xy, top, context) < OVERHEAD
-
-
-def board_gap(geometry, target: int, xy: np.ndarray, top: np.ndarray, context=None) -> np.ndarray:
-    """(n,) m from ``top`` (n,) up to the underside of the lowest board over ``xy`` (n, 2) and not below ``top`` (1 cm
-    of overlap allowed); inf where there is none. Boards: the fixed, board-like segments seen (under 10 cm thick),
-    and the ``context``'s known ones (``MotionContext.boards``), of which the camera may have seen only an edge."""
-    from tamp.geometry import inside_depth
-
-    mov = geometry.movable_mask()
-    xy, top = np.atleast_2d(np.asarray(xy, float)), np.asarray(top, float).reshape(-1)
-    boards = [(np.asarray(outline, float), z) for outline, z in (getattr(context, "boards", ()) or ())]
-    for k in range(len(geometry.names)):
-        if mov[k] or k == target or geometry.hi[k, 2] - geometry.lo[k, 2] > 0.10:
-            continue
-        outline = geometry.top_outline(k)
-        if len(outline) >= 3:
-            boards.append((outline, float(geometry.lo[k, 2])))
-    out = np.full(len(xy), np.inf)
-    for outline, z in boards:
-        over = inside_depth(xy, outline) >= 0.0
-        gap = z - top
-        out = np.where(over & (gap > -0.01), np.minimum(out, gap), out)
-    return out
-
-
-def pitch_down(approach: np.ndarray, tilt: float) -> np.ndarray:
-    """A horizontal approach direction (3,) tilted ``tilt`` rad downwards (unit)."""
-    a = np.asarray(approach, float)
-    return a if tilt == 0.0 else np.cos(tilt) * a - np.sin(tilt) * np.array([0.0, 0.0, 1.0])
-
-
-def _moved(pose: np.ndarray, d: np.ndarray) -> np.ndarray:
-    out = pose.copy()
-    out[:3, 3] = pose[:3, 3] + d
-    return out
+    up = np.array([0.0, 0.0, 1.0])
+    rg, rp = rise
+    return [
+        Waypoint("pre_grasp", translated(g, rg * up)),
+        Waypoint("grasp", g, "linear", "target", touch="fingers", gripper="close"),
+        Waypoint("lift", translated(g, rg * up), "linear", carrying=True),
+        Waypoint("pre_place", translated(pl, rp * up), "free", carrying=True),
+        Waypoint("place", pl, "linear", carrying=True, gripper="open"),
+        Waypoint("retreat", translated(pl, rp * up), "linear", "target"),
+    ]

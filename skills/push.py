@@ -18,8 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from tamp.geometry import wrap_angle, yaw_quat
-from tamp.skills._geometry import support_extent, z_range
+from tamp.geometry import quat_to_matrix, wrap_angle, yaw_quat
+from tamp.skills._geometry import z_range
+from tamp.skills._shelf import FRONT_PITCH, pitch_down
 from tamp.skills.base import Param, Skill, SkillOutcome
 from tamp.world.effector import FloatingEffector
 from tamp.world.sim import World
@@ -49,19 +50,12 @@ class Push(Skill):
     )
 
     def start_and_end(self, world: World, target: int, theta: np.ndarray, poses: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Paddle start and end positions (3,) and orientation (4,) for ``theta``."""
-        height, offset, direction, length = self.validate(theta)
+        """Paddle start and end positions (3,) and orientation (4,) for ``theta``, from the world's true box."""
+        theta = self.validate(theta)
         poses = world.poses() if poses is None else poses
-        u = np.array([np.cos(direction), np.sin(direction), 0.0])
-        v = np.array([-u[1], u[0], 0.0])
-        c = poses[target, :3]
         bottom, top = z_range(world, target, poses)
-        z = bottom + height * (top - bottom)
-        z = float(np.clip(z, bottom + PADDLE[2] + 0.003, max(top - 0.005, bottom + PADDLE[2] + 0.003)))
-        r = support_extent(world, target, u, poses)
-        start = np.array([c[0], c[1], z]) - (r + CLEARANCE + PADDLE[0]) * u + offset * v
-        end = start + (CLEARANCE + length) * u
-        return start, end, yaw_quat(direction)
+        start, end = stroke(poses[target, :3], bottom, top, quat_to_matrix(poses[target, 3:]), world.segments[target].half_extents, theta)
+        return start[0], end[0], yaw_quat(float(theta[2]))
 
     def start_is_free(self, world: World, target: int, theta: np.ndarray) -> bool:
         start, _, q = self.start_and_end(world, target, theta)
@@ -124,26 +118,17 @@ class Push(Skill):
 
     # ------------------------------------------------------------------ arm motion (tamp.motion)
     def contact_line(self, geometry, target: int, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Push start and end (3,) from the perceived box, as ``start_and_end`` computes them from the world."""
-        height, offset, direction, length = np.asarray(theta, float)
+        """Push start and end (3,) from the perceived box, the stroke ``start_and_end`` computes from the world."""
+        start, end = self._strokes(geometry, target, theta)
+        return start[0], end[0]
+
+    def _strokes(self, geometry, target: int, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = geometry.lo[target], geometry.hi[target]
-        c, size = 0.5 * (lo + hi), hi - lo
-        u = np.array([np.cos(direction), np.sin(direction), 0.0])
-        v = np.array([-u[1], u[0], 0.0])
-        bottom, top = lo[2], hi[2]
-        z = float(np.clip(bottom + height * (top - bottom), bottom + PADDLE[2] + 0.003, max(top - 0.005, bottom + PADDLE[2] + 0.003)))
-        r = 0.5 * (abs(u[0]) * size[0] + abs(u[1]) * size[1])
-        start = np.array([c[0], c[1], z]) - (r + CLEARANCE + PADDLE[0]) * u + offset * v
-        return start, start + (CLEARANCE + length) * u
+        return stroke(geometry.centre(target), lo[2], hi[2], np.eye(3), 0.5 * (hi - lo), theta)
 
     def reach_points(self, geometry, target: int, theta: np.ndarray, context) -> np.ndarray:
         """(n, 2, 3): the push's start and end."""
-        theta = np.atleast_2d(theta)
-        c = geometry.centre(target)
-        u = np.stack([np.cos(theta[:, 2]), np.sin(theta[:, 2]), np.zeros(len(theta))], axis=1)
-        r = 0.5 * float(np.max(geometry.hi[target, :2] - geometry.lo[target, :2]))
-        start = c - (r + CLEARANCE + PADDLE[0]) * u
-        return np.stack([start, start + (CLEARANCE + theta[:, 3:4]) * u], axis=1)
+        return np.stack(self._strokes(geometry, target, theta), axis=1)
 
     def feasible(self, geometry, target: int, theta: np.ndarray, context) -> np.ndarray:
         """(n,) bool, vectorised: in a shelf the hand enters through the open side, so it cannot push straight out from behind
@@ -165,9 +150,8 @@ class Push(Skill):
         The fingers may touch the target on the stroke (that is the push); the
         rest of the arm must clear everything else.
         """
-        from tamp.motion.panda import tool_pose
+        from tamp.motion.panda import tool_pose, translated
         from tamp.motion.reach import Waypoint
-        from tamp.skills.pick_place import FRONT_PITCH, _moved, pitch_down
 
         start, end = self.contact_line(geometry, target, theta)
         if context.approach == "front":  # a horizontal hand is 6.4 cm thick and the wrist behind it wider: 5 cm up clears the board
@@ -181,44 +165,8 @@ class Push(Skill):
         # the same stroke started HAND_STEP_BACK further back (ending at the same place) is the fallback. The line
         # itself stays the one the model chose (docs/motion.md: a moved line pushed objects elsewhere than predicted).
         lines = [(start, end), (start - HAND_STEP_BACK * u, end)]
-        if context.approach == "front":
-            # Through the open side, the hand flat (fingers side by side, horizontal). It points along the push,
-            # turned at most FRONT_POKE_MAX from straight in, so that the fingertips lead the stroke and the hand,
-            # 20 cm across, stays behind the face they push (pointing straight in, a sideways push puts half the
-            # hand inside the target); pointing straight in is the fallback.
-            f = np.array([*context.front, 0.0])
-            inward = np.arctan2(-f[1], -f[0])
-            turn = wrap_angle(np.arctan2(u[1], u[0]) - inward)
-            heads = []
-            for lim in (FRONT_POKE_MAX, 0.5 * FRONT_POKE_MAX, 0.0):
-                h = inward + float(np.clip(turn, -lim, lim))
-                if all(abs(h - k) > np.deg2rad(10.0) for k in heads):
-                    heads.append(h)
-            flat = [np.array([np.cos(h), np.sin(h), 0.0]) for h in heads]
-            aims = flat + [pitch_down(a, FRONT_PITCH) for a in flat]  # then tilted down: the wrist clears a low object's board
-            fd = lambda p: f * max(0.05, context.outside(p, 0.06))  # noqa: E731  out past the front plane
-            after = self.imagine(geometry, target, np.asarray(theta, float))  # where the target ends, for the way out
-        else:
-            aims = [-up]
-        aims = [(a, False) for a in aims]
-        if context.approach == "front":
-            # then each pointing with the hand upright (the fingers one above the other), tilted down by each of
-            # UPRIGHT_TILTS: its 6 cm thickness, not its 20 cm width, then lies across the way in, where a side
-            # panel or the target stands beside the stroke
-            aims += [(pitch_down(a, tilt), True) for tilt in UPRIGHT_TILTS for a in flat]
-        ways = []  # per line: the tool's offsets from the start to pre_push and from the end to the retreat
-        for s_pt, e_pt in lines:
-            if context.approach != "front":
-                ways.append((0.10 * up, 0.10 * up))
-                continue
-            pre, back = fd(s_pt), fd(e_pt)
-            if _crosses(geometry, target, s_pt + pre, s_pt):
-                # the way in would pass the fingers through the target (a push with an outward part, the start
-                # behind the object): come down onto the start from above it instead
-                pre = np.array([0.0, 0.0, geometry.hi[target, 2] + FROM_ABOVE - s_pt[2]])
-            if _crosses(after, target, e_pt, e_pt + back, grow=-0.005):  # the fingers end against its face
-                back = np.array([0.0, 0.0, after.hi[target, 2] + FROM_ABOVE - e_pt[2]])  # and leave upwards
-            ways.append((pre, back))
+        aims, fd, after = _aims(self, geometry, target, theta, u, context)
+        ways = [_ways_in_and_out(geometry, after, target, s_pt, e_pt, fd, context) for s_pt, e_pt in lines]
         out = []
         for a, upright in aims:
             # upright, one stroke and one way round only: each alternative costs IK in every failing candidate
@@ -230,14 +178,78 @@ class Push(Skill):
                         s0 = tool_pose(s_pt, a, sign * np.cross(np.cross(a, up), a))
                     else:
                         s0 = tool_pose(s_pt, a, sign * np.array([-a[1], a[0], 0.0]))  # fingers side by side, horizontally
-                    e0 = _moved(s0, e_pt - s_pt)
+                    e0 = translated(s0, e_pt - s_pt)
                     out.append([
-                        Waypoint("pre_push", _moved(s0, pre), gripper="shut"),
+                        Waypoint("pre_push", translated(s0, pre), gripper="shut"),
                         Waypoint("push_start", s0, "linear", "target", touch="fingers"),
                         Waypoint("push_end", e0, "linear", "target"),
-                        Waypoint("retreat", _moved(e0, back), "linear", "target"),
+                        Waypoint("retreat", translated(e0, back), "linear", "target"),
                     ])
         return out
+
+
+def _aims(skill: Push, geometry, target: int, theta: np.ndarray, u: np.ndarray, context) -> tuple[list, object, object]:
+    """The hand's approach directions to try, each with whether the hand is upright; with the way out past the front
+    plane (``fd``, in a shelf) and the geometry after the push (for the retreat)."""
+    up = np.array([0.0, 0.0, 1.0])
+    if context.approach != "front":
+        return [(-up, False)], None, None
+    # Through the open side, the hand flat (fingers side by side, horizontal). It points along the push,
+    # turned at most FRONT_POKE_MAX from straight in, so that the fingertips lead the stroke and the hand,
+    # 20 cm across, stays behind the face they push (pointing straight in, a sideways push puts half the
+    # hand inside the target); pointing straight in is the fallback.
+    f = np.array([*context.front, 0.0])
+    inward = np.arctan2(-f[1], -f[0])
+    turn = wrap_angle(np.arctan2(u[1], u[0]) - inward)
+    heads: list[float] = []
+    for lim in (FRONT_POKE_MAX, 0.5 * FRONT_POKE_MAX, 0.0):
+        h = inward + float(np.clip(turn, -lim, lim))
+        if all(abs(h - k) > np.deg2rad(10.0) for k in heads):
+            heads.append(h)
+    flat = [np.array([np.cos(h), np.sin(h), 0.0]) for h in heads]
+    aims = [(a, False) for a in flat + [pitch_down(a, FRONT_PITCH) for a in flat]]  # then tilted down: the wrist clears a low object's board
+    # then each pointing with the hand upright (the fingers one above the other), tilted down by each of
+    # UPRIGHT_TILTS: its 6 cm thickness, not its 20 cm width, then lies across the way in, where a side
+    # panel or the target stands beside the stroke
+    aims += [(pitch_down(a, tilt), True) for tilt in UPRIGHT_TILTS for a in flat]
+    fd = lambda p: f * max(0.05, context.outside(p, 0.06))  # noqa: E731  out past the front plane
+    return aims, fd, skill.imagine(geometry, target, np.asarray(theta, float))  # where the target ends, for the way out
+
+
+def _ways_in_and_out(geometry, after, target: int, s_pt: np.ndarray, e_pt: np.ndarray, fd, context) -> tuple[np.ndarray, np.ndarray]:
+    """The tool's offsets from the stroke's start to pre_push and from its end to the retreat."""
+    up = np.array([0.0, 0.0, 1.0])
+    if context.approach != "front":
+        return 0.10 * up, 0.10 * up
+    pre, back = fd(s_pt), fd(e_pt)
+    if _crosses(geometry, target, s_pt + pre, s_pt):
+        # the way in would pass the fingers through the target (a push with an outward part, the start
+        # behind the object): come down onto the start from above it instead
+        pre = np.array([0.0, 0.0, geometry.hi[target, 2] + FROM_ABOVE - s_pt[2]])
+    if _crosses(after, target, e_pt, e_pt + back, grow=-0.005):  # the fingers end against its face
+        back = np.array([0.0, 0.0, after.hi[target, 2] + FROM_ABOVE - e_pt[2]])  # and leave upwards
+    return pre, back
+
+
+def stroke(centre: np.ndarray, bottom: float, top: float, rotation: np.ndarray, half: np.ndarray,
+           theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The push stroke, the one computation behind execution, the arm's key poses and reachability.
+
+    ``centre`` (3,), ``bottom``/``top`` (m) and the oriented box (``rotation`` (3, 3), ``half`` extents (3,)) of the
+    target; ``theta`` (n, 4) or (4,). Returns the paddle's start and end (n, 3): the contact point at ``height`` of
+    the target's height (kept clear of its bottom and top), ``offset`` to the side of the centre line, starting
+    ``CLEARANCE`` behind the face opposite ``direction`` and travelling ``CLEARANCE + length`` along it.
+    """
+    theta = np.atleast_2d(np.asarray(theta, float))
+    height, offset, direction, length = theta.T
+    u = np.stack([np.cos(direction), np.sin(direction), np.zeros(len(theta))], axis=1)
+    v = np.stack([-u[:, 1], u[:, 0], np.zeros(len(theta))], axis=1)
+    low = bottom + PADDLE[2] + 0.003
+    z = np.clip(bottom + height * (top - bottom), low, max(top - 0.005, low))
+    along = np.abs(u @ rotation) @ np.asarray(half, float)  # the box's half width along each direction
+    contact = np.column_stack([np.full(len(theta), centre[0]), np.full(len(theta), centre[1]), z])
+    start = contact - (along + CLEARANCE + PADDLE[0])[:, None] * u + offset[:, None] * v
+    return start, start + (CLEARANCE + length)[:, None] * u
 
 
 def _crosses(geometry, target: int, p0: np.ndarray, p1: np.ndarray, grow: float = 0.01) -> bool:

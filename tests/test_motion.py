@@ -372,7 +372,7 @@ def test_the_wide_prefilter_measures_to_the_hand_flange_behind_the_reach_points(
 
 def test_a_push_of_a_low_object_in_a_shelf_tilts_the_hand_over_the_board():
     """A flat hand pushing a 3 cm block puts the wrist into the board the block stands on; tilted down, it clears it."""
-    from tamp.skills.pick_place import FRONT_PITCH
+    from tamp.skills._shelf import FRONT_PITCH
     from tamp.skills.registry import get_skill
 
     push = get_skill("push")

@@ -265,6 +265,13 @@ def tool_pose(position: np.ndarray, approach: np.ndarray, closing: np.ndarray) -
     return t
 
 
+def translated(pose: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """(4, 4) ``pose`` moved by ``d`` (3,) in the world frame, its orientation kept."""
+    out = pose.copy()
+    out[:3, 3] = pose[:3, 3] + d
+    return out
+
+
 def load_panda(client: int, base: RobotBase | None = None, kin: PandaKinematics | None = None, flags: int = 0) -> tuple[int, dict[str, int]]:
     """The Panda's URDF loaded into a pybullet client at ``base`` (fixed), and its joint indices by name.
 

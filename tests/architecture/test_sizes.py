@@ -5,16 +5,17 @@ from pathlib import Path
 
 import pytest
 
-PACKAGE = Path(__file__).resolve().parents[2] / "tamp"
+ROOT = Path(__file__).resolve().parents[2]
+PACKAGES = ("tamp", "skills", "search", "predicates")  # the last three install as tamp.skills, tamp.search, tamp.predicates
 MAX_FUNCTION, MAX_MODULE = 60, 400
-MODULES = sorted(PACKAGE.rglob("*.py"))
+MODULES = sorted(p for d in PACKAGES for p in (ROOT / d).rglob("*.py"))
 
 
 def test_the_package_is_found():
-    assert len(MODULES) > 40
+    assert len(MODULES) > 50
 
 
-@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PACKAGE)))
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_module_and_function_lengths(path):
     src = path.read_text()
     lines = len(src.splitlines())
