@@ -45,10 +45,9 @@ from collections import Counter
 import numpy as np
 
 from tamp.data.episode import GenerationConfig, episode_rng, reset_world
-from tamp.motion.execute import PandaArm
-from tamp.motion.placement import in_workspace, robot_base
-from tamp.motion.reach import MotionContext, Reachability
+from tamp.motion.placement import in_workspace
 from tamp.perception.observation import perceive
+from tamp.session import ArmRig
 from tamp.skills._shelf import OVERHEAD, covered_by_board
 from tamp.skills.registry import get_skill
 
@@ -89,13 +88,12 @@ def main() -> None:
                 continue
             scenes += 1
             spec = world.spec
-            base = robot_base(spec)
-            arm = PandaArm(world, base)
+            rig = ArmRig.build(world, robot=True, seed=attempt)  # the arm stands in the scene before the camera looks
+            base, arm, reach = rig.base, rig.arm, rig.checker
             world.settle()
             per = perceive(world)
             g = per.geometry()
             g.movable = world.movable
-            reach = Reachability(base, MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable], seed=attempt)
             rng = np.random.default_rng([args.seed, attempt])
             try:
                 for t in np.nonzero(world.movable)[0]:
@@ -136,7 +134,7 @@ def main() -> None:
                                 done = True
                                 executed[(name, execute_and_judge(world, arm, sk, g, t, theta, v))] += 1
             finally:
-                reach.close()
+                rig.close()
                 world.close()
         el = time.perf_counter() - t0
         for name in ("pick_place", "push"):

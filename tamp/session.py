@@ -15,6 +15,7 @@ a model, a scene spec), as the benchmarks do.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
@@ -58,16 +59,8 @@ class PlanningSession:
 
         self.world = World(spec)
         if robot or self.reach:
-            from tamp.motion.placement import robot_base
-            from tamp.motion.reach import MotionContext, Reachability
-
-            self.base = robot_base(spec)
-            if robot:  # the arm stands in the scene (stowed) before the camera looks
-                from tamp.motion.execute import PandaArm
-
-                self.arm = PandaArm(self.world, self.base)
-            self.checker = Reachability(self.base, MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable],
-                                        path_budget_s=path_budget, path_checks=path_checks, seed=seed)
+            rig = ArmRig.build(self.world, robot, seed, path_budget, path_checks)
+            self.base, self.arm, self.checker = rig.base, rig.arm, rig.checker
         self.world.settle()
         check_problem_against_scene(self.problem, self.world.names, list(self.world.movable))
 
@@ -126,6 +119,38 @@ class PlanningSession:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+@dataclass
+class ArmRig:
+    """The Panda for a world: where its base stands, the arm itself (when it acts in the scene) and its reachability
+    checker. Built by every session that plans with the arm, and by ``benchmarks/reachability.py``."""
+
+    base: Any
+    arm: Any
+    checker: Any
+
+    @classmethod
+    def build(cls, world, robot: bool = True, seed: int = 0, path_budget: float | None = None,
+              path_checks: int | None = None) -> "ArmRig":
+        """The base placed for ``world.spec``; with ``robot`` the arm stands in the scene (stowed), so build this before
+        the camera looks; the checker knows the scene's fixtures."""
+        from tamp.motion.placement import robot_base
+        from tamp.motion.reach import MotionContext, Reachability
+
+        spec = world.spec
+        base = robot_base(spec)
+        arm = None
+        if robot:
+            from tamp.motion.execute import PandaArm
+
+            arm = PandaArm(world, base)
+        checker = Reachability(base, MotionContext.from_spec(spec), [b for b in spec.bodies if not b.movable],
+                               path_budget_s=path_budget, path_checks=path_checks, seed=seed)
+        return cls(base, arm, checker)
+
+    def close(self) -> None:
+        self.checker.close()
 
 
 def check_domains(problem: Problem, scene_domain: str | None, folder: Path, meta: dict, any_domain: bool) -> None:
