@@ -8,7 +8,6 @@ and the projected time for a paper-sized set (13,000 transitions).
 
 from __future__ import annotations
 
-import argparse
 import os
 import platform
 import tempfile
@@ -17,15 +16,16 @@ from pathlib import Path
 
 from tamp.data.episode import GenerationConfig
 from tamp.data.generate import generate
+from tamp.cli.common import Parser, nonneg, positive
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--episodes", type=int, default=40)
-    ap.add_argument("--steps", type=int, default=2)
-    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap = Parser(prog="benchmarks/datagen.py", description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=positive("--episodes"), default=40)
+    ap.add_argument("--steps", type=positive("--steps", 20), default=2)
+    ap.add_argument("--workers", type=positive("--workers", 256), nargs="+", default=[1, 2])
     ap.add_argument("--domains", nargs="+", default=["table", "shelf"], choices=["table", "shelf"])
-    ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--seed", type=nonneg("--seed"), default=1000)
     args = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}")
     print(f"{'domain':8} {'workers':>7} {'episodes':>8} {'transitions':>11} {'wall s':>7} {'trans/s':>8} {'per core':>8} {'13k set':>9}")

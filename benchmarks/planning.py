@@ -32,7 +32,6 @@ it too), drawn from the same stream, so one failure can be rerun alone with
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import sys
 import time
@@ -40,30 +39,27 @@ import time
 import numpy as np
 
 from tamp.bench.trials import run_trial, trials
-from tamp.planner import PlanConfig, Planner
-from tamp.search.cem import CEMConfig
+from tamp.cli.common import Parser, add_search_arguments, nonneg, plan_config, positive
+from tamp.planner import Planner
 from tamp.training.checkpoint import load_checkpoint
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(prog="benchmarks/planning.py", description=__doc__.splitlines()[0])
     ap.add_argument("--domains", nargs="+", default=["table", "shelf"], choices=["table", "shelf"])
-    ap.add_argument("--trials", type=int, default=20)
-    ap.add_argument("--steps", type=int, nargs="+", default=[1, 3])
-    ap.add_argument("--literals", type=int, default=0, help="goal literals per trial (0: one per step)")
-    ap.add_argument("--seed", type=int, default=70000)
+    ap.add_argument("--trials", type=positive("--trials", 10_000), default=20)
+    ap.add_argument("--steps", type=positive("--steps", 20), nargs="+", default=[1, 3])
+    ap.add_argument("--literals", type=nonneg("--literals", 100), default=0, help="goal literals per trial (0: one per step)")
+    ap.add_argument("--seed", type=nonneg("--seed"), default=70000)
     ap.add_argument("--checkpoint", default=None, help="default: erdt-<domain>")
-    ap.add_argument("--samples", type=int, default=200)
-    ap.add_argument("--timeout", type=float, default=30.0)
-    ap.add_argument("--no-prune", action="store_true")
+    add_search_arguments(ap, timeout=30.0)  # --max-depth: the deepest search, raised to each trial's step count
     ap.add_argument("--json", default=None)
     ap.add_argument("--robot", action="store_true", help="execute with the Panda, closed loop")
     ap.add_argument("--no-reach", action="store_true", help="with --robot: plan without reachability checks")
-    ap.add_argument("--max-replans", type=int, default=2)
-    ap.add_argument("--no-enabling", action="store_true", help="with --robot: no enabling steps in planning (ablation)")
+    ap.add_argument("--max-replans", type=nonneg("--max-replans", 50), default=2)
     ap.add_argument("--arm-goals", action="store_true", help="with --robot: only goals the arm's own motions can achieve")
     ap.add_argument("--verbose", action="store_true", help="with --robot: print each executed step and replan")
-    ap.add_argument("--episodes", type=int, nargs="+", metavar="E",
+    ap.add_argument("--episodes", type=nonneg("--episodes"), nargs="+", metavar="E",
                     help="only the trials of these episodes (a JSON row's per_trial 'episode'), to rerun them alone")
     args = ap.parse_args()
     if (args.no_reach or args.arm_goals) and not args.robot:
@@ -81,8 +77,7 @@ def main() -> None:
                     break
                 if args.episodes and t.episode not in args.episodes:
                     continue
-                pc = PlanConfig(seed=t.index, timeout=args.timeout, max_depth=max(3, steps), prune=not args.no_prune,
-                                cem=CEMConfig(samples=args.samples), enabling=not args.no_enabling)
+                pc = plan_config(args, seed=t.index, max_depth=max(args.max_depth, steps))
                 r = run_trial(t, planner, pc, robot=args.robot, reach=not args.no_reach, max_replans=args.max_replans,
                               log_fn=(lambda m: print("    " + m)) if args.verbose else None)
                 if "skipped" in r:

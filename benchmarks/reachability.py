@@ -38,7 +38,6 @@ paths alone do not: the boxes the arm plans against are what the camera saw.
 
 from __future__ import annotations
 
-import argparse
 import time
 from collections import Counter
 
@@ -50,14 +49,15 @@ from tamp.perception.observation import perceive
 from tamp.session import ArmRig
 from tamp.skills._shelf import OVERHEAD, covered_by_board
 from tamp.skills.registry import get_skill
+from tamp.cli.common import Parser, nonneg, positive
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(prog="benchmarks/reachability.py", description=__doc__.splitlines()[0])
     ap.add_argument("--domains", nargs="+", default=["table", "shelf"], choices=["table", "shelf"])
-    ap.add_argument("--scenes", type=int, default=20)
-    ap.add_argument("--per-object", type=int, default=5)
-    ap.add_argument("--seed", type=int, default=9100)
+    ap.add_argument("--scenes", type=positive("--scenes"), default=20)
+    ap.add_argument("--per-object", type=positive("--per-object", 10_000), default=5)
+    ap.add_argument("--seed", type=nonneg("--seed"), default=9100)
     ap.add_argument("--isolated", action="store_true", help="check each object with the other movables left out")
     ap.add_argument("--execute", action="store_true",
                     help="carry out each object's first reachable candidate of each skill with the arm, and judge the outcome")

@@ -8,23 +8,23 @@ one call (dynamics, then the relation decoder), median of ``--repeats`` runs.
 
 from __future__ import annotations
 
-import argparse
 
 import torch
 
 from tamp.bench.speed import rollout_times
 from tamp.models import build_model, model_config
 from tamp.training.checkpoint import load_checkpoint
+from tamp.cli.common import Parser, nonneg, positive
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(prog="benchmarks/rollout_speed.py", description=__doc__.splitlines()[0])
     ap.add_argument("--checkpoint", default=None)
     ap.add_argument("--model", default="erdt")
-    ap.add_argument("--batch", type=int, default=1024)
-    ap.add_argument("--segments", type=int, default=6)
-    ap.add_argument("--repeats", type=int, default=20)
-    ap.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
+    ap.add_argument("--batch", type=positive("--batch", 1 << 20), default=1024)
+    ap.add_argument("--segments", type=positive("--segments", 64), default=6)
+    ap.add_argument("--repeats", type=positive("--repeats", 10_000), default=20)
+    ap.add_argument("--threads", type=nonneg("--threads", 1024), default=0, help="torch threads (0: torch's default)")
     args = ap.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)

@@ -19,6 +19,7 @@ from typing import Any
 
 from tamp.bench.common import ensure_dataset, say
 from tamp.bench.report import Report, figure, md_table
+from tamp.argtypes import positive
 
 # row -> (registry model, TrainConfig overrides)
 ROWS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -55,8 +56,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS), help="model rows to train and evaluate")
     p.add_argument("--train", type=Path, default=None, help="training dataset (default: generated into OUT/data/train)")
     p.add_argument("--test", type=Path, default=None, help="test dataset (default: generated into OUT/data/test)")
-    p.add_argument("--epochs", type=int, default=None, help="override the mode's epochs")
-    p.add_argument("--workers", type=int, default=2, help="data-generation workers")
+    p.add_argument("--epochs", type=positive("--epochs", 10_000), default=None, help="override the mode's epochs")
+    p.add_argument("--workers", type=positive("--workers", 256), default=2, help="data-generation workers")
 
 
 def _trained(run: Path, cfg) -> bool:

@@ -23,6 +23,7 @@ import numpy as np
 
 from tamp.bench.common import ensure_dataset, say
 from tamp.bench.report import Report, figure, md_table, pct
+from tamp.argtypes import nonneg, positive
 
 # name -> (domain, generation config overrides)
 VARIATIONS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -42,8 +43,8 @@ MODES = {"quick": dict(episodes=3, trials=1), "full": dict(episodes=150, trials=
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--variations", nargs="+", default=None, metavar="NAME",
                    help=f"subset of the variations (default: all): {'; '.join(VARIATIONS)}")
-    p.add_argument("--seed", type=int, default=75000, help="base seed of the planning trials (test seeds)")
-    p.add_argument("--workers", type=int, default=2, help="data-generation workers")
+    p.add_argument("--seed", type=nonneg("--seed"), default=75000, help="base seed of the planning trials (test seeds)")
+    p.add_argument("--workers", type=positive("--workers", 256), default=2, help="data-generation workers")
 
 
 def _slug(name: str) -> str:

@@ -30,6 +30,7 @@ import numpy as np
 
 from tamp.bench.common import say
 from tamp.bench.report import Report, figure, md_table, pct
+from tamp.argtypes import nonneg, positive
 
 MODES = {
     "quick": dict(trials=2, steps=(1, 2), objects=(2, 4), per_objects=1, literals=(1, 4), per_literals=1, prune=2, robot=1,
@@ -44,8 +45,8 @@ TRIAL_FIELDS = ("trial", "episode", "goal", "success", "status", "plan_length", 
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--seed", type=int, default=70000, help="base seed of the trials (test seeds)")
-    p.add_argument("--samples", type=int, default=200, help="CEM samples per (skill, object) pair and iteration")
+    p.add_argument("--seed", type=nonneg("--seed"), default=70000, help="base seed of the trials (test seeds)")
+    p.add_argument("--samples", type=positive("--samples", 5000), default=200, help="CEM samples per (skill, object) pair and iteration")
     p.add_argument("--compare", nargs="+", default=["runs/bench/f1"], metavar="DIR | NAME=CHECKPOINT",
                    help="models to compare: the output folder of `tamp bench f1` (its erdt, ergnn and erdt-mlp-dyn runs), "
                         "or NAME=CHECKPOINT pairs; skipped when absent")

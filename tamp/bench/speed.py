@@ -28,6 +28,7 @@ import numpy as np
 
 from tamp.bench.common import say
 from tamp.bench.report import Report, figure, md_table, pct
+from tamp.argtypes import nonneg
 
 MODES = {
     "quick": dict(phys_trials={1: 2}, samples=8, seq_trials=1, seq_samples=20, objects=(2, 5), per_objects=1,
@@ -39,7 +40,7 @@ MODES = {
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--checkpoint", default="erdt-table", help="the latent planner's model (table domain)")
-    p.add_argument("--seed", type=int, default=90000, help="base seed of the trials (test seeds)")
+    p.add_argument("--seed", type=nonneg("--seed"), default=90000, help="base seed of the trials (test seeds)")
 
 
 def _mean(v: list[float]) -> float:

@@ -9,6 +9,8 @@ from typing import NoReturn
 
 from rich.console import Console
 
+from tamp.argtypes import MAX_COUNT, MAX_TIMEOUT_S, int_at_least, nonneg, positive, real  # noqa: F401  (the CLI's flag types)
+
 console = Console()
 if not console.is_terminal:  # logs and pipes: wide tables rather than wrapped cells
     console = Console(width=160)
@@ -69,7 +71,6 @@ def error_line(message: str) -> None:
     print(f"tamp: error: {message}", file=sys.stderr, flush=True)
 
 
-MAX_TIMEOUT_S = 86400.0  # a day: the longest --timeout or --path-budget taken
 
 
 class UsageError(Exception):
@@ -80,52 +81,6 @@ class Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:  # one line, exit 1, as every bad input
         error_line(f"{message} (see {self.prog} --help)")
         sys.exit(1)
-
-
-MAX_COUNT = 10**7  # the largest count any flag takes (episodes, epochs, checks): past it, a typo
-
-
-def int_at_least(name: str, minimum: int, maximum: int = MAX_COUNT):
-    """argparse type: an integer in [``minimum``, ``maximum``], with an error naming the flag and the bound."""
-
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text[:40]!r}") from None
-        if v < minimum:
-            what = "non-negative" if minimum == 0 else f"at least {minimum}"
-            raise argparse.ArgumentTypeError(f"{name} must be {what}, got {v}")
-        if v > maximum:
-            raise argparse.ArgumentTypeError(f"{name} must be at most {maximum}, got {v}")
-        return v
-
-    return parse
-
-
-def positive(name: str, maximum: int = MAX_COUNT):
-    return int_at_least(name, 1, maximum)
-
-
-def nonneg(name: str, maximum: int = 2**31 - 1):
-    return int_at_least(name, 0, maximum)
-
-
-def real(name: str, lo: float | None = None, hi: float | None = None, lo_open: bool = False, hi_open: bool = False):
-    """argparse type: a finite float within the bounds (NaN and infinities refused), the bound in the message."""
-    from tamp.inputs import InputError, finite_number
-
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text[:40]!r}") from None
-        try:
-            return finite_number(value, name, lo, hi, lo_open=lo_open, hi_open=hi_open)
-        except InputError as exc:
-            raise argparse.ArgumentTypeError(str(exc)) from None
-
-    return parse
 
 
 def csv_list(text: str) -> tuple[str, ...]:
@@ -177,3 +132,31 @@ ERROR_CHARS = 300  # an error line is cut to this many characters
 def one_line(msg: str) -> str:
     flat = " ".join(msg.split())
     return flat if len(flat) <= ERROR_CHARS else flat[: ERROR_CHARS - 3] + "..."
+
+
+def add_search_arguments(p: argparse.ArgumentParser, timeout: float = 60.0) -> None:
+    """The search's flags, with their validators: ``tamp plan`` and the planning benchmarks share them."""
+    p.add_argument("--timeout", type=real("--timeout", 0.0, MAX_TIMEOUT_S, lo_open=True), default=timeout,
+                   help="seconds; returns the best partial plan when reached")
+    p.add_argument("--max-depth", type=positive("--max-depth", 20), default=3, help="longest plan tried (iterative deepening)")
+    p.add_argument("--samples", type=positive("--samples", 5000), default=200, help="CEM samples per (skill, segment) and iteration")
+    p.add_argument("--iterations", type=positive("--iterations", 50), default=2, help="CEM iterations")
+    p.add_argument("--elites", type=positive("--elites", 1000), default=3, help="CEM elites per (skill, segment)")
+    p.add_argument("--threshold", type=real("--threshold", 0.0, 1.0, True, True), default=0.5,
+                   help="a literal holds when its probability exceeds this")
+    p.add_argument("--hold-threshold", type=real("--hold-threshold", 0.0, 1.0, True, True), default=0.8,
+                   help="a literal no step aimed at (e.g. one the scene is believed to satisfy already) holds only above this")
+    p.add_argument("--no-prune", action="store_true", help="keep segments the movable head calls immobile (ablation)")
+    p.add_argument("--no-enabling", action="store_true",
+                   help="no enabling steps: never move an obstacle, or reposition a target, first to make a step reachable (ablation)")
+
+
+def plan_config(args: argparse.Namespace, **override):
+    """The PlanConfig of the flags ``add_search_arguments`` added (``override``: seed, max_depth, ...)."""
+    from tamp.planner import PlanConfig
+    from tamp.search.cem import CEMConfig
+
+    fields = dict(seed=getattr(args, "seed", 0), timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
+                  hold_threshold=args.hold_threshold, prune=not args.no_prune,
+                  cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites), enabling=not args.no_enabling)
+    return PlanConfig(**{**fields, **override})

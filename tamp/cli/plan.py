@@ -7,30 +7,18 @@ from pathlib import Path
 
 from rich.table import Table
 
-from tamp.cli.common import MAX_TIMEOUT_S, UsageError, check_outputs, console, nonneg, positive, real
+from tamp.cli.common import MAX_TIMEOUT_S, UsageError, add_search_arguments, check_outputs, console, nonneg, plan_config, positive, real
 
 
 def add_parsers(sub) -> None:
     """The plan and ground subcommands."""
     pl = sub.add_parser("plan", help="plan a goal conjunction from a PDDL problem (exit 0 solved, 2 no plan or unreachable, 1 bad input)")
     _add_problem_args(pl)
-    pl.add_argument("--timeout", type=real("--timeout", 0.0, MAX_TIMEOUT_S, lo_open=True), default=60.0,
-                    help="seconds; returns the best partial plan when reached")
-    pl.add_argument("--max-depth", type=positive("--max-depth", 20), default=3, help="longest plan tried (iterative deepening)")
-    pl.add_argument("--samples", type=positive("--samples", 5000), default=200, help="CEM samples per (skill, segment) and iteration")
-    pl.add_argument("--iterations", type=positive("--iterations", 50), default=2, help="CEM iterations")
-    pl.add_argument("--elites", type=positive("--elites", 1000), default=3, help="CEM elites per (skill, segment)")
-    pl.add_argument("--threshold", type=real("--threshold", 0.0, 1.0, True, True), default=0.5,
-                    help="a literal holds when its probability exceeds this")
-    pl.add_argument("--hold-threshold", type=real("--hold-threshold", 0.0, 1.0, True, True), default=0.8,
-                    help="a literal no step aimed at (e.g. one the scene is believed to satisfy already) holds only above this")
-    pl.add_argument("--no-prune", action="store_true", help="keep segments the movable head calls immobile (ablation)")
+    add_search_arguments(pl)
     pl.add_argument("--execute", action="store_true", help="run the plan in simulation and judge it by ground truth")
     pl.add_argument("--json", type=Path, default=None, help="write the plan and its probabilities here")
     pl.add_argument("--png", type=Path, default=None, help="picture: camera before (and after --execute) with the plan")
     pl.add_argument("--no-reach", action="store_true", help="skip the arm's reachability checks (IK + OMPL) inside CEM (ablation)")
-    pl.add_argument("--no-enabling", action="store_true",
-                    help="no enabling steps: never move an obstacle, or reposition a target, first to make a step reachable (ablation)")
     pl.add_argument("--path-checks", type=positive("--path-checks"), default=None,
                     help="collision checks of motion planning per candidate, all its paths (default: "
                          "tamp.motion.reach.PATH_CHECKS, 6000); the same seed gives the same verdicts on any machine load")
@@ -74,16 +62,6 @@ def _open_session(args: argparse.Namespace, robot: bool = False, reach: bool = F
     return session
 
 
-def _plan_config(args: argparse.Namespace):
-    from tamp.planner import PlanConfig
-    from tamp.search.cem import CEMConfig
-
-    return PlanConfig(seed=args.seed, timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
-                      hold_threshold=args.hold_threshold, prune=not args.no_prune,
-                      cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites),
-                      enabling=not args.no_enabling)
-
-
 def cmd_plan(args: argparse.Namespace) -> int:
     if args.robot and not args.execute:
         args.execute = True  # --robot means: execute with the arm
@@ -92,7 +70,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.observation is not None and (args.png is not None or args.execute):
         raise UsageError(f"{'--png' if args.png is not None else '--execute'} needs a simulated scene (not --observation)")
     check_outputs(json=args.json, png=args.png, record=args.record)
-    cfg = _plan_config(args)
+    cfg = plan_config(args)
     with _open_session(args, robot=args.robot, reach=not args.no_reach) as session:
         before = session.world.render().rgb if (args.png is not None or args.record is not None) else None
         out, after = _plan_and_execute(args, session, cfg, before)
