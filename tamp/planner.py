@@ -1,7 +1,7 @@
 """Planning from a problem file: perceive, encode, search, and (optionally) execute and judge.
 
     problem.pddl ──> goal literals ─┐
-    scene.yaml ──> World ──> camera ──> Perceived ──> E(points) = Z_0
+    scene.yaml ──> World ──> camera ──> Observation ──> E(points) = Z_0
                                     └──> SubgoalSearch(Z_0, goal) ──> plan
     plan ──> tamp.execution (fast executors, or the Panda in closed loop) ──> ground truth ──> success
 """
@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from tamp.models.common import LatentModel
-from tamp.perception.observation import Perceived
+from tamp.perception.observation import Observation
 from tamp.predicates import GroundAtom
 from tamp.predicates.grounding import MOVABLE, Grounding
 from tamp.predicates.thresholds import MOVABLE_CUTOFF
@@ -46,7 +46,7 @@ class PlanConfig:
 @dataclass
 class PlanOutcome:
     problem: Problem
-    perceived: Perceived
+    perceived: Observation
     result: SearchResult
     goal: list[GroundAtom]
     candidates: list[str]  # segments the search may act on
@@ -122,7 +122,7 @@ class Planner:
         self.skills = skills if skills is not None else {s: get_skill(s) for s in model.config.skills}
 
     @torch.no_grad()
-    def encode(self, perceived: Perceived):
+    def encode(self, perceived: Observation):
         return self.encode_points(perceived.network_points()[None])
 
     def encode_points(self, pts: np.ndarray):
@@ -135,7 +135,7 @@ class Planner:
         with torch.no_grad():
             return self.model.encode(torch.from_numpy(np.ascontiguousarray(pts, np.float32)), mask, ids)
 
-    def plan(self, problem: Problem, perceived: Perceived, config: PlanConfig = PlanConfig(), reach=None, simulator=None) -> PlanOutcome:
+    def plan(self, problem: Problem, perceived: Observation, config: PlanConfig = PlanConfig(), reach=None, simulator=None) -> PlanOutcome:
         """Search a plan; with ``reach`` (a ``tamp.motion.reach.Reachability``) every step is one the arm can carry out.
 
         ``simulator`` (a ``tamp.search.physics.PhysicsRollout``) swaps the learned

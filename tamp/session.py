@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from tamp.execution import execute_plan, execute_with_robot
-from tamp.perception.observation import Perceived, load_observation, perceive
+from tamp.perception.observation import Observation, load_observation, perceive
 from tamp.planner import PlanConfig, PlanOutcome, Planner, check_problem_against_scene, scene_for
 from tamp.pddl import Problem
 
@@ -34,7 +34,7 @@ class SessionError(ValueError):
 class PlanningSession:
     """World (or a recorded observation), the Panda, its reachability checker and the model, for one problem."""
 
-    def __init__(self, problem: Problem, model, spec=None, perceived: Perceived | None = None, robot: bool = False,
+    def __init__(self, problem: Problem, model, spec=None, perceived: Observation | None = None, robot: bool = False,
                  reach: bool = True, seed: int = 0, path_budget: float | None = None, path_checks: int | None = None,
                  planner: Planner | None = None) -> None:
         """``spec``: the scene to simulate, or ``perceived``: a recorded observation (no world, no arm);
@@ -94,7 +94,7 @@ class PlanningSession:
         session.checkpoint = folder
         return session
 
-    def plan(self, config: PlanConfig, perceived: Perceived | None = None) -> PlanOutcome:
+    def plan(self, config: PlanConfig, perceived: Observation | None = None) -> PlanOutcome:
         """Search a plan from the session's observation (or ``perceived``), with the arm's checks unless ``reach`` is off."""
         return self.planner.plan(self.problem, perceived or self.perceived, config, self.checker if self.reach else None)
 

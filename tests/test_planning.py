@@ -16,7 +16,7 @@ import pytest
 import torch
 
 from tamp.models.common import LatentModel, ModelConfig
-from tamp.perception.observation import Perceived
+from tamp.perception.observation import Observation
 from tamp.predicates import GroundAtom
 from tamp.predicates.grounding import Grounding
 from tamp.pddl import ProblemError, read_domain, read_problem
@@ -79,13 +79,13 @@ class LineModel(LatentModel):
 
 
 def line_scene(xs):
-    """Perceived scene with segments at line positions xs (identity view, origin 0)."""
+    """Observation scene with segments at line positions xs (identity view, origin 0)."""
     names = ["wall"] + [f"s{i}" for i in range(1, len(xs))]
     pts = np.zeros((len(xs), 4, 3), np.float32)
     pts[:, :, 0] = np.asarray(xs, np.float32)[:, None]
     pts[:, :, 1] = [-0.01, 0.01, -0.01, 0.01]
     pts -= pts.reshape(-1, 3).mean(0)  # make the centroid the origin
-    return Perceived(names, pts, np.zeros(len(xs), np.uint8), np.eye(3)), pts[:, 0, 0]
+    return Observation(names, pts, np.zeros(len(xs), np.uint8), np.eye(3)), pts[:, 0, 0]
 
 
 def searcher(model, names, config=SearchConfig(), prune=True):

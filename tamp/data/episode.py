@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from tamp.perception.pointcloud import VISIBLE, Observation, segment_clouds
+from tamp.perception.pointcloud import VISIBLE, SegmentClouds, segment_clouds
 from tamp.skills.registry import get_skill
 from tamp.world.sampling import SHAPE_SETS, ObjectFamily, ShelfFamily, TableFamily, sample_scene
 from tamp.world.sim import SimulationFault, World
@@ -193,7 +193,7 @@ def reset_world(cfg: GenerationConfig, rng: np.random.Generator, gui: bool = Fal
     return world
 
 
-def _observe(world: World, cfg: GenerationConfig, prev: tuple[Observation, np.ndarray] | None) -> tuple[Observation, np.ndarray]:
+def _observe(world: World, cfg: GenerationConfig, prev: tuple[SegmentClouds, np.ndarray] | None) -> tuple[SegmentClouds, np.ndarray]:
     poses = world.poses()
     frame = world.render()
     obs = segment_clouds(

@@ -1,6 +1,6 @@
 """What the planner perceives: named segments with K points each, and the view frame.
 
-A ``Perceived`` scene comes from the simulated camera (``perceive``) or from a
+A ``Observation`` scene comes from the simulated camera (``perceive``) or from a
 recorded file (``load_observation``):
 
 * ``.npz``: ``points`` (N, K, 3) float world frame (m), ``names`` (N,) str, and
@@ -29,7 +29,11 @@ class ObservationError(ValueError):
 
 
 @dataclass
-class Perceived:
+class Observation:
+    """What the planner sees: every segment's name and points in the world frame, their visibility flags, and the
+    camera's view rotation (whose axes are the network frame's). Made by ``perceive`` from the simulated camera,
+    or read by ``load_observation`` from a recorded file."""
+
     names: list[str]
     points_world: np.ndarray  # (N, K, 3) float32
     flags: np.ndarray  # (N,) uint8
@@ -136,16 +140,16 @@ class Geometry:
         return out
 
 
-def perceive(world, k: int = 128, min_points: int = 20) -> Perceived:
+def perceive(world, k: int = 128, min_points: int = 20) -> Observation:
     """Render the world's camera and segment it (no carried points: the planner sees what is visible)."""
     from tamp.perception.pointcloud import segment_clouds
 
     frame = world.render()
     obs = segment_clouds(frame, world.camera, world.body_ids, k=k, min_points=min_points)
-    return Perceived(world.names, obs.points_world, obs.flags, world.camera.view_rotation.copy())
+    return Observation(world.names, obs.points_world, obs.flags, world.camera.view_rotation.copy())
 
 
-def load_observation(path: str | Path, k: int = 128) -> Perceived:
+def load_observation(path: str | Path, k: int = 128) -> Observation:
     """A recorded observation, checked: finite points, at least one seen segment, a proper rotation."""
     from tamp.inputs import MAX_OBSERVATION_BYTES, InputError, regular_file
 
@@ -184,7 +188,7 @@ def _rotation(view: np.ndarray, where: str) -> np.ndarray:
     return view
 
 
-def _load_npz(path: Path) -> Perceived:
+def _load_npz(path: Path) -> Observation:
     import zipfile
 
     if not zipfile.is_zipfile(path):  # numpy would read any other file as a pickle
@@ -225,7 +229,7 @@ def _load_npz(path: Path) -> Perceived:
     flags = np.asarray(data.get("flags", np.zeros(len(names))))
     if flags.shape != (len(names),) or not np.isin(flags, list(FLAG_NAMES)).all():
         raise ObservationError(f"{path}: flags must be ({len(names)},) of {sorted(FLAG_NAMES)}")
-    return Perceived(names, pts, flags.astype(np.uint8), _rotation(view, str(path)))
+    return Observation(names, pts, flags.astype(np.uint8), _rotation(view, str(path)))
 
 
 OPEN3D_HINT = "open3d could not load the system library libusb-1.0 (install it: apt-get install -y libusb-1.0-0)"
@@ -260,7 +264,7 @@ def _sidecar(path: Path) -> tuple[dict, Path]:
     return meta, side
 
 
-def _load_cloud(path: Path, k: int) -> Perceived:
+def _load_cloud(path: Path, k: int) -> Observation:
     o3d = _open3d()
     meta, side = _sidecar(path)
     cloud = o3d.io.read_point_cloud(str(path))
@@ -287,4 +291,4 @@ def _load_cloud(path: Path, k: int) -> Perceived:
         view = np.asarray(meta.get("view_rotation", np.eye(3).tolist()), dtype=np.float64)
     except (TypeError, ValueError):
         raise ObservationError(f"{side}: view_rotation must be a (3, 3) list of numbers") from None
-    return Perceived(names, np.stack(pts).astype(np.float32), np.array(flags, np.uint8), _rotation(view, str(side)))
+    return Observation(names, np.stack(pts).astype(np.float32), np.array(flags, np.uint8), _rotation(view, str(side)))

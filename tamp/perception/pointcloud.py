@@ -47,7 +47,7 @@ def farthest_point_sample(points: np.ndarray, k: int) -> np.ndarray:
 
 
 @dataclass
-class Observation:
+class SegmentClouds:
     """Per-segment point sets of one frame.
 
     points_cam, points_world: (N, K, 3) float32 in camera / world frame (m).
@@ -66,10 +66,10 @@ def segment_clouds(
     body_ids: list[int],
     k: int = 128,
     min_points: int = 20,
-    previous: Observation | None = None,
+    previous: SegmentClouds | None = None,
     previous_poses: np.ndarray | None = None,
     poses: np.ndarray | None = None,
-) -> Observation:
+) -> SegmentClouds:
     """Build the per-segment point sets of ``frame`` for bodies ``body_ids`` (N,).
 
     ``previous``/``previous_poses``/``poses`` ((N, 7): box centre xyz + quat)
@@ -103,4 +103,4 @@ def segment_clouds(
             out_cam[i] = mine[farthest_point_sample(mine, k)]
     out_world = transform_points(t_wc, out_cam.astype(np.float64)).astype(np.float32)
     out_world[(flags == PADDED) & (n_vis == 0)] = 0.0
-    return Observation(points_cam=out_cam, points_world=out_world, n_visible=n_vis, flags=flags)
+    return SegmentClouds(points_cam=out_cam, points_world=out_world, n_visible=n_vis, flags=flags)
