@@ -1,4 +1,5 @@
 import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -6,6 +7,8 @@ import numpy as np
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+REPO_ROOT = Path(__file__).resolve().parent.parent  # the checkout: domains/, benchmarks/, examples/
 
 
 def cuboid(name, pos, size, yaw=0.0, movable=True, mass=0.1):
@@ -32,6 +35,11 @@ def rng():
 def tamp_exe() -> list[str]:
     exe = Path(sys.executable).with_name("tamp")
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "tamp"]
+
+
+def tamp(*args, timeout: float = 600, **kw) -> subprocess.CompletedProcess:
+    """Run the ``tamp`` command in a subprocess, its output captured as text."""
+    return subprocess.run(tamp_exe() + [str(a) for a in args], capture_output=True, text=True, timeout=timeout, **kw)
 
 
 @pytest.fixture(scope="session")

@@ -4,20 +4,8 @@ import numpy as np
 import pytest
 
 from conftest import cuboid, make_world
-from tamp.relations import RELATION_INDEX, RELATIONS, SegmentBoxes, compute_relations
-
-VIEW = np.eye(3)  # view frame = world: x right, y away from the camera, z up
-
-
-def boxes(*specs, footprints=None):
-    """specs: (center, size) pairs, axis aligned in the view frame."""
-    c = np.array([s[0] for s in specs], float)
-    h = np.array([s[1] for s in specs], float) / 2
-    fps = footprints or tuple(
-        np.array([[cc[0] - hh[0], cc[1] - hh[1]], [cc[0] + hh[0], cc[1] - hh[1]], [cc[0] + hh[0], cc[1] + hh[1]], [cc[0] - hh[0], cc[1] + hh[1]]])
-        for cc, hh in zip(c, h)
-    )
-    return SegmentBoxes(lo=c - h, hi=c + h, footprints=fps, min_horizontal_extent=2 * np.minimum(h[:, 0], h[:, 1]), centers_world=c)
+from support.relations import boxes
+from tamp.relations import RELATION_INDEX, RELATIONS, compute_relations
 
 
 def rel(b, name, i, j, contact=None):
@@ -158,12 +146,3 @@ def test_relations_hold_for_segments_out_of_view():
     finally:
         w.close()
 
-
-def test_atoms_print_as_pddl():
-    from tamp.predicates import GroundAtom, atoms_from_relations
-
-    b = boxes(((0.0, 0, 0.05), (0.05, 0.05, 0.1)), ((0.2, 0, 0.05), (0.05, 0.05, 0.1)))
-    r = compute_relations(b, np.zeros((2, 2), bool))
-    atoms = atoms_from_relations(r, ["mug", "box"], movable=np.array([True, False]))
-    assert sorted(a.pddl_str() for a in atoms) == ["(left mug box)", "(movable mug)", "(right box mug)"]
-    assert GroundAtom("contact", ("mug", "box"), negated=True).pddl_str() == "(not (contact mug box))"

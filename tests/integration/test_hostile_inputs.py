@@ -11,13 +11,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
-from conftest import tamp_exe
+from conftest import REPO_ROOT, tamp_exe
 from tamp.cli import main
 
-ROOT = Path(__file__).resolve().parent.parent
-TABLE, SHELF = ROOT / "domains" / "table", ROOT / "domains" / "shelf"
+TABLE, SHELF = REPO_ROOT / "domains" / "table", REPO_ROOT / "domains" / "shelf"
+
+
 SCENE_HEAD = "domain: table\ncamera: {seed: 0}\nfixtures:\n  - {name: table, kind: table, position: [0.65, 0.0], size: [0.8, 0.6, 0.6]}\n"
+
+
 PROBLEM = """(define (problem p) (:domain table)
   (:objects a b - movable table - fixture)
   (:goal (left a b)))
@@ -53,7 +58,10 @@ def run_cli(capsys, tmp_path, *args: object) -> tuple[int, str]:
 
 
 A = "  - {name: a, size: [0.05, 0.05, 0.05], on: table, at: [0.6, -0.1]}\n"
+
+
 B = "  - {name: b, size: [0.05, 0.05, 0.05], on: table, at: [0.6, 0.1]}\n"
+
 
 SCENES = {
     "nan size": ("  - {name: a, size: [.nan, 0.05, 0.05], on: table}\n" + B, "object 'a': size (x, y, z) must be finite, got nan"),
@@ -72,6 +80,83 @@ SCENES = {
     "bad yaw": ("  - {name: a, size: [0.05, 0.05, 0.05], on: table, yaw: [1, 2]}\n" + B, "yaw must be a number"),
     "bad colour": ("  - {name: a, size: [0.05, 0.05, 0.05], on: table, color: [2, 0, 0]}\n" + B, "color must lie in [0, 1]"),
 }
+
+
+def _npz(path: Path, **arrays) -> Path:
+    np.savez(path, **arrays)
+    return path
+
+
+OBS = {
+    "no points": (dict(points=np.zeros((0, 8, 3)), names=np.array([], dtype="<U4"), view_rotation=np.eye(3)), "must be (N, K, 3)"),
+    "nan points": (dict(points=np.full((2, 8, 3), np.nan), names=np.array(["a", "b"]), view_rotation=np.eye(3)), "contain NaN"),
+    "pickled": (dict(points=np.zeros((1, 8, 3)), names=np.array([{"x": 1}], dtype=object), view_rotation=np.eye(3)), "never loaded"),
+    "bad rotation": (dict(points=np.ones((2, 8, 3)), names=np.array(["a", "b"]), view_rotation=np.ones((3, 3))), "not a rotation"),
+    "nan rotation": (dict(points=np.ones((2, 8, 3)), names=np.array(["a", "b"]), view_rotation=np.full((3, 3), np.nan)), "not a rotation"),
+    "all padded": (dict(points=np.ones((2, 8, 3)), names=np.array(["a", "b"]), view_rotation=np.eye(3), flags=np.array([1, 1])),
+                   "no segment has any observed point"),
+}
+
+
+def _dataset_with_bad_shard(src: Path, dst: Path, content: bytes) -> Path:
+    import shutil
+
+    shutil.copytree(src, dst)
+    shard = sorted(dst.glob("shard_*.h5"))[0]
+    shard.write_bytes(content)
+    return shard
+
+
+def _corrupt_mesh_scene(tmp: Path, mesh_name: str, content: bytes) -> Path:
+    (tmp / mesh_name).write_bytes(content)
+    return _scene(tmp, f"  - {{name: a, mesh: {mesh_name}, size: 0.08, on: table}}\n" + B)
+
+
+_atoms = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True, allow_infinity=True),
+                   st.text(max_size=12), st.sampled_from(["table", "a", "b", "shelf_board_0", "duck_vhacd.urdf", "x.stl"]))
+
+
+_values = st.recursive(_atoms, lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=6), inner, max_size=3),
+                       max_leaves=8)
+
+
+_numbers = st.one_of(st.floats(-2, 2), st.floats(allow_nan=True, allow_infinity=True), st.booleans(), st.text(max_size=3))
+
+
+_object = st.fixed_dictionaries(
+    {"name": st.one_of(st.sampled_from(["a", "b", "c"]), _atoms)},
+    optional={"size": st.one_of(st.lists(_numbers, min_size=0, max_size=4), _values), "on": _atoms, "at": st.lists(_numbers, max_size=3),
+              "offset": st.lists(_numbers, max_size=3), "yaw": _numbers, "position": st.lists(_numbers, max_size=4),
+              "mass": _numbers, "color": st.lists(_numbers, max_size=5), "mesh": _atoms, "extra": _values},
+)
+
+
+_fixture = st.fixed_dictionaries(
+    {"kind": st.sampled_from(["table", "shelf", "sofa"])},
+    optional={"name": _atoms, "position": st.lists(_numbers, max_size=3), "size": st.lists(_numbers, max_size=4), "yaw": _numbers,
+              "shape": st.sampled_from(["rect", "round", "star"]), "width": _numbers, "depth": _numbers,
+              "boards": st.lists(_numbers, max_size=4)},
+)
+
+
+_scene_doc = st.fixed_dictionaries(
+    {"domain": st.sampled_from(["table", "shelf", "moon"])},
+    optional={"fixtures": st.one_of(st.lists(_fixture, max_size=3), _values), "objects": st.one_of(st.lists(_object, max_size=4), _values),
+              "camera": st.one_of(st.fixed_dictionaries({}, optional={"seed": _numbers, "eye": st.lists(_numbers, max_size=3),
+                                                                      "fov_deg": _numbers, "viewpoint": _atoms}), _values),
+              "robot": _values},
+)
+
+
+_tokens = st.sampled_from(["(", ")", "define", "problem", "p", ":domain", "table", ":objects", "a", "b", "-", "movable", "fixture",
+                           ":goal", "and", "not", "left", "above", "?x", ":init", "(left a b)", "; @scene x.yaml\n", "\n", "\u00e9", "\x00"])
+
+
+@functools.lru_cache(maxsize=1)
+def _table_domain():
+    from tamp.pddl import read_domain
+
+    return read_domain(TABLE / "domain.pddl")
 
 
 @pytest.mark.parametrize("case", sorted(SCENES))
@@ -167,22 +252,6 @@ def test_ship_never_destroys_what_it_did_not_create(capsys, tmp_path):
     assert (victim / "precious.txt").read_text() == "keep me"
 
 
-def _npz(path: Path, **arrays) -> Path:
-    np.savez(path, **arrays)
-    return path
-
-
-OBS = {
-    "no points": (dict(points=np.zeros((0, 8, 3)), names=np.array([], dtype="<U4"), view_rotation=np.eye(3)), "must be (N, K, 3)"),
-    "nan points": (dict(points=np.full((2, 8, 3), np.nan), names=np.array(["a", "b"]), view_rotation=np.eye(3)), "contain NaN"),
-    "pickled": (dict(points=np.zeros((1, 8, 3)), names=np.array([{"x": 1}], dtype=object), view_rotation=np.eye(3)), "never loaded"),
-    "bad rotation": (dict(points=np.ones((2, 8, 3)), names=np.array(["a", "b"]), view_rotation=np.ones((3, 3))), "not a rotation"),
-    "nan rotation": (dict(points=np.ones((2, 8, 3)), names=np.array(["a", "b"]), view_rotation=np.full((3, 3), np.nan)), "not a rotation"),
-    "all padded": (dict(points=np.ones((2, 8, 3)), names=np.array(["a", "b"]), view_rotation=np.eye(3), flags=np.array([1, 1])),
-                   "no segment has any observed point"),
-}
-
-
 @pytest.mark.parametrize("case", sorted(OBS))
 def test_bad_observations(capsys, tmp_path, case):
     arrays, needle = OBS[case]
@@ -201,20 +270,11 @@ def test_random_bytes_npz_is_not_unpickled(capsys, tmp_path):
 def test_checkpoint_config_without_model(capsys, tmp_path):
     ck = tmp_path / "ck"
     ck.mkdir()
-    cfg = json.loads((ROOT / "checkpoints" / "erdt-table" / "config.json").read_text())
+    cfg = json.loads((REPO_ROOT / "checkpoints" / "erdt-table" / "config.json").read_text())
     cfg.pop("model")
     (ck / "config.json").write_text(json.dumps(cfg))
     _, line = run_cli(capsys, tmp_path, "plan", TABLE / "problems" / "left.pddl", "--checkpoint", ck)
     assert "no 'model' object" in line
-
-
-def _dataset_with_bad_shard(src: Path, dst: Path, content: bytes) -> Path:
-    import shutil
-
-    shutil.copytree(src, dst)
-    shard = sorted(dst.glob("shard_*.h5"))[0]
-    shard.write_bytes(content)
-    return shard
 
 
 @pytest.mark.parametrize("content, needle", [(b"", "unreadable shard"), (b"\x89HDF\r\n\x1a\n" + b"\x00" * 64, "unreadable shard")])
@@ -243,11 +303,6 @@ def test_nan_points_in_a_shard_are_refused(capsys, tmp_path, tiny_table, tiny_ch
         pts[...] = arr
     _, line = run_cli(capsys, tmp_path, "eval", "--checkpoint", tiny_checkpoint, "--data", data)
     assert str(shard) in line and "NaN or infinite points" in line
-
-
-def _corrupt_mesh_scene(tmp: Path, mesh_name: str, content: bytes) -> Path:
-    (tmp / mesh_name).write_bytes(content)
-    return _scene(tmp, f"  - {{name: a, mesh: {mesh_name}, size: 0.08, on: table}}\n" + B)
 
 
 @pytest.mark.parametrize("mesh, content", [
@@ -282,37 +337,6 @@ def test_a_failed_atomic_write_leaves_no_temporary_file(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.json"]
 
 
-# ----------------------------------------------------------------- property-based: no input gives anything but a named error
-
-from hypothesis import HealthCheck, given, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
-
-_atoms = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True, allow_infinity=True),
-                   st.text(max_size=12), st.sampled_from(["table", "a", "b", "shelf_board_0", "duck_vhacd.urdf", "x.stl"]))
-_values = st.recursive(_atoms, lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=6), inner, max_size=3),
-                       max_leaves=8)
-_numbers = st.one_of(st.floats(-2, 2), st.floats(allow_nan=True, allow_infinity=True), st.booleans(), st.text(max_size=3))
-_object = st.fixed_dictionaries(
-    {"name": st.one_of(st.sampled_from(["a", "b", "c"]), _atoms)},
-    optional={"size": st.one_of(st.lists(_numbers, min_size=0, max_size=4), _values), "on": _atoms, "at": st.lists(_numbers, max_size=3),
-              "offset": st.lists(_numbers, max_size=3), "yaw": _numbers, "position": st.lists(_numbers, max_size=4),
-              "mass": _numbers, "color": st.lists(_numbers, max_size=5), "mesh": _atoms, "extra": _values},
-)
-_fixture = st.fixed_dictionaries(
-    {"kind": st.sampled_from(["table", "shelf", "sofa"])},
-    optional={"name": _atoms, "position": st.lists(_numbers, max_size=3), "size": st.lists(_numbers, max_size=4), "yaw": _numbers,
-              "shape": st.sampled_from(["rect", "round", "star"]), "width": _numbers, "depth": _numbers,
-              "boards": st.lists(_numbers, max_size=4)},
-)
-_scene_doc = st.fixed_dictionaries(
-    {"domain": st.sampled_from(["table", "shelf", "moon"])},
-    optional={"fixtures": st.one_of(st.lists(_fixture, max_size=3), _values), "objects": st.one_of(st.lists(_object, max_size=4), _values),
-              "camera": st.one_of(st.fixed_dictionaries({}, optional={"seed": _numbers, "eye": st.lists(_numbers, max_size=3),
-                                                                      "fov_deg": _numbers, "viewpoint": _atoms}), _values),
-              "robot": _values},
-)
-
-
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(doc=_scene_doc)
 def test_any_scene_document_loads_or_gives_a_named_error(tmp_path, doc):
@@ -328,17 +352,6 @@ def test_any_scene_document_loads_or_gives_a_named_error(tmp_path, doc):
         assert str(exc).startswith(str(f)) and len(str(exc)) < 300
     else:  # what loads is physically possible: finite numbers everywhere
         assert all(np.all(np.isfinite(b.position)) and np.all(np.isfinite(b.size)) for b in spec.bodies)
-
-
-_tokens = st.sampled_from(["(", ")", "define", "problem", "p", ":domain", "table", ":objects", "a", "b", "-", "movable", "fixture",
-                           ":goal", "and", "not", "left", "above", "?x", ":init", "(left a b)", "; @scene x.yaml\n", "\n", "\u00e9", "\x00"])
-
-
-@functools.lru_cache(maxsize=1)
-def _table_domain():
-    from tamp.pddl import read_domain
-
-    return read_domain(TABLE / "domain.pddl")
 
 
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -420,3 +433,4 @@ def test_a_given_position_must_rest_on_a_support(tmp_path, z, ok):
 def test_train_set_keys_are_checked_before_the_data_are_read(capsys, tmp_path, tiny_table, override, needle):
     _, line = run_cli(capsys, tmp_path, "train", "--data", tiny_table, "--epochs", "1", "--out", tmp_path / "run", "--set", override)
     assert needle in line, line
+

@@ -1,27 +1,11 @@
-"""Model families: shapes, padding and permutation behaviour, dynamics, the registry."""
+"""Tests of `tamp.models.common` (tamp/models/common.py)."""
 
 import pytest
 import torch
 
-from tamp.models import MODELS, build_model, model_config
+from support.models import scene, small
+from tamp.models import MODELS, model_config
 from tamp.models.common import pair_mask
-
-SKILLS = {"push": 5, "pick_place": 5}
-SMALL = {"erdt": dict(point_feature=32, id_dim=32, ffn=64, decoder_hidden=64),
-         "gnn": dict(point_feature=32, node_dim=32, edge_dim=32, hidden=64, action_dim=16),
-         "mlp": dict(point_feature=32, pair_dim=32, hidden=64, action_dim=16)}
-
-
-def small(name, **kw):
-    fam = "erdt" if name.startswith("erdt") else ("mlp" if name == "mlp" else "gnn")
-    torch.manual_seed(0)
-    return build_model(model_config(name, skills=SKILLS, **SMALL[fam], **kw)).eval()
-
-
-def scene(b=2, n=4, seed=0):
-    g = torch.Generator().manual_seed(seed)
-    pts = torch.randn(b, n, 128, 3, generator=g) * 0.03 + torch.randn(b, n, 1, 3, generator=g) * 0.3
-    return pts, torch.ones(b, n, dtype=torch.bool), torch.arange(n).expand(b, n)
 
 
 @pytest.mark.parametrize("name", list(MODELS))
@@ -46,16 +30,6 @@ def test_padding_does_not_change_real_segments(name):
         mask4 = torch.tensor([[True, True, True, False]])
         b = m.relation_logits(m.encode(pts4, mask4, torch.arange(4)[None]))
     assert torch.allclose(a, b[:, :3, :3], atol=1e-5)
-
-
-def test_erdt_equivariant_to_segment_order():
-    m = small("erdt")
-    pts, mask, ids = scene(b=1, n=4)
-    perm = torch.tensor([2, 0, 3, 1])
-    with torch.no_grad():
-        a = m.relation_logits(m.encode(pts, mask, ids))
-        b = m.relation_logits(m.encode(pts[:, perm], mask, ids[:, perm]))  # same segments, same IDs, other order
-    assert torch.allclose(a[:, perm][:, :, perm], b, atol=1e-5)
 
 
 @pytest.mark.parametrize("name", list(MODELS))
@@ -106,3 +80,4 @@ def test_decoding_selected_pairs_matches_full(name):
         pairs = torch.tensor([[1, 0], [3, 2], [0, 3]])
         some = m.relation_logits(lat, pairs)
     assert torch.allclose(some, full[:, pairs[:, 0], pairs[:, 1]], atol=1e-5)
+

@@ -7,14 +7,12 @@ import os
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-from conftest import SMALL_ERDT, tamp_exe
+from conftest import REPO_ROOT, SMALL_ERDT, tamp_exe
 
-ROOT = Path(__file__).resolve().parent.parent
-EXAMPLE = ROOT / "examples" / "nudge_skill"
+EXAMPLE = REPO_ROOT / "examples" / "nudge_skill"
 
 
 @pytest.mark.slow
@@ -40,13 +38,13 @@ def test_plugin_skill_installs_trains_and_plans(tmp_path):
     ck = json.loads((tmp_path / "run" / "last" / "config.json").read_text())
     assert ck["model"]["skills"] == {"push": 5, "nudge": 3} and ck["skills"]["nudge"]["params"][1]["name"] == "distance"
 
-    dom = (ROOT / "domains" / "table" / "domain.pddl").read_text().replace(
+    dom = (REPO_ROOT / "domains" / "table" / "domain.pddl").read_text().replace(
         "(:action pick_place :parameters (?o - movable))", "(:action nudge :parameters (?o - movable))")
     (tmp_path / "nudge" / "problems").mkdir(parents=True)
     (tmp_path / "nudge" / "domain.pddl").write_text(dom)
     prob = tmp_path / "nudge" / "problems" / "left.pddl"
-    prob.write_text((ROOT / "domains" / "table" / "problems" / "left.pddl").read_text().replace(
-        "../scenes/", str(ROOT / "domains" / "table" / "scenes") + "/"))
+    prob.write_text((REPO_ROOT / "domains" / "table" / "problems" / "left.pddl").read_text().replace(
+        "../scenes/", str(REPO_ROOT / "domains" / "table" / "scenes") + "/"))
     r = tamp("plan", prob, "--checkpoint", "run/last", "--samples", "20", "--max-depth", "1", "--json", "plan.json", "--execute")
     assert r.returncode in (0, 2), r.stderr
     res = json.loads((tmp_path / "plan.json").read_text())
@@ -56,3 +54,4 @@ def test_plugin_skill_installs_trains_and_plans(tmp_path):
     r = subprocess.run(tamp_exe() + ["plan", str(prob), "--checkpoint", "run/last"], capture_output=True, text=True, cwd=tmp_path,
                        env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"}, timeout=300)
     assert r.returncode == 1 and "action 'nudge' is not a registered skill" in r.stderr
+

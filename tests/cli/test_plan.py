@@ -1,23 +1,56 @@
-"""`tamp plan` and `tamp ground` end to end on the shipped domain files, with a small trained checkpoint."""
+"""Tests of `tamp.cli.plan` (tamp/cli/plan.py)."""
 
 from __future__ import annotations
 
 import json
-import subprocess
-from pathlib import Path
 
 import pytest
 
-from conftest import tamp_exe
+from conftest import REPO_ROOT, tamp
 
-ROOT = Path(__file__).resolve().parent.parent
-TABLE = ROOT / "domains" / "table" / "problems"
-SHELF = ROOT / "domains" / "shelf" / "problems"
+TABLE = REPO_ROOT / "domains" / "table" / "problems"
+
+
+SHELF = REPO_ROOT / "domains" / "shelf" / "problems"
+
+
 FAST = ["--samples", "30", "--max-depth", "2", "--timeout", "30"]
 
 
-def tamp(*args, **kw):
-    return subprocess.run(tamp_exe() + [str(a) for a in args], capture_output=True, text=True, timeout=600, **kw)
+def write(tmp_path, domain, name, goal, objects):
+    d = tmp_path / domain
+    (d / "problems").mkdir(parents=True, exist_ok=True)
+    (d / "domain.pddl").write_text((REPO_ROOT / "domains" / domain / "domain.pddl").read_text())
+    scene = REPO_ROOT / "domains" / domain / "scenes" / ("two_boards.yaml" if domain == "shelf" else "three_blocks.yaml")
+    p = d / "problems" / f"{name}.pddl"
+    p.write_text(f"; @scene {scene}\n(define (problem {name}) (:domain {domain})\n  (:objects {objects})\n  (:goal {goal}))\n")
+    return p
+
+
+SHELF_OBJ = "block_0 block_1 block_2 - movable shelf_frame shelf_board_0 shelf_board_1 - fixture"
+
+
+def test_unreachable_goal_exits_2_naming_skill_and_pose(tmp_path):
+    scene = tmp_path / "far.yaml"
+    src = (SHELF.parent / "scenes" / "two_boards.yaml").read_text()
+    scene.write_text(src + "robot: {position: [-0.2, 0.0, 0.2], yaw: 0.0}\n")  # 0.95 m off: out of reach, within the slack
+    out = tmp_path / "plan.json"
+    r = tamp("plan", SHELF / "to_top_board.pddl", "--scene", scene, "--json", out, "--samples", "60", "--max-depth", "1")
+    assert r.returncode == 2, r.stdout + r.stderr
+    res = json.loads(out.read_text())
+    assert res["status"] == "unreachable"
+    u = res["unreachable"]
+    assert u["skill"] in ("pick_place", "push") and u["failed_pose"] and len(u["position"]) == 3
+    assert "unreachable:" in r.stdout and u["failed_pose"] in r.stdout
+
+
+def test_bad_motion_flags_fail_with_one_line():
+    for flags, word in ((["--path-budget", "0"], "--path-budget"), (["--robot", "--max-replans", "-1"], "--max-replans"),
+                        (["--record", "x"], "--record"), (["--path-checks", "0"], "--path-checks"),
+                        (["--hold-threshold", "1.5"], "--hold-threshold")):
+        r = tamp("plan", SHELF / "left.pddl", *flags)
+        assert r.returncode == 1 and word in r.stderr, (flags, r.stdout, r.stderr)
+        assert len(r.stderr.strip().splitlines()) == 1
 
 
 def test_plan_execute_writes_json(tiny_checkpoint, tmp_path):
@@ -72,19 +105,6 @@ def test_ground_prints_init_facts(tiny_checkpoint, tmp_path):
     assert [str(g) for g in back.goal] == [str(g) for g in read_problem(SHELF / "left.pddl").goal] and len(back.objects) == n
 
 
-def write(tmp_path, domain, name, goal, objects):
-    d = tmp_path / domain
-    (d / "problems").mkdir(parents=True, exist_ok=True)
-    (d / "domain.pddl").write_text((ROOT / "domains" / domain / "domain.pddl").read_text())
-    scene = ROOT / "domains" / domain / "scenes" / ("two_boards.yaml" if domain == "shelf" else "three_blocks.yaml")
-    p = d / "problems" / f"{name}.pddl"
-    p.write_text(f"; @scene {scene}\n(define (problem {name}) (:domain {domain})\n  (:objects {objects})\n  (:goal {goal}))\n")
-    return p
-
-
-SHELF_OBJ = "block_0 block_1 block_2 - movable shelf_frame shelf_board_0 shelf_board_1 - fixture"
-
-
 @pytest.mark.parametrize(
     "goal, objects, needle",
     [
@@ -116,12 +136,11 @@ def test_ply_observation_with_colour_labels_matches_npz(tmp_path):
     except ImportError as exc:  # make installs libusb; a machine where it could not gets a reason, not a failure
         pytest.skip(f"open3d cannot load here ({exc}); install libusb-1.0-0")
 
-    from tamp.perception.observation import load_observation
+    from tamp.perception.observation import load_observation, perceive
     from tamp.scenefile import load_scene
-    from tamp.perception.observation import perceive
     from tamp.world.sim import World
 
-    with World(load_scene(ROOT / "domains" / "table" / "scenes" / "three_blocks.yaml")) as w:
+    with World(load_scene(REPO_ROOT / "domains" / "table" / "scenes" / "three_blocks.yaml")) as w:
         w.settle()
         per = perceive(w)
     per.save(tmp_path / "obs.npz")
@@ -145,7 +164,8 @@ def test_ply_observation_with_colour_labels_matches_npz(tmp_path):
 
 
 def test_scene_flag_overrides_the_problems_scene(tiny_checkpoint):
-    scene = ROOT / "domains" / "table" / "scenes" / "stack_four.yaml"  # 5 segments instead of three_blocks' 4
+    scene = REPO_ROOT / "domains" / "table" / "scenes" / "stack_four.yaml"  # 5 segments instead of three_blocks' 4
     r = tamp("ground", TABLE / "left.pddl", "--checkpoint", tiny_checkpoint, "--min-p", "0", "--scene", scene)
     assert r.returncode == 0, r.stderr
     assert len([ln for ln in r.stdout.splitlines() if "; p = " in ln]) == 5 * 4 * 8 + 5
+

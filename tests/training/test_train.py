@@ -1,4 +1,4 @@
-"""Training and evaluation end to end, checkpoints and their errors, resume, NaN stop, DDP."""
+"""Tests of `tamp.training.train` (tamp/training/train.py)."""
 
 import json
 import os
@@ -9,26 +9,10 @@ import pytest
 import torch
 
 from conftest import SMALL_ERDT
-from tamp.training.checkpoint import CheckpointError, load_checkpoint, resolve_checkpoint
-from tamp.training.data import DataError, load_sequences, split_by_episode
-from tamp.training.train import TrainConfig, TrainingError, evaluate, train
-
-
-def cfg(data, **kw):
-    base = dict(data=[str(data)], model="erdt", epochs=2, batch_size=4, lr=1e-3, val_fraction=0.34, model_overrides=dict(SMALL_ERDT))
-    base.update(kw)
-    return TrainConfig(**base)
-
-
-def test_sequences_in_view_frame(tiny_table):
-    d = load_sequences([tiny_table])
-    assert len(d) == 6 and d.steps == 2 and list(d.skills) == ["push", "pick_place"]
-    assert d.points.shape[1:] == (3, d.mask.shape[1], 128, 3)
-    # the first observation's points are centred on the origin of the network frame
-    first = d.points[:, 0][d.mask]
-    assert first.reshape(-1, 3).mean(0).abs().max() < 0.3
-    tr, va = split_by_episode(d, 0.34, seed=0)
-    assert len(set(tr.tolist()) & set(va.tolist())) == 0 and len(tr) + len(va) == 6
+from support.training import cfg
+from tamp.training.checkpoint import load_checkpoint
+from tamp.training.data import load_sequences
+from tamp.training.train import TrainingError, evaluate, train
 
 
 def test_train_then_eval_end_to_end(tiny_table, tmp_path):
@@ -91,41 +75,6 @@ def test_nan_loss_stops_and_keeps_last_checkpoint(tiny_table, tmp_path, monkeypa
     assert (out / "last" / "model.safetensors").read_bytes() == before
 
 
-def test_checkpoint_errors(tiny_table, tmp_path):
-    out = tmp_path / "c"
-    train(cfg(tiny_table, epochs=1, val_fraction=0.0), out)
-    ck = out / "last"
-    with pytest.raises(CheckpointError, match="holds model 'erdt', not 'ergnn'"):
-        load_checkpoint(ck, "ergnn")
-    bad = tmp_path / "vocab"
-    import shutil
-
-    shutil.copytree(ck, bad)
-    meta = json.loads((bad / "config.json").read_text())
-    meta["model"]["relations"] = ["left", "right"]
-    (bad / "config.json").write_text(json.dumps(meta))
-    with pytest.raises(CheckpointError, match="relation vocabulary"):
-        load_checkpoint(bad)
-    meta["model"]["relations"] = json.loads((ck / "config.json").read_text())["model"]["relations"]
-    meta["model"]["skills"]["teleport"] = 3
-    (bad / "config.json").write_text(json.dumps(meta))
-    with pytest.raises(CheckpointError, match="needs skill 'teleport'"):
-        load_checkpoint(bad)
-    trunc = tmp_path / "trunc"
-    shutil.copytree(ck, trunc)
-    w = trunc / "model.safetensors"
-    w.write_bytes(w.read_bytes()[:5000])
-    with pytest.raises(CheckpointError, match="truncated or corrupt"):
-        load_checkpoint(trunc)
-    with pytest.raises(CheckpointError, match="neither a folder nor a shipped name"):
-        resolve_checkpoint("no-such-checkpoint")
-
-
-def test_data_lacking_model_skill_is_an_error(tiny_table):
-    with pytest.raises(DataError, match=r"skill\(s\) \['pick_place', 'push'\] that the model lacks"):
-        load_sequences([tiny_table], skills={"nudge": 1})
-
-
 @pytest.mark.slow
 @pytest.mark.skipif(sys.platform != "linux", reason="torchrun with gloo tested on Linux")
 def test_ddp_two_processes_gloo(tiny_table, tmp_path):
@@ -145,29 +94,6 @@ def test_ddp_two_processes_gloo(tiny_table, tmp_path):
     assert meta["world_size"] == 2 and meta["epoch"] == 1
 
 
-def test_ship_writes_checkpoint_and_card(tiny_table, tmp_path):
-    from tamp.training.ship import ship
-
-    run = tmp_path / "run"
-    train(cfg(tiny_table, epochs=1), run)
-    m = ship(run, "erdt-tiny", [str(tiny_table)], dest_root=tmp_path / "checkpoints")
-    dest = tmp_path / "checkpoints" / "erdt-tiny"
-    assert {p.name for p in dest.iterdir()} == {"model.safetensors", "config.json", "MODEL_CARD.md"}
-    card = (dest / "MODEL_CARD.md").read_text()
-    assert f"{m['prediction_f1']:.3f}" in card and "tamp generate --domain table --episodes 6 --steps 2 --seed 21" in card
-    assert "tamp train --data" in card and "--set point_feature=32" in card
-    model, meta = load_checkpoint(dest)
-    assert meta["test_metrics"]["prediction_f1"] == m["prediction_f1"]
-    with pytest.raises(ValueError, match="pass --force"):  # never replaced silently
-        ship(run, "erdt-tiny", [str(tiny_table)], dest_root=tmp_path / "checkpoints")
-    with pytest.raises(Exception):  # a failure while replacing (no such test data) leaves the old checkpoint whole
-        ship(run, "erdt-tiny", [str(tmp_path / "no-data")], dest_root=tmp_path / "checkpoints", force=True)
-    assert (dest / "MODEL_CARD.md").read_text() == card
-    ship(run, "erdt-tiny", [str(tiny_table)], dest_root=tmp_path / "checkpoints", force=True, notes="second")
-    assert "second" in (dest / "MODEL_CARD.md").read_text()
-    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == ["erdt-tiny"]  # no temporary folders left
-
-
 def test_cosine_learning_rate_schedule():
     from tamp.training.train import TrainConfig, epoch_lr
 
@@ -179,35 +105,6 @@ def test_cosine_learning_rate_schedule():
     assert {epoch_lr(const, e) for e in range(1, 6)} == {2e-3}
     with pytest.raises(ValueError, match="lr_schedule 'step'"):
         TrainConfig(data=["x"], lr_schedule="step").validate()
-
-
-def test_latent_consistency_skips_segments_the_camera_did_not_see():
-    from tamp.models import build_model, model_config
-    from tamp.models.common import latent_index
-    from tamp.training.losses import compute_losses, observed
-
-    torch.manual_seed(0)
-    model = build_model(model_config("erdt", skills={"push": 5}, **SMALL_ERDT))
-    for p in model.dyn_out.parameters():  # away from the identity start, so the rollout differs from the encoding
-        torch.nn.init.normal_(p, std=0.1)
-    g = torch.Generator().manual_seed(1)
-    n = 3
-    pts = torch.randn(1, 2, n, 128, 3, generator=g) * 0.03 + torch.randn(1, 2, n, 1, 3, generator=g) * 0.3
-    pts[0, 1, 2] = 0.0  # segment 2 left the view after the action (--no-carry)
-    batch = {"points": pts, "mask": torch.ones(1, n, dtype=torch.bool),
-             "relations": torch.zeros(1, 2, n, n, 8, dtype=torch.uint8), "movable": torch.ones(1, n, dtype=torch.bool),
-             "skill": torch.zeros(1, 1, dtype=torch.long), "target": torch.zeros(1, 1, dtype=torch.long),
-             "action": torch.randn(1, 1, 5, generator=g), "pose": torch.zeros(1, 2, n, 9)}
-    ids = torch.arange(n)[None]
-    with torch.no_grad():
-        got = compute_losses(model, batch, ids, latent_weight=1.0, pose_weight=0.0)["latent"]
-        lat = model.encode(pts[0], batch["mask"].expand(2, n), ids.expand(2, n))
-        nxt = model.step(latent_index(lat, torch.tensor([0])), torch.tensor([0]), torch.tensor([0]), batch["action"][0])
-        seen = observed(pts[0, 1:], batch["mask"])
-        want = model.latent_sq_error(nxt, latent_index(lat, torch.tensor([1])), seen)
-        everyone = model.latent_sq_error(nxt, latent_index(lat, torch.tensor([1])), batch["mask"])
-    assert seen.tolist() == [[True, True, False]]
-    assert torch.allclose(got, want.mean()) and not torch.allclose(got, everyone.mean())
 
 
 def test_fine_tuning_starts_from_the_given_weights_and_the_card_says_so(tiny_table, tmp_path):
@@ -235,3 +132,4 @@ def test_fine_tuning_starts_from_the_given_weights_and_the_card_says_so(tiny_tab
     reproduce = card.split("## Reproduce")[1]
     assert reproduce.count("tamp train --data") == 2 and "--init runs/erdt-ft-init/best" in reproduce
     assert reproduce.count("tamp generate --domain table --episodes 6 --steps 2 --seed 21") == 2  # the data, then the test set
+

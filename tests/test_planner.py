@@ -1,0 +1,72 @@
+"""Tests of `tamp.planner` (tamp/planner.py)."""
+
+from __future__ import annotations
+
+import pytest
+
+from support.planning import LineModel, Slide, line_scene
+from tamp.pddl import ProblemError, read_problem
+from tamp.search.cem import CEMConfig
+
+SLIDE_DOMAIN = """(define (domain line)
+  (:requirements :strips :typing :negative-preconditions)
+  (:types movable fixture - segment)
+  (:predicates (left ?a - segment ?b - segment) (right ?a - segment ?b - segment) (movable ?a - segment))
+  (:action slide :parameters (?o - movable)))
+"""
+
+
+@pytest.fixture
+def slide_registered(monkeypatch):
+    from tamp.skills import registry
+
+    skills = registry.available_skills()
+    monkeypatch.setattr(registry, "_cache", {**skills, "slide": Slide})
+
+
+def line_problem(tmp_path, goal, objects="s1 s2 s3 - movable wall - fixture"):
+    (tmp_path / "domain.pddl").write_text(SLIDE_DOMAIN)
+    p = tmp_path / "p.pddl"
+    p.write_text(f"(define (problem p) (:domain line)\n (:objects {objects})\n (:goal {goal}))\n")
+    return read_problem(p)
+
+
+def test_planner_plans_exactly_on_the_stub(slide_registered, tmp_path):
+    from tamp.planner import PlanConfig, Planner
+
+    per, _ = line_scene([0.0, 0.5, 0.0, -0.5])
+    prob = line_problem(tmp_path, "(and (left s1 s2) (left s2 s3))")
+    model = LineModel(immobile=(0,))
+    out = Planner(model, {"slide": Slide()}).plan(prob, per, PlanConfig(cem=CEMConfig(samples=60)))
+    assert out.status == "solved" and [per.names[s.target] for s in out.result.steps] in (["s1", "s3"], ["s3", "s1"])
+    assert out.pruned == [] and out.candidates == ["s1", "s2", "s3"]  # the wall is typed fixture: never a candidate
+    js = out.to_json()
+    assert [st["object"] for st in js["plan"]] == [per.names[s.target] for s in out.result.steps]
+    assert set(js["plan"][0]["params"]) == {"x"}
+
+
+def test_planner_prunes_segments_predicted_immobile(slide_registered, tmp_path):
+    from tamp.planner import PlanConfig, Planner
+
+    per, _ = line_scene([0.0, 0.5, 0.0, -0.5])
+    prob = line_problem(tmp_path, "(left s1 s2)", objects="s1 s2 s3 - segment wall - fixture")  # untyped: only the model decides
+    model = LineModel(immobile=(0, 3))
+    out = Planner(model, {"slide": Slide()}).plan(prob, per, PlanConfig(cem=CEMConfig(samples=30)))
+    assert out.pruned == ["s3"] and out.candidates == ["s1", "s2"]
+    out = Planner(model, {"slide": Slide()}).plan(prob, per, PlanConfig(prune=False, cem=CEMConfig(samples=30)))
+    assert out.pruned == [] and out.candidates == ["s1", "s2", "s3"]
+
+
+@pytest.mark.parametrize("goal", ["(left s2 wall)", "(movable wall)"])
+def test_goal_needing_an_immobile_segment_is_an_error(slide_registered, tmp_path, goal):
+    from tamp.planner import Planner
+
+    per, _ = line_scene([0.0, 0.5, -0.5, 0.2])
+    names = ["wall", "s1", "s2", "s3"]
+    # s2 typed fixture too: (left s2 wall) relates fixtures only, and does not hold (s2 is right of the wall)
+    prob = line_problem(tmp_path, f"(and (left s1 s3) {goal})".replace("(left s2 wall)", "(right s2 wall)"), objects="s1 s3 - movable wall s2 - fixture")
+    model = LineModel(immobile=(0, 2))
+    assert per.names == names
+    with pytest.raises(ProblemError, match="needs an immobile segment to move"):
+        Planner(model, {"slide": Slide()}).plan(prob, per)
+
