@@ -207,7 +207,7 @@ def execute_and_judge(world, arm, skill, geometry, target: int, theta: np.ndarra
         moved = after[target, :3] - before[target, :3]
         if skill.name == "pick_place":
             # where the object would rest, held rigidly from the grasp to the release: the tool's motion applied to its pose
-            end = {seg["to"]: np.asarray(seg["path"][-1], float) for seg in verdict.segments}
+            end = {seg["to"]: np.asarray(seg["path"][-1], float) for seg in verdict.moves}
             tool = arm.kin.fk(end["place"]) @ np.linalg.inv(arm.kin.fk(end["grasp"]))
             goal = tool[:3, :3] @ before[target, :3] + tool[:3, 3]
             if np.abs(after[target, :3] - goal).max() > PLACE_TOLERANCE:

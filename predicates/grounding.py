@@ -1,6 +1,6 @@
 """Learned predicates: the decoders as probabilities of ground literals on a latent state.
 
-``Grounding`` compiles a list of literals over named segments once (which
+``LiteralScorer`` compiles a list of literals over named segments once (which
 relation of which ordered pair, or which segment's movable flag, negated or
 not) and then scores any batch of latent states in one decoder call on just
 the pairs the literals mention:
@@ -37,7 +37,7 @@ class CompiledGoal:
     negated: Tensor  # (L,) bool
 
 
-class Grounding:
+class LiteralScorer:
     """Literal probabilities from a model's decoders for one scene's segment names."""
 
     def __init__(self, model: LatentModel, names: list[str]) -> None:

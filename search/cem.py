@@ -26,7 +26,7 @@ import torch
 
 from tamp.geometry import wrap_angle
 from tamp.models.common import Latent, LatentModel, latent_cat, latent_index
-from tamp.predicates.grounding import CompiledGoal, Grounding
+from tamp.predicates.grounding import CompiledGoal, LiteralScorer
 
 
 @dataclass
@@ -108,7 +108,7 @@ class LatentRollout:
     the network sees.
     """
 
-    def __init__(self, model: LatentModel, grounding: Grounding, frame: tuple[np.ndarray, np.ndarray], batched: bool = True) -> None:
+    def __init__(self, model: LatentModel, grounding: LiteralScorer, frame: tuple[np.ndarray, np.ndarray], batched: bool = True) -> None:
         self.model, self.grounding, self.frame, self.batched = model, grounding, frame, batched
         self.dynamics_calls = 0
         self._base: tuple[Latent, Latent] | None = None  # (state, state repeated M times) of the latest batched rollout
@@ -224,7 +224,7 @@ class _CEM:
             if it > 0 and _past(self.deadline):
                 break  # the best of the iterations done so far; one batched call past the deadline at most
             nxt, probs = self.rollout.rollout(self.state, self.pairs, self.thetas, self.goal)  # probs (M, L)
-            score = Grounding.score(probs).reshape(len(self.pairs), self.n)  # (pairs, n)
+            score = LiteralScorer.score(probs).reshape(len(self.pairs), self.n)  # (pairs, n)
             if self.reach is not None:
                 score = self._reach_scores(score, probs)
             self._keep(it, nxt, score, probs.reshape(len(self.pairs), self.n, -1))  # probs (pairs, n, L)

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from tamp.predicates.grounding import Grounding
+from tamp.predicates.grounding import LiteralScorer
 from tamp.predicates.thresholds import Thresholds
 from tamp.search.cem import Candidate, CEMConfig, Operator, ReachConfig, cem
 
@@ -81,11 +81,6 @@ class _Timeout(Exception):
     pass
 
 
-def held_above(config) -> float:
-    """The probability above which an observed literal holds without a step aiming at it (``Thresholds.held``)."""
-    return Thresholds.of(config).held
-
-
 class SubgoalSearch:
     def __init__(
         self,
@@ -106,7 +101,7 @@ class SubgoalSearch:
 
     def _held(self, probs: np.ndarray) -> frozenset:
         """Literals that hold without a step aiming at them: above the hold threshold."""
-        return frozenset(int(i) for i in np.nonzero(probs > held_above(self.config))[0])
+        return frozenset(int(i) for i in np.nonzero(probs > Thresholds.of(self.config).held)[0])
 
 
 class _Run:
@@ -260,7 +255,7 @@ class _Run:
         thetas = [op.skill.repair(data["geometry"], t, op.skill.propose(data["geometry"], t, self.owner.rng, n)) for op, t in moves]
         nxt, probs = self.rollout.rollout(data["latent"], moves, thetas, keep)  # (M, L_kept)
         self.owner.cem_calls += 1
-        score = Grounding.score(probs)
+        score = LiteralScorer.score(probs)
         checks = 0
         for m in np.argsort(-score.numpy(), kind="stable"):
             if checks >= cfg.reach.max_ik:

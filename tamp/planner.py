@@ -20,7 +20,7 @@ import torch
 from tamp.models.common import LatentModel
 from tamp.perception.observation import Observation
 from tamp.predicates import GroundAtom
-from tamp.predicates.grounding import MOVABLE, Grounding
+from tamp.predicates.grounding import MOVABLE, LiteralScorer
 from tamp.predicates.thresholds import MOVABLE_CUTOFF
 from tamp.pddl import FIXTURE_TYPE, Problem, ProblemError
 from tamp.relations import RELATIONS
@@ -146,7 +146,7 @@ class Planner:
         t0 = time.perf_counter()
         names = perceived.names
         check_problem_against_scene(problem, names)
-        grounding = Grounding(self.model, names)
+        grounding = LiteralScorer(self.model, names)
         goal = problem.atoms
         for lit in problem.goal:
             if lit.atom.predicate not in (*RELATIONS, MOVABLE):

@@ -9,7 +9,7 @@ from typing import NoReturn
 
 from rich.console import Console
 
-from tamp.argtypes import MAX_COUNT, MAX_TIMEOUT_S, int_at_least, nonneg, positive, real  # noqa: F401  (the CLI's flag types)
+X
 
 console = Console()
 if not console.is_terminal:  # logs and pipes: wide tables rather than wrapped cells

@@ -181,12 +181,12 @@ def cmd_ground(args: argparse.Namespace) -> int:
     """The problem as PDDL with the perceived state as its ``(:init ...)``: facts at least ``--min-p`` probable."""
     import dataclasses
 
-    from tamp.predicates.grounding import Grounding
+    from tamp.predicates.grounding import LiteralScorer
 
     with _open_session(args) as session:
         latent = session.planner.encode(session.perceived)
     names = session.perceived.names
-    facts = Grounding(session.model, names).all_facts(latent)
+    facts = LiteralScorer(session.model, names).all_facts(latent)
     kept = sorted((f for f in facts if f[1] >= args.min_p), key=lambda f: (f[0].predicate, f[0].args))
     problem = session.problem
     objects = {**problem.objects, **{n: "segment" for n in names if n not in problem.objects}}  # every segment a fact names

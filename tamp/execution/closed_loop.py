@@ -26,7 +26,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from tamp.predicates.grounding import Grounding
+from tamp.predicates.grounding import LiteralScorer
 from tamp.predicates.thresholds import Thresholds
 from tamp.execution.open_loop import true_literals
 
@@ -93,7 +93,7 @@ class ClosedLoop:
         self.config, self.reach, self.arm, self.max_replans = config, reach, arm, max_replans
         self.say = log_fn or (lambda msg: None)
         self.thresholds = Thresholds.of(config)
-        self.grounding = Grounding(planner.model, world.names)
+        self.grounding = LiteralScorer(planner.model, world.names)
         self.compiled = self.grounding.compile(outcome.goal)
         self.goal_str = [a.pddl_str() for a in outcome.goal]
         self.steps = list(outcome.result.steps)

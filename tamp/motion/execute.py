@@ -207,11 +207,11 @@ class PandaArm:
             self._step()
 
     def run(self, verdict, target_body: int) -> dict:
-        """Carry out a reachable candidate's motion plan (``Verdict.segments``); returns what happened."""
+        """Carry out a reachable candidate's motion plan (``Verdict.moves``); returns what happened."""
         grasped = None
         err = 0.0
         done: list[list[np.ndarray]] = []  # the paths followed so far
-        for seg in verdict.segments:
+        for seg in verdict.moves:
             path = [self.q(), *seg["path"][1:]] if len(seg["path"]) > 1 else [self.q(), *seg["path"]]
             self.stopped = False
             guard = self._head_on(target_body, path) if seg["gripper"] == "close" else None

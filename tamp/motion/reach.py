@@ -98,7 +98,7 @@ class Verdict:
     failed_pose: str = ""
     reason: str = ""
     position: list[float] | None = None  # the failed pose's tool position (m)
-    segments: list[dict[str, Any]] = field(default_factory=list, repr=False)  # motion plan: {"to", "path", "gripper", "carrying"}
+    moves: list[dict[str, Any]] = field(default_factory=list, repr=False)  # the motion plan, one move per key pose: {"to", "path", "gripper", "carrying"}
     time_s: float = 0.0
     reached: int = -1  # key poses passed (IK, and with paths the motion into each) by the alternative that got furthest
     poses: int = -1  # key poses of that alternative
@@ -291,7 +291,7 @@ class Reachability:
         movables, riders, centre = _scene_sets(geometry, target)
         deadline = t0 + (self.path_budget_s if budget_s is None else budget_s)
         check_limit = self.scene.checks + self.path_checks
-        segments: list[dict[str, Any]] = []
+        moves: list[dict[str, Any]] = []
         q = self.home
         held = None
         released = False  # a held object was put down: its box stands where the release left it
@@ -312,7 +312,7 @@ class Reachability:
                 r = plan_free(self.scene, q, configs[w.name], left, ignore, hold, self.seed, checks)
             if not r.ok:
                 return Verdict(False, "path", w.name, r.status, [float(x) for x in w.pose[:3, 3]], time_s=time.perf_counter() - t0)
-            segments.append({"to": w.name, "path": r.path, "gripper": w.gripper, "carrying": w.carrying, "motion": w.motion})
+            moves.append({"to": w.name, "path": r.path, "gripper": w.gripper, "carrying": w.carrying, "motion": w.motion})
             q = r.path[-1]
             if w.gripper == "close":
                 held = _held(self.scene, geometry, riders, centre, q)
@@ -321,7 +321,7 @@ class Reachability:
                     self.scene.place_held(held, q)
                     released = True
                 held = None
-        return Verdict(True, "ok", segments=segments, time_s=time.perf_counter() - t0)
+        return Verdict(True, "ok", moves=moves, time_s=time.perf_counter() - t0)
 
 
 def _scene_sets(geometry, target: int) -> tuple[set[int], list[int], np.ndarray]:

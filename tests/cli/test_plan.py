@@ -57,15 +57,14 @@ def test_plan_execute_writes_json(tiny_checkpoint, tmp_path):
     out = tmp_path / "plan.json"
     png = tmp_path / "plan.png"
     r = tamp("plan", TABLE / "left.pddl", "--checkpoint", tiny_checkpoint, "--execute", "--json", out, "--png", png, *FAST)
-    assert r.returncode in (0, 2), r.stderr
-    res = json.loads(out.read_text())
+    res = json.loads(out.read_text())  # the tiny model may fail to plan: the exit code must say which it was (below)
     assert res["status"] in ("solved", "no_plan") and res["goal"] == ["(left block_0 block_1)"]
     assert {"plan", "planning_time_s", "success", "true_relations"} <= set(res)
     assert set(res["true_relations"]) == {"(left block_0 block_1)"}
     for step in res["plan"]:
         assert step["skill"] in ("push", "pick_place") and step["object"].startswith("block_")
         assert set(step["p_goal"]) == {"(left block_0 block_1)"}
-    assert (r.returncode == 0) == (res["status"] == "solved" and res["success"])
+    assert r.returncode == (0 if res["status"] == "solved" and res["success"] else 2), r.stderr
     assert "goal literals" in r.stdout and "leaked" not in r.stdout + r.stderr
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -73,11 +72,11 @@ def test_plan_execute_writes_json(tiny_checkpoint, tmp_path):
 def test_plan_from_a_recorded_observation_matches_the_simulated_one(tiny_checkpoint, tmp_path):
     obs = tmp_path / "obs.npz"
     a, b = tmp_path / "a.json", tmp_path / "b.json"
-    r = tamp("plan", SHELF / "stack.pddl", "--checkpoint", tiny_checkpoint, "--any-domain", "--save-observation", obs, "--json", a, "--no-reach", *FAST)
-    assert r.returncode in (0, 2), r.stderr
-    r = tamp("plan", SHELF / "stack.pddl", "--checkpoint", tiny_checkpoint, "--any-domain", "--observation", obs, "--json", b, "--no-reach", *FAST)
-    assert r.returncode in (0, 2), r.stderr
+    runs = [tamp("plan", SHELF / "stack.pddl", "--checkpoint", tiny_checkpoint, "--any-domain", *flags, "--json", out, "--no-reach", *FAST)
+            for flags, out in ((("--save-observation", obs), a), (("--observation", obs), b))]
     ra, rb = json.loads(a.read_text()), json.loads(b.read_text())
+    for r, res in zip(runs, (ra, rb)):  # solved or not (a tiny model), the exit code says which
+        assert r.returncode == (0 if res["status"] == "solved" else 2), r.stderr
     assert ra["p_goal_initial"] == pytest.approx(rb["p_goal_initial"], abs=1e-5)
     # Same perception and seed: a plan of the same skills reaching the same predicted goal probabilities. The two
     # runs agree on p_goal_initial to 1e-5, not bit for bit, so where the one-epoch model scores candidates equally (in

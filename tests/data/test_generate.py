@@ -19,7 +19,7 @@ def _arrays(root):
 
 
 def _same(a, b):
-    assert a.keys() == b.keys()
+    assert a and a.keys() == b.keys()  # episodes to compare, the same ones
     for k in a:
         for x, y in zip(a[k], b[k]):
             if isinstance(x, np.ndarray):

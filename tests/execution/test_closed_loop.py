@@ -44,7 +44,7 @@ def test_closed_loop_plan_with_the_arm(tmp_path):
     res = json.loads(out.read_text())
     assert r.returncode == 0, r.stdout + r.stderr
     assert res["status"] == "solved" and res["success"] is True and res["reachability_checked"] is True
-    assert res["executed_steps"] >= 1 and res["replans"] >= 0
+    assert res["executed_steps"] >= 1 and res["replans"] == len(res["replan_log"]) <= 2  # --max-replans 2 (the default)
     assert all(st["reachability"]["ok"] for st in res["plan"])
     ex = res["execution"][-1]  # the step that finished the goal (an earlier one may have been replanned)
     assert ex["executed"] and ex["verified"] and ex["motion"]["ok"]
@@ -61,14 +61,14 @@ def test_a_step_is_verified_on_several_encodings_of_the_observation():
     from tamp.perception.observation import perceive
     from tamp.planner import Planner
     from tamp.predicates import GroundAtom
-    from tamp.predicates.grounding import Grounding
+    from tamp.predicates.grounding import LiteralScorer
     from tamp.training.checkpoint import load_checkpoint
 
     world = reset_world(GenerationConfig(domain="shelf", carry_out_of_view=False), episode_rng(9100, 1, 0))
     try:
         per = perceive(world)
         planner = Planner(load_checkpoint("erdt-shelf")[0])
-        grounding = Grounding(planner.model, world.names)
+        grounding = LiteralScorer(planner.model, world.names)
         movable = [n for n, m in zip(world.names, world.movable) if m]
         atoms = [GroundAtom(r, (a, b)) for r in ("left", "behind", "contact") for a in movable[:2] for b in movable[:3] if a != b]
         compiled = grounding.compile(atoms)

@@ -46,8 +46,8 @@ def test_plugin_skill_installs_trains_and_plans(tmp_path):
     prob.write_text((REPO_ROOT / "domains" / "table" / "problems" / "left.pddl").read_text().replace(
         "../scenes/", str(REPO_ROOT / "domains" / "table" / "scenes") + "/"))
     r = tamp("plan", prob, "--checkpoint", "run/last", "--samples", "20", "--max-depth", "1", "--json", "plan.json", "--execute")
-    assert r.returncode in (0, 2), r.stderr
     res = json.loads((tmp_path / "plan.json").read_text())
+    assert r.returncode == (0 if res["status"] == "solved" and res["success"] else 2), r.stderr  # a one-epoch model may not solve it
     assert all(st["skill"] in ("push", "nudge") for st in res["plan"])
     assert res["candidates"] and "success" in res
     # without the plugin on the path the same domain is rejected, naming the action

@@ -41,7 +41,7 @@ def test_the_arm_carries_a_grasped_object_where_the_motion_plan_puts_it(monkeypa
 
         monkeypatch.setattr(arm, "follow", tracked)
         assert arm.run(verdict, body)["ok"]
-        names = [sg["to"] for sg in verdict.segments]
+        names = [sg["to"] for sg in verdict.moves]
         hanging = seen[names.index("pre_place")]
         perceived_c = 0.5 * (geometry.lo[k] + geometry.hi[k])
         planned = theta[:3] + (start - perceived_c)  # the true centre goes where the perceived one is planned to go

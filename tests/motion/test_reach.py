@@ -52,12 +52,12 @@ def test_reachability_accepts_a_near_candidate_and_rejects_a_far_one():
         near = np.array([0.45, 0.2, 0.431, 0.0])
         v = reach.check(pp, g, 1, near, paths=True)
         assert v.ok and v.stage == "ok", v
-        assert [s["to"] for s in v.segments] == ["pre_grasp", "grasp", "lift", "pre_place", "place", "retreat", "home"]
+        assert [s["to"] for s in v.moves] == ["pre_grasp", "grasp", "lift", "pre_place", "place", "retreat", "home"]
         assert v.reached == v.poses == 6  # every key pose passed
         # the way home avoids the block where the release left it (it used to ignore the object just put down)
         placed = reach.scene.box_pose[1][:3, 3]
         assert placed[:2] == pytest.approx(near[:2], abs=0.01) and placed[2] == pytest.approx(near[2], abs=0.01)
-        home = [seg for seg in v.segments if seg["to"] == "home"][0]["path"]
+        home = [seg for seg in v.moves if seg["to"] == "home"][0]["path"]
         assert all(segment_valid(reach.scene, a, b, reach.scene.valid) for a, b in zip(home[:-1], home[1:]))
         far = np.array([1.45, 0.0, 0.431, 0.0])  # 1.4 m from the shoulder
         v = reach.check(pp, g, 1, far, paths=False)

@@ -9,7 +9,7 @@ import torch
 from support.planning import LineModel, atom, line_scene
 from support.relations import boxes
 from tamp.predicates import GroundAtom
-from tamp.predicates.grounding import Grounding
+from tamp.predicates.grounding import LiteralScorer
 from tamp.relations import compute_relations
 
 
@@ -26,7 +26,7 @@ def test_atoms_print_as_pddl():
 def test_grounding_probabilities_and_negation():
     per, _ = line_scene([0.0, -0.5, 0.5])
     model = LineModel()
-    g = Grounding(model, per.names)
+    g = LiteralScorer(model, per.names)
     lat = model.encode(torch.from_numpy(per.network_points())[None], None, None)
     goal = g.compile([atom("left", "s1", "s2"), atom("left", "s1", "s2", neg=True), GroundAtom("movable", ("wall",)), GroundAtom("movable", ("s1",))])
     p = g.probabilities(lat, goal)[0].numpy()

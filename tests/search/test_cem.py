@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from support.planning import LineModel, Slide, atom, line_scene, searcher
-from tamp.predicates.grounding import Grounding
+from tamp.predicates.grounding import LiteralScorer
 from tamp.search.cem import CEMConfig, LatentRollout, Operator, cem
 from tamp.search.graph import SearchConfig
 
@@ -103,7 +103,7 @@ def test_the_reach_walk_skips_near_copies_of_a_candidate_that_failed_ik():
 def test_cem_refines_towards_the_goal():
     per, _ = line_scene([0.0, 0.5, 0.0])
     model = LineModel()
-    g = Grounding(model, per.names)
+    g = LiteralScorer(model, per.names)
     lat = model.encode(torch.from_numpy(per.network_points())[None], None, None)
     goal = g.compile([atom("left", "s1", "s2")])
     op = Operator(Slide(), 0, 1)

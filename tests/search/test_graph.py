@@ -6,7 +6,7 @@ import numpy as np
 import torch
 
 from support.planning import LineModel, Slide, atom, line_scene, searcher
-from tamp.predicates.grounding import Grounding
+from tamp.predicates.grounding import LiteralScorer
 from tamp.search.cem import CEMConfig, LatentRollout, Operator
 from tamp.search.graph import SearchConfig, SubgoalSearch
 
@@ -117,7 +117,7 @@ def test_a_step_blocked_by_another_object_is_enabled_by_moving_that_object_first
     lat = model.encode(torch.from_numpy(per.network_points())[None], None, None)
     op = Operator(Blocked(), 0, 1)
     pairs = [(op, 1), (op, 2)]
-    g = Grounding(model, per.names)
+    g = LiteralScorer(model, per.names)
 
     def search(enable):
         cfg = SearchConfig(max_depth=2, cem=CEMConfig(samples=60), reach=ReachConfig(Checker()), enable=enable)

@@ -175,7 +175,7 @@ def test_a_sideways_push_beside_a_panel_under_a_board_is_reached_with_the_hand_u
         assert all(h for h, u in zip(hits, upright) if not u) and not all(h for h, u in zip(hits, upright) if u)
         v = reach.check(push, geo, 3, theta, paths=True)
         assert v.ok, v
-        q = dict((s["to"], s["path"][-1]) for s in v.segments)["push_start"]
+        q = dict((s["to"], s["path"][-1]) for s in v.moves)["push_start"]
         assert abs(reach.scene.kin.fk(np.asarray(q))[2, 1]) > 0.5  # carried out with the fingers one above the other
     finally:
         reach.close()

@@ -8,7 +8,7 @@ import torch
 from tamp.models.common import LatentModel, ModelConfig
 from tamp.perception.observation import Observation
 from tamp.predicates import GroundAtom
-from tamp.predicates.grounding import Grounding
+from tamp.predicates.grounding import LiteralScorer
 from tamp.relations import RELATIONS
 from tamp.search.cem import LatentRollout, Operator
 from tamp.search.graph import SearchConfig, SubgoalSearch
@@ -76,7 +76,7 @@ def line_scene(xs):
 
 
 def searcher(model, names, config=SearchConfig(), prune=True):
-    g = Grounding(model, names)
+    g = LiteralScorer(model, names)
     op = Operator(Slide(), 0, 1)
     pairs = [(op, i) for i in range(len(names)) if not (prune and i in model.immobile)]
     return SubgoalSearch(LatentRollout(model, g, (np.eye(3), np.zeros(3))), pairs, config, seed=0), g
