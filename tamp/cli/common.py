@@ -9,7 +9,7 @@ from typing import NoReturn
 
 from rich.console import Console
 
-X
+from tamp.argtypes import MAX_TIMEOUT_S, nonneg, positive, real  # noqa: F401  (the CLI's flag types, re-exported)
 
 console = Console()
 if not console.is_terminal:  # logs and pipes: wide tables rather than wrapped cells
