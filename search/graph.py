@@ -32,6 +32,7 @@ from __future__ import annotations
 import itertools
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 import networkx as nx
 import numpy as np
@@ -51,6 +52,10 @@ class SearchConfig:
     cem: CEMConfig = field(default_factory=CEMConfig)
     reach: ReachConfig | None = None  # reachability inside CEM; None: not checked (--no-reach)
     enable: bool = True  # with reach: a step the arm cannot reach may first have its obstacle or its target moved
+    branching: int = 3  # cost search: children per node (the best candidates of distinct pairs that make progress)
+    focus: int = 4  # cost search: unmet literals tried one at a time where the whole goal's CEM makes no progress
+    max_expansions: int | None = None  # a budget of CEM calls, as deterministic as the seed on any machine load
+    progress: Callable[[dict], None] | None = None  # called after each expansion of the cost search (depth, bound, expansions, ...)
 
 
 @dataclass

@@ -12,7 +12,7 @@ import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import torch
@@ -25,22 +25,33 @@ from tamp.predicates.thresholds import MOVABLE_CUTOFF
 from tamp.pddl import FIXTURE_TYPE, Problem, ProblemError
 from tamp.relations import RELATIONS
 from tamp.search.cem import CEMConfig, LatentRollout, operators
+from tamp.search.cost import CostSearch
 from tamp.search.graph import SearchConfig, SearchResult, SubgoalSearch
 
 log = logging.getLogger(__name__)
+
+SEARCHES = ("cost", "exhaustive")
+FALLBACK_DEPTH = 3  # the exhaustive search's depth limit when it backs up the cost search
 
 
 @dataclass
 class PlanConfig:
     seed: int = 0
     timeout: float = 60.0
-    max_depth: int = 3
+    max_depth: int = 8
     threshold: float = 0.5
     hold_threshold: float = 0.8  # a literal no step aimed at (e.g. one believed to hold already) holds only above this
     prune: bool = True  # drop segments the movable head calls immobile
     cem: CEMConfig = field(default_factory=CEMConfig)
     batched: bool = True  # False: CEM rolls candidates out one at a time (the speed benchmark's comparison)
     enabling: bool = True  # with reachability: an unreachable step may first have its obstacle or target moved (search.graph)
+    search: str = "cost"  # "cost": cost-bounded deepening (search.cost); "exhaustive": every subgoal subset per depth (search.graph)
+    max_expansions: int | None = None  # a budget of CEM calls (the same plan for a seed on any machine load)
+    progress: Callable[[dict], None] | None = field(default=None, repr=False, compare=False)  # after each expansion of the cost search
+
+    def __post_init__(self) -> None:
+        if self.search not in SEARCHES:
+            raise ValueError(f"search {self.search!r}: expected one of {', '.join(SEARCHES)}")
 
 
 @dataclass
@@ -165,16 +176,10 @@ class Planner:
 
         rc = ReachConfig(reach) if reach is not None else None
         rollout = simulator if simulator is not None else LatentRollout(self.model, grounding, perceived.frame(), batched=config.batched)
-        search = SubgoalSearch(
-            rollout, pairs,
-            SearchConfig(max_depth=config.max_depth, threshold=config.threshold, hold_threshold=config.hold_threshold, timeout=config.timeout, cem=config.cem, reach=rc,
-                         enable=config.enabling),
-            seed=config.seed,
-        )
         geometry = perceived.geometry()
         if pm is not None:
             geometry.movable = (pm > MOVABLE_CUTOFF).numpy()
-        result = search.plan(latent if simulator is None else simulator.capture(), goal, geometry)
+        result = _search(rollout, pairs, config, rc, latent if simulator is None else simulator.capture, goal, geometry)
         out = PlanOutcome(problem, perceived, result, goal, cands, pruned, time.perf_counter() - t0, reach_checked=rc is not None)
         if rc is not None and not result.solved and rc.failures:
             # the model finds steps for the goal, but the arm reaches none of them
@@ -218,3 +223,36 @@ def scene_for(problem: Problem, override: str | Path | None):
     if path is None:
         raise ProblemError(f"{problem.path}: names no scene (add '; @scene FILE' or pass --scene FILE)")
     return load_scene(path)
+
+
+
+def _search(rollout, pairs, config: PlanConfig, reach_config, root, goal, geometry) -> SearchResult:
+    """Run the configured search from ``root`` (a state, or a function making one); the cost search falls back to the
+    exhaustive subgoal search (with enabling steps, to ``FALLBACK_DEPTH`` steps) when it ends without a plan."""
+    t0 = time.perf_counter()
+
+    def settings(timeout: float, max_depth: int, budget: int | None) -> SearchConfig:
+        return SearchConfig(max_depth=max_depth, threshold=config.threshold, hold_threshold=config.hold_threshold, timeout=timeout,
+                            cem=config.cem, reach=reach_config, enable=config.enabling, max_expansions=budget, progress=config.progress)
+
+    state = root() if callable(root) else root
+    if config.search == "exhaustive":
+        return SubgoalSearch(rollout, pairs, settings(config.timeout, config.max_depth, config.max_expansions), seed=config.seed).plan(
+            state, goal, geometry)
+    result = CostSearch(rollout, pairs, settings(config.timeout, config.max_depth, config.max_expansions), seed=config.seed).plan(
+        state, goal, geometry)
+    left = config.timeout - (time.perf_counter() - t0)
+    budget = None if config.max_expansions is None else config.max_expansions - result.cem_calls
+    if result.status != "no_plan" or left <= 0 or (budget is not None and budget <= 0):
+        return result
+    state = root() if callable(root) else root
+    backup = SubgoalSearch(rollout, pairs, settings(left, min(config.max_depth, FALLBACK_DEPTH), budget), seed=config.seed).plan(
+        state, goal, geometry)
+    backup.cem_calls += result.cem_calls
+    backup.time_s = time.perf_counter() - t0
+    return backup if backup.solved or len(backup.steps) > len(result.steps) else _merged(result, backup)
+
+
+def _merged(result: SearchResult, backup: SearchResult) -> SearchResult:
+    result.cem_calls, result.time_s = backup.cem_calls, backup.time_s
+    return result

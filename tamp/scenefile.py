@@ -4,6 +4,8 @@ Two forms. A seeded scene family (the data generator's)::
 
     family: {domain: shelf, seed: 3, episode: 0, boards: 2, viewpoint: train, shapes: cuboid}
 
+(``attempt``: start from that draw of the episode, as the data generator's record names it)
+
 or explicit bodies::
 
     domain: table
@@ -50,7 +52,7 @@ TABLE_KEYS = {"name", "kind", "position", "size", "yaw", "shape"}
 SHELF_KEYS = {"kind", "position", "yaw", "width", "depth", "boards"}
 CAMERA_KEYS = {"seed", "viewpoint", "eye", "target", "fov_deg", "width", "height"}
 TOP_KEYS = {"domain", "camera", "fixtures", "objects", "family", "viewpoint", "robot"}
-FAMILY_KEYS = {"domain", "seed", "episode", "boards", "varied_boards", "viewpoint", "shapes", "table_shapes"}
+FAMILY_KEYS = {"domain", "seed", "episode", "attempt", "objects", "boards", "varied_boards", "viewpoint", "shapes", "table_shapes"}
 PALETTE = [(0.85, 0.25, 0.2, 1), (0.2, 0.55, 0.85, 1), (0.3, 0.75, 0.35, 1), (0.95, 0.75, 0.2, 1),
            (0.6, 0.35, 0.75, 1), (0.95, 0.5, 0.15, 1), (0.4, 0.8, 0.8, 1), (0.8, 0.4, 0.6, 1)]
 
@@ -116,6 +118,12 @@ def load_scene(path: str | Path) -> SceneSpec:
         mark = getattr(exc, "problem_mark", None)
         where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
         raise SceneFileError(f"{where}: invalid YAML ({str(getattr(exc, 'problem', None) or exc)[:120]})") from None
+    return spec_from_document(doc, path)
+
+
+def spec_from_document(doc: Any, path: str | Path = "<scene document>") -> SceneSpec:
+    """The SceneSpec of a scene document already read (``path`` names it in errors, and meshes are found beside it)."""
+    path = Path(path)
     _check_keys(doc, TOP_KEYS, str(path))
     if "family" in doc:
         spec = _family(doc["family"], path)
@@ -140,11 +148,13 @@ def _family(f: Any, path: Path) -> SceneSpec:
             domain=f["domain"], viewpoint=f.get("viewpoint", "train"), shapes=f.get("shapes", "cuboid"),
             n_boards=int(_num(f.get("boards", 2), "boards", where, 1, MAX_BOARDS)), varied_boards=f.get("varied_boards", False) is True,
             table_shapes=tuple(f.get("table_shapes", ["rect"])),
+            objects=tuple(int(_num(v, "objects", where, 1, 12)) for v in f["objects"]) if "objects" in f else None,
         )
         cfg.validate()
     except (ValueError, TypeError, KeyError) as exc:
         raise SceneFileError(f"{where}: {str(exc)[:160]}") from None
-    for attempt in range(cfg.max_attempts):
+    first = int(_num(f.get("attempt", 0), "attempt", where, 0, cfg.max_attempts - 1))  # the data generator's attempt, when known
+    for attempt in range(first, cfg.max_attempts):
         try:
             world = reset_world(cfg, episode_rng(seed, episode, attempt))
         except (EpisodeRejected, SimulationFault):

@@ -1,6 +1,6 @@
 """The ``tamp`` command line: parses, calls the library, prints (library code only logs).
 
-One module per command group (``data``, ``models``, ``plan``, ``bench``);
+One module per command group (``data``, ``models``, ``plan``, ``problems``, ``bench``);
 ``common`` holds the argument types with their bounds, progress output and
 the one-line errors every bad input gets.
 """
@@ -14,7 +14,7 @@ from typing import Sequence
 from rich.logging import RichHandler
 
 from tamp import __version__
-from tamp.cli import bench, data, models, plan
+from tamp.cli import bench, data, models, plan, problems
 from tamp.cli.common import Parser, UsageError, err_console, error_line, one_line
 
 __all__ = ["build_parser", "main", "run"]
@@ -26,7 +26,7 @@ def build_parser() -> Parser:
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
-    for group in (data, models, plan, bench):
+    for group in (data, models, plan, problems, bench):
         group.add_parsers(sub)
     return parser
 
@@ -37,6 +37,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     level = logging.WARNING - 10 * min(args.verbose, 2)
     logging.basicConfig(level=level, format="%(message)s", handlers=[RichHandler(console=err_console, show_path=False)])
     from tamp.data.generate import DatasetError
+    from tamp.families import FamilyError  # noqa: F401  (a ValueError: one line, exit 1)
 
     try:
         return int(args.func(args))

@@ -138,7 +138,13 @@ def add_search_arguments(p: argparse.ArgumentParser, timeout: float = 60.0) -> N
     """The search's flags, with their validators: ``tamp plan`` and the planning benchmarks share them."""
     p.add_argument("--timeout", type=real("--timeout", 0.0, MAX_TIMEOUT_S, lo_open=True), default=timeout,
                    help="seconds; returns the best partial plan when reached")
-    p.add_argument("--max-depth", type=positive("--max-depth", 20), default=3, help="longest plan tried (iterative deepening)")
+    p.add_argument("--max-depth", type=positive("--max-depth", 20), default=8, help="longest plan tried (default: %(default)s)")
+    p.add_argument("--search", choices=["cost", "exhaustive"], default="cost",
+                   help="cost: deepen a bound on steps taken + the predicates' estimate of steps left (IDA*), backed up by the "
+                        "exhaustive search to 3 steps; exhaustive: every subgoal subset at each plan length (the ablation; "
+                        "give it a small --max-depth)")
+    p.add_argument("--max-expansions", type=positive("--max-expansions"), default=None,
+                   help="a budget of CEM calls, beside --timeout: the same plan for a seed on any machine load")
     p.add_argument("--samples", type=positive("--samples", 5000), default=200, help="CEM samples per (skill, segment) and iteration")
     p.add_argument("--iterations", type=positive("--iterations", 50), default=2, help="CEM iterations")
     p.add_argument("--elites", type=positive("--elites", 1000), default=3, help="CEM elites per (skill, segment)")
@@ -158,5 +164,6 @@ def plan_config(args: argparse.Namespace, **override):
 
     fields = dict(seed=getattr(args, "seed", 0), timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
                   hold_threshold=args.hold_threshold, prune=not args.no_prune,
-                  cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites), enabling=not args.no_enabling)
+                  cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites), enabling=not args.no_enabling,
+                  search=args.search, max_expansions=args.max_expansions)
     return PlanConfig(**{**fields, **override})

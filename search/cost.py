@@ -1,0 +1,239 @@
+"""Cost-bounded iterative deepening over the subgoal graph (IDA*), for long plans and large goals.
+
+Each node of the graph is a state the search reached (its latent state, the
+geometry the skills imagine there, the step that led to it, the goal
+literals' probabilities). Its cost is ``f = g + h``: ``g`` the steps taken,
+``h`` the learned predicates' estimate of the steps still needed: the sum of
+``1 - p`` over the goal literals it does not yet satisfy (an unmet literal
+counts nearly one when the model is sure it does not hold, less when it
+nearly does), divided by the most literals one step has achieved so far in
+the search (a step that puts a block on another achieves ``above`` and
+``contact`` at once). Every iteration is a depth-first search that expands nodes
+whose ``f`` is within the bound, best child first; the next bound is the
+least ``f`` that the last one cut off. The depth limit (``max_depth``) bounds
+``g``.
+
+Expanding a node is one batched CEM over every (skill, segment) pair, with
+the whole goal as its objective (the summed log-probability of every goal
+literal, which already scores down a candidate that undoes a literal). Each
+pair's best candidate becomes a child when it satisfies a goal literal the
+node does not and keeps every literal the node satisfies (protection): a
+literal counts as achieved when it exceeds the planning threshold and the
+step raised it by at least ``RAISED``, or when it exceeds the hold threshold
+anyway. Nothing orders the literals by hand: a tower is built bottom-up
+because the model predicts that the lower block, once placed, keeps its
+literal when the next one comes.
+
+A transposition table keys each node's state by the literals it satisfies
+and the imagined boxes rounded to ``CELL``; a state reached again by a path
+no shorter is not expanded twice, and each node's CEM result is cached, so a
+deeper bound repeats no CEM. Work is counted in CEM calls: ``max_expansions``
+stops the search after that many, whatever the machine's load, beside the
+wall-clock ``timeout``.
+
+With reachability checked, CEM returns only its best reachable candidate per
+call, so a node has one child at most; where that leads nowhere, the planner
+falls back to the exhaustive subgoal search (``tamp.search.graph``), which
+also knows enabling steps.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import networkx as nx
+import numpy as np
+
+from tamp.predicates.thresholds import Thresholds
+from tamp.search.cem import Candidate, cem
+from tamp.search.graph import SearchConfig, SearchResult, Step
+
+log = logging.getLogger(__name__)
+
+RAISED = 0.05  # a literal a step achieves: above the threshold and raised by at least this (else: above the hold threshold)
+CELL = 0.01  # m: imagined boxes equal to this are one state (the transposition table)
+
+
+class _Stop(Exception):
+    """The time or work budget ran out."""
+
+
+class CostSearch:
+    """IDA* over the subgoal graph (the module docstring); the same inputs and result as ``SubgoalSearch``."""
+
+    def __init__(self, rollout, pairs, config: SearchConfig = SearchConfig(), seed: int = 0) -> None:
+        self.rollout, self.pairs, self.config = rollout, pairs, config
+        self._skills = {op.skill.name: op.skill for op, _ in pairs}
+        self.rng = np.random.default_rng(seed)
+        self.cem_calls = 0
+
+    def plan(self, latent, goal_atoms: list, geometry) -> SearchResult:
+        return _Run(self, latent, goal_atoms, geometry).search()
+
+
+class _Run:
+    """One search: the graph, the CEM results per node, the transposition table, the best node, the budgets."""
+
+    def __init__(self, owner: CostSearch, latent, goal_atoms: list, geometry) -> None:
+        self.owner, self.cfg, self.rollout = owner, owner.config, owner.rollout
+        self.thresholds = Thresholds.of(self.cfg)
+        self.t0 = time.perf_counter()
+        self.deadline = self.t0 + self.cfg.timeout
+        self.goal_atoms = goal_atoms
+        self.goal = self.rollout.compile(goal_atoms)
+        self.everything = frozenset(range(len(goal_atoms)))
+        self.p0 = self.rollout.probabilities(latent, self.goal)[0].numpy()
+        self.g = nx.DiGraph()
+        self.g.add_node(0, satisfied=self._held(self.p0), latent=latent, geometry=geometry, action=None, probs=self.p0, depth=0)
+        self.next_id = 1
+        self.children: dict[int, list[int]] = {}  # node -> its children, from its one CEM call
+        self.seen: dict[tuple, int] = {}  # state key -> fewest steps it was reached in
+        self.best = 0
+        self.bound = 0.0
+        self.per_step = 1  # the most goal literals one step has achieved so far (h's divisor)
+        owner.cem_calls = 0
+
+    # ------------------------------------------------------------------ the search
+    def search(self) -> SearchResult:
+        if self.g.nodes[0]["satisfied"] == self.everything:
+            return self.finish("solved", 0)
+        try:
+            self.expand(0)  # the root's children tell h how many literals one step achieves
+            self.bound = self.f(0)
+            while True:
+                self.seen.clear()
+                found, next_bound = self.dfs(0)
+                if found is not None:
+                    return self.finish("solved", found)
+                if not np.isfinite(next_bound):
+                    return self.finish("no_plan", self.best)
+                log.info("cost bound %.2f -> %.2f after %d CEM calls", self.bound, next_bound, self.owner.cem_calls)
+                self.bound = next_bound
+        except _Stop as stop:
+            return self.finish(str(stop), self.best)
+
+    def dfs(self, node: int) -> tuple[int | None, float]:
+        """A goal node within the bound below ``node``, or the least cost past the bound met on the way."""
+        data = self.g.nodes[node]
+        cost = self.f(node)
+        if cost > self.bound + 1e-9:
+            return None, cost
+        if data["satisfied"] >= self.everything:
+            return node, cost
+        key = self.state_key(node)
+        if self.seen.get(key, 1 << 30) < data["depth"] or data["depth"] >= self.cfg.max_depth:
+            return None, float("inf")
+        self.seen[key] = data["depth"]
+        least = float("inf")
+        for child in sorted(self.expand(node), key=lambda c: (self.f(c), -float(self.g.nodes[c]["score"]))):
+            found, c = self.dfs(child)
+            if found is not None:
+                return found, c
+            least = min(least, c)
+        return None, least
+
+    def finish(self, status: str, node: int) -> SearchResult:
+        path = nx.shortest_path(self.g, 0, node)
+        steps = [self.g.nodes[v]["action"] for v in path[1:]]
+        return SearchResult(status, steps, self.p0, self.g, self.owner.cem_calls, time.perf_counter() - self.t0)
+
+    # ------------------------------------------------------------------ costs and states
+    def f(self, node: int) -> float:
+        """Steps taken plus the steps still needed as the predicates estimate them: the unmet literals, each weighted by
+        how surely it does not hold yet (1 - p), over the most literals one step has achieved in this search."""
+        data = self.g.nodes[node]
+        unmet = sorted(self.everything - data["satisfied"])
+        return data["depth"] + float(np.sum(1.0 - data["probs"][unmet])) / self.per_step
+
+    def state_key(self, node: int) -> tuple:
+        data = self.g.nodes[node]
+        geo = data["geometry"]
+        return data["satisfied"], tuple(np.round(np.concatenate([geo.lo, geo.hi], axis=1) / CELL).astype(int).ravel())
+
+    def _held(self, probs: np.ndarray) -> frozenset:
+        return frozenset(int(i) for i in np.nonzero(probs > self.thresholds.held)[0])
+
+    def achieved(self, parent: dict, probs: np.ndarray) -> frozenset | None:
+        """The literals a child with ``probs`` satisfies, or None when it undoes one its parent satisfied."""
+        kept = parent["satisfied"]
+        if any(probs[i] <= self.thresholds.holds for i in kept):
+            return None
+        raised = probs - parent["probs"] >= RAISED
+        new = {int(i) for i in np.nonzero((probs > self.thresholds.holds) & raised)[0]}
+        return frozenset(kept | new | self._held(probs))
+
+    # ------------------------------------------------------------------ expansion
+    def check_budget(self) -> None:
+        if time.perf_counter() > self.deadline:
+            raise _Stop("timeout")
+        if self.cfg.max_expansions is not None and self.owner.cem_calls >= self.cfg.max_expansions:
+            raise _Stop("budget")
+
+    def expand(self, node: int) -> list[int]:
+        """The node's children: one CEM over every pair for the whole goal; where none of its candidates makes
+        progress, one CEM per unmet literal (with the satisfied ones), most probable first. Cached per node."""
+        if node in self.children:
+            return self.children[node]
+        data = self.g.nodes[node]
+        kids = self._children(node, self._cem(node, self.goal))
+        if not kids:
+            unmet = sorted(self.everything - data["satisfied"], key=lambda i: -float(data["probs"][i]))
+            for i in unmet[: self.cfg.focus]:
+                kids += self._children(node, self._cem(node, self.rollout.compile(
+                    [self.goal_atoms[k] for k in sorted(data["satisfied"] | {i})]), focus=sorted(data["satisfied"] | {i})))
+                if len(kids) >= self.cfg.branching:
+                    break
+        self.children[node] = kids[: self.cfg.branching]
+        self._report(node, kids)
+        return self.children[node]
+
+    def _cem(self, node: int, goal, focus: list[int] | None = None) -> list[Candidate]:
+        """One CEM from the node for ``goal`` (compiled); with ``focus`` (its literals' indices), the candidates'
+        probabilities of every goal literal, so that progress is judged on the whole goal."""
+        self.check_budget()
+        data = self.g.nodes[node]
+        self.owner.cem_calls += 1
+        cands = cem(self.rollout, data["latent"], goal, self.owner.pairs, data["geometry"], self.owner.rng, self.cfg.cem,
+                    self.cfg.reach, deadline=self.deadline)
+        if focus is not None:
+            for c in cands:
+                c.probs = self.rollout.probabilities(c.latent, self.goal)[0].numpy()
+        return cands
+
+    def _children(self, node: int, cands: list[Candidate]) -> list[int]:
+        data = self.g.nodes[node]
+        kids = []
+        for c in cands:
+            satisfied = self.achieved(data, c.probs)
+            if satisfied is None or len(satisfied) <= len(data["satisfied"]):
+                continue  # undoes a literal it should keep, or achieves nothing new
+            kids.append(self.add_child(node, c, satisfied))
+            self.per_step = max(self.per_step, len(satisfied) - len(data["satisfied"]))
+            if len(kids) >= self.cfg.branching:
+                break
+        return kids
+
+    def add_child(self, node: int, c: Candidate, satisfied: frozenset) -> int:
+        sk = self.owner._skills[c.skill]
+        data = self.g.nodes[node]
+        child = self.next_id
+        self.next_id += 1
+        self.g.add_node(child, satisfied=satisfied, latent=c.latent, geometry=sk.imagine(data["geometry"], c.target, c.theta),
+                        action=Step(c.skill, c.target, c.theta, c.probs, c.reach), probs=c.probs, depth=data["depth"] + 1,
+                        score=c.score)
+        self.g.add_edge(node, child, score=c.score)
+        if (len(satisfied), float(np.log(np.clip(c.probs, 1e-6, 1)).sum())) > (
+                len(self.g.nodes[self.best]["satisfied"]), float(np.log(np.clip(self.g.nodes[self.best]["probs"], 1e-6, 1)).sum())):
+            self.best = child
+        return child
+
+    def _report(self, node: int, kids: list[int]) -> None:
+        data = self.g.nodes[node]
+        best = self.g.nodes[self.best]
+        log.debug("expand node %d (depth %d, %d/%d literals, f %.2f, bound %.2f): %d children after %d CEM calls", node, data["depth"],
+                  len(data["satisfied"]), len(self.everything), self.f(node), self.bound, len(kids), self.owner.cem_calls)
+        if self.cfg.progress is not None:
+            self.cfg.progress({"depth": data["depth"], "bound": self.bound, "expansions": self.owner.cem_calls,
+                               "best_satisfied": len(best["satisfied"]), "literals": len(self.everything),
+                               "best_p_goal": float(np.prod(best["probs"])), "time_s": time.perf_counter() - self.t0})

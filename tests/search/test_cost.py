@@ -1,0 +1,72 @@
+"""Tests of `tamp.search.cost` (search/cost.py): the cost-bounded search on the line world, whose dynamics are known."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from support.planning import LineModel, Slide, atom, line_scene
+from tamp.predicates.grounding import LiteralScorer
+from tamp.search.cem import CEMConfig, LatentRollout, Operator
+from tamp.search.cost import CostSearch
+from tamp.search.graph import SearchConfig
+
+
+def _search(model, per, config=SearchConfig()):
+    op = Operator(Slide(), 0, 1)
+    pairs = [(op, i) for i in range(len(per.names)) if i not in model.immobile]
+    return CostSearch(LatentRollout(model, LiteralScorer(model, per.names), (np.eye(3), np.zeros(3))), pairs, config, seed=0)
+
+
+def _lineup(n):
+    """n segments in reverse order along the line, and the goal s1 < s2 < ... < sn (left of each other)."""
+    xs = [0.0] + list(np.linspace(0.75, -0.75, n))
+    per, x = line_scene(xs)
+    goal = [atom("left", f"s{i}", f"s{i + 1}") for i in range(1, n)]
+    return per, x, goal
+
+
+def _run(n, config=SearchConfig(max_depth=8, cem=CEMConfig(samples=100))):
+    per, x, goal = _lineup(n)
+    model = LineModel()
+    lat = model.encode(torch.from_numpy(per.network_points())[None], None, None)
+    return _search(model, per, config).plan(lat, goal, per.geometry()), x
+
+
+def test_a_reversed_lineup_gets_the_shortest_plan_with_work_linear_in_its_length():
+    for n in (3, 5, 6):
+        res, x = _run(n)
+        assert res.solved and len(res.steps) == n - 1, (n, res.status, len(res.steps))  # two segments never keep their order
+        xs = x.copy()
+        for s in res.steps:
+            xs[s.target] = s.theta[0]
+        assert all(xs[i] < xs[i + 1] - 0.1 for i in range(1, n)), xs  # the plan works under the true dynamics
+        assert res.cem_calls <= 10 * (n - 1), (n, res.cem_calls)  # a few CEM calls per step taken (measured: 2, 7, 44)
+
+
+def test_achieved_literals_stay_achieved():
+    res, _ = _run(6)
+    held = set()
+    for s in res.steps:
+        now = {i for i, p in enumerate(s.probs) if p > 0.5}
+        assert held <= now, (held, now)  # no step undoes a literal an earlier step achieved
+        assert len(now) > len(held)  # and each achieves another
+        held = now
+
+
+def test_the_work_budget_returns_the_best_partial_plan_the_same_way_every_time():
+    config = SearchConfig(max_depth=8, cem=CEMConfig(samples=100), max_expansions=3)
+    (a, _), (b, _) = _run(6, config), _run(6, config)
+    assert a.status == "budget" and a.cem_calls == 3 and 0 < len(a.steps) <= 3
+    assert [(s.target, float(s.theta[0])) for s in a.steps] == [(s.target, float(s.theta[0])) for s in b.steps]
+
+
+def test_the_timeout_returns_the_best_partial_plan():
+    res, _ = _run(6, SearchConfig(max_depth=8, cem=CEMConfig(samples=100), timeout=0.0))
+    assert res.status == "timeout" and res.steps == [] and res.cem_calls <= 1
+
+
+def test_a_goal_beyond_the_depth_limit_is_no_plan_with_the_best_partial_one():
+    res, _ = _run(6, SearchConfig(max_depth=3, cem=CEMConfig(samples=100)))
+    assert res.status == "no_plan" and 0 < len(res.steps) <= 3
+    assert np.sum(res.steps[-1].probs > 0.5) >= 3  # the best partial plan keeps what it achieved
