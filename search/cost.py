@@ -231,7 +231,7 @@ class _Run:
     def _report(self, node: int, kids: list[int]) -> None:
         data = self.g.nodes[node]
         best = self.g.nodes[self.best]
-        log.debug("expand node %d (depth %d, %d/%d literals, f %.2f, bound %.2f): %d children after %d CEM calls", node, data["depth"],
+        log.info("expand node %d (depth %d, %d/%d literals, f %.2f, bound %.2f): %d children after %d CEM calls", node, data["depth"],
                   len(data["satisfied"]), len(self.everything), self.f(node), self.bound, len(kids), self.owner.cem_calls)
         if self.cfg.progress is not None:
             self.cfg.progress({"depth": data["depth"], "bound": self.bound, "expansions": self.owner.cem_calls,

@@ -13,7 +13,9 @@ achievable, test seeds):
    planning (``--no-reach`` ablation: how many steps fail at execution), and
    on goals made by skills the arm can carry out (1 and 3 steps);
 6. model against model: ``erdt`` against ``ergnn`` and ``erdt-mlp-dyn``, all
-   trained with the f1 benchmark's recipe (``--compare``).
+   trained with the f1 benchmark's recipe (``--compare``);
+7. long plans and large goals on the task families (``tamp.bench.long``):
+   the cost-bounded search beside the exhaustive one, fast executors and the arm.
 
 Sections 1-4 and 6 execute with the skills' fast executors.
 """
@@ -50,8 +52,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--compare", nargs="+", default=["runs/bench/f1"], metavar="DIR | NAME=CHECKPOINT",
                    help="models to compare: the output folder of `tamp bench f1` (its erdt, ergnn and erdt-mlp-dyn runs), "
                         "or NAME=CHECKPOINT pairs; skipped when absent")
-    p.add_argument("--sections", nargs="+", default=["steps", "objects", "literals", "prune", "reach", "models"],
-                   choices=["steps", "objects", "literals", "prune", "reach", "models"])
+    p.add_argument("--sections", nargs="+", default=["steps", "objects", "literals", "prune", "reach", "models", "long"],
+                   choices=["steps", "objects", "literals", "prune", "reach", "models", "long"])
 
 
 def _compare_runs(compare: list[str]) -> tuple[dict[str, str], str]:
@@ -121,11 +123,13 @@ def run(args: argparse.Namespace) -> Path:
     compare = _compare_runs(args.compare)  # bad --compare fails before any work
     planners = {d: Planner(load_checkpoint(f"erdt-{d}")[0]) for d in m["domains"]}
     b = _Bench(args, m, rep, compare, planners, {"samples": args.samples})
-    fig, ax = figure(3, height=3.2, nrows=2)
+    fig, ax = figure(4, height=3.2, nrows=2)
     for a in ax:
         a.set_ylim(0, 1.05)
+    from tamp.bench import long
+
     sections = {"steps": _section_steps, "objects": _section_objects, "literals": _section_literals,
-                "prune": _section_prune, "reach": _section_reach, "models": _section_models}
+                "prune": _section_prune, "reach": _section_reach, "models": _section_models, "long": long.section}
     for k, (name, section) in enumerate(sections.items()):
         if name in args.sections:
             section(b, ax[k])

@@ -93,7 +93,9 @@ def _plan_and_execute(args: argparse.Namespace, session, cfg, before):
     """(outcome with its execution report, the camera's picture after execution or None)."""
     from tamp.execution import FrameRecorder, write_record
 
-    out = session.plan(cfg)
+    with _SearchStatus() as progress:
+        cfg.progress = progress
+        out = session.plan(cfg)
     if args.robot:
         _print_plan(out.to_json())
     if not args.execute:
@@ -110,6 +112,27 @@ def _plan_and_execute(args: argparse.Namespace, session, cfg, before):
         written = write_record(args.record, before, after, rec)
         print(f"wrote {Path(args.record)}/{', '.join(written)}")
     return out, after
+
+
+class _SearchStatus:
+    """A status line on stderr while the search runs (a terminal only): depth, bound, expansions, the best node so far."""
+
+    def __enter__(self):
+        from tamp.cli.common import err_console
+
+        self.status = err_console.status("searching", spinner="dots") if err_console.is_terminal else None
+        if self.status is not None:
+            self.status.__enter__()
+        return self
+
+    def __call__(self, p: dict) -> None:
+        if self.status is not None:
+            self.status.update(f"searching: depth {p['depth']}, bound {p['bound']:.2f}, {p['expansions']} CEM calls, best "
+                               f"{p['best_satisfied']}/{p['literals']} literals (p(goal) {p['best_p_goal']:.2f}), {p['time_s']:.1f} s")
+
+    def __exit__(self, *exc) -> None:
+        if self.status is not None:
+            self.status.__exit__(*exc)
 
 
 def _report_plan(args: argparse.Namespace, res: dict) -> None:

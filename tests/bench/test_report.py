@@ -34,6 +34,13 @@ def test_bench_quick_writes_table_plot_and_json(quick_benches, name):
             assert len(per) == row["trials"] and len({t["trial"] for t in per}) == len(per)
             assert sum(t["success"] for t in per) == round(row["success"] * row["trials"])
             assert all(t["trial"].startswith(f"{row['domain']}-{row['steps']}-") for t in per)
+        from tamp.bench.long import CASES
+
+        long = data["long"]  # every quick case with both searches, each trial's record counted
+        assert {(r["family"], r["search"]) for r in long} == {(c[0], s) for c in CASES["quick"] for s in ("cost", "exhaustive")}
+        for row in long:
+            assert row["trials"] == len(row["per_trial"]) == 1 and row["success"] == row["per_trial"][0]["success"]
+            assert row["per_trial"][0]["min_steps"] == row["min_steps"] and row["literals"] >= 2
     elif name == "generalisation":
         from tamp.bench.generalisation import VARIATIONS
 

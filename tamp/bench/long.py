@@ -1,0 +1,108 @@
+"""``tamp bench planning --sections long``: long plans and large goals, on the task families (``tamp.families``).
+
+Per family and size, seeded instances (test seeds) are written as problems,
+planned from their scene files with the shipped checkpoint of the domain and
+carried out, judged by ground truth: with the cost-bounded search (the
+default) and with the exhaustive one (``--search exhaustive``, its depth
+limit the instance's plan length), with the fast executors, and (``arm``)
+with the Franka Panda in closed loop. The rows give success, the median
+planning time and the mean plan length against the family's minimal plan
+length; arranged scenes (``arrange``) give the goal sizes of up to 20 literals.
+"""
+
+from __future__ import annotations
+
+import statistics
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tamp.bench.common import say
+from tamp.bench.report import md_table, pct
+
+# (family, domain, objects, arrange's random steps) per mode
+CASES = {
+    "quick": [("tower", "table", 3, 0), ("sort", "shelf", 2, 0), ("arrange", "table", 4, 2)],
+    "full": [("tower", "table", k, 0) for k in (2, 3, 4, 5, 6)] + [("lineup", "table", k, 0) for k in (2, 3, 4, 5)]
+            + [("sort", "shelf", k, 0) for k in (1, 2, 3, 4, 5)] + [("swap", "shelf", k, 0) for k in (2, 3, 4, 5)]
+            + [("arrange", d, 4, k) for d in ("table", "shelf") for k in (2, 4, 6, 8)],
+}
+TRIALS = {"quick": 1, "full": 20}
+ARM_CASES = {"quick": [], "full": [("sort", "shelf", k, 0) for k in (4, 5)] + [("swap", "shelf", 4, 0), ("tower", "table", 4, 0)]
+             + [("arrange", "table", 4, k) for k in (4, 6)]}
+
+
+def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False, samples: int = 200, timeout: float = 60.0) -> dict[str, Any]:
+    """Write the instance, plan it from its scene file and carry the plan out; the trial's record."""
+    from tamp.bench.trials import DOMAINS_DIR
+    from tamp.families import write
+    from tamp.planner import PlanConfig
+    from tamp.search.cem import CEMConfig
+    from tamp.session import PlanningSession
+
+    write([inst], folder, DOMAINS_DIR / inst.domain / "domain.pddl")
+    depth = 8 if search == "cost" else max(1, inst.min_steps)
+    cfg = PlanConfig(seed=seed, timeout=timeout, max_depth=depth, search=search, cem=CEMConfig(samples=samples))
+    with PlanningSession.open(folder / "problems" / f"{inst.name}.pddl", robot=robot, reach=robot, seed=seed) as session:
+        out = session.plan(cfg)
+        res = out.to_json()
+        if out.result.solved:
+            res.update(session.execute(out, cfg))
+    return {"instance": inst.name, "family": inst.family, "objects": inst.objects, "min_steps": inst.min_steps,
+            "exact": inst.exact, "literals": len(inst.goal), "search": search, "robot": robot, "status": res["status"],
+            "success": bool(res.get("success", False)), "plan_length": len(res["plan"]), "planning_time_s": res["planning_time_s"],
+            "cem_calls": res["cem_calls"]}
+
+
+def _row(rs: list[dict[str, Any]]) -> dict[str, Any]:
+    return {"trials": len(rs), "success": float(np.mean([r["success"] for r in rs])) if rs else float("nan"),
+            "median_time_s": float(statistics.median([r["planning_time_s"] for r in rs])) if rs else float("nan"),
+            "mean_length": float(np.mean([r["plan_length"] for r in rs])) if rs else float("nan"),
+            "median_cem_calls": float(statistics.median([r["cem_calls"] for r in rs])) if rs else float("nan")}
+
+
+def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, samples: int) -> list[dict[str, Any]]:
+    from tamp.families import make
+
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="tamp-long-") as tmp:
+        for family, domain, objects, steps in cases:
+            insts = [make(family, domain, objects, seed + k, steps=steps or 3) for k in range(n)]
+            for search in searches:
+                rs = [family_trial(i, Path(tmp) / f"{i.name}-{search}", search, seed + k, robot=robot, samples=samples)
+                      for k, i in enumerate(insts)]
+                row = {"family": family, "domain": domain, "objects": objects, "min_steps": insts[0].min_steps,
+                       "exact": insts[0].exact, "literals": float(np.mean([len(i.goal) for i in insts])), "search": search,
+                       "robot": robot, **_row(rs), "per_trial": rs}
+                rows.append(row)
+                say(f"planning long: {family} {objects} ({domain}{', arm' if robot else ''}) {search}: {pct(row['success'])} of "
+                    f"{row['trials']}, median {row['median_time_s']:.2f} s")
+    return rows
+
+
+def section(b, ax) -> None:
+    """The long-horizon section of the planning benchmark (the module docstring)."""
+    mode = "quick" if b.args.quick else "full"
+    rows = run_cases(CASES[mode], TRIALS[mode], b.args.seed, ("cost", "exhaustive"), False, b.base["samples"])
+    rows += run_cases(ARM_CASES[mode], TRIALS[mode], b.args.seed, ("cost",), True, b.base["samples"])
+    b.results["long"] = rows
+    b.rep.add("Long plans and large goals (task families, `tamp problems`)", md_table(
+        ["family", "domain", "objects", "plan length", "goal literals", "search", "executor", "trials", "success",
+         "median planning s", "median CEM calls", "mean plan length"],
+        [[r["family"], r["domain"], r["objects"], r["min_steps"] if r["exact"] else f"<= {r['min_steps']}", f"{r['literals']:.0f}",
+          r["search"], "Panda" if r["robot"] else "fast", r["trials"], pct(r["success"]), r["median_time_s"], r["median_cem_calls"],
+          r["mean_length"]] for r in rows])
+        + "\n\nPlan length: the family's minimal number of steps (arrange: the random steps that made the goal, an upper "
+          "bound). Success: the goal holds by ground truth after execution. The exhaustive search's depth limit is the "
+          "instance's plan length; the cost search's is 8.")
+    for search, style in (("cost", "o-"), ("exhaustive", "s--")):
+        rr = sorted((r for r in rows if r["search"] == search and not r["robot"]), key=lambda r: r["min_steps"])
+        by = {}
+        for r in rr:
+            by.setdefault(r["min_steps"], []).append(r["median_time_s"])
+        ax.plot(list(by), [float(np.median(v)) for v in by.values()], style, label=search)
+    ax.set_yscale("log")
+    ax.set(xlabel="minimal plan length (steps)", ylabel="median planning s (log)", title="planning time vs plan length")
+    ax.legend(fontsize=8)
