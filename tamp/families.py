@@ -6,10 +6,10 @@ number of steps, and a *witness*, a plan of that many pick-and-place steps
 that reaches the goal with the fast executors (``tests/test_families.py``
 carries each family's witness out and checks the goal by ground truth).
 
-* ``tower`` (table): k blocks apart on the table; goal: each on the one
-  before (``above`` and ``contact``), 2(k-1) literals. Every block but the
+* ``tower`` (table): k blocks apart on the table; goal: each ``on`` the one
+  before (the domain's derived predicate: ``above`` and ``contact``). Every block but the
   first must move: k-1 steps.
-* ``sort`` (shelf): k objects on other boards; goal: all on one board. k steps.
+* ``sort`` (shelf): k objects on another board; goal: all ``on`` one board. k steps.
 * ``lineup`` (table): k objects; goal: a chain of ``left`` in the reverse of
   their order across the view. Two objects that stay put keep their order, so
   all but one must move: k-1 steps.
@@ -119,7 +119,7 @@ def _tower(name: str, k: int, seed: int, rng: np.random.Generator) -> Instance:
     sides = sorted(rng.uniform(0.045, 0.06, size=k), reverse=True)  # wider blocks lower
     spots = _spots(rng, k)
     blocks = [_block(f"block_{i}", s, on="table", at=[round(float(p[0]), 3), round(float(p[1]), 3)]) for i, (s, p) in enumerate(zip(sides, spots))]
-    goal = [f"({r} block_{i} block_{i - 1})" for i in range(1, k) for r in ("above", "contact")]
+    goal = [f"(on block_{i} block_{i - 1})" for i in range(1, k)]
     top = TABLE["size"][2] + round(sides[0], 3)
     x, y = blocks[0]["at"]
     witness = []
@@ -182,7 +182,7 @@ def _sort(name: str, k: int, seed: int, rng: np.random.Generator) -> Instance:
     sides = rng.uniform(0.045, 0.06, size=k)
     objs = [_block(f"block_{i}", s, on=f"shelf_board_{other}", offset=[0.0, float(SHELF_SPOTS[j])]) for i, (s, j) in enumerate(zip(sides, spots))]
     scene = _shelf_scene(seed, objs)
-    goal = [f"({r} block_{i} shelf_board_{target})" for i in range(k) for r in ("above", "contact")]
+    goal = [f"(on block_{i} shelf_board_{target})" for i in range(k)]
     witness = []
     for i, j in enumerate(rng.permutation(len(SHELF_SPOTS))[:k]):
         x, y, top = _board_point(scene, target, SHELF_SPOTS[j])
@@ -203,7 +203,7 @@ def _swap(name: str, k: int, seed: int, rng: np.random.Generator) -> Instance:
     where = [(0, s) for s in on0] + [(1, s) for s in on1]
     objs = [_block(f"block_{i}", sd, on=f"shelf_board_{b}", offset=[0.0, float(SHELF_SPOTS[s])]) for i, (sd, (b, s)) in enumerate(zip(sides, where))]
     scene = _shelf_scene(seed, objs)
-    goal = [f"({r} block_{i} shelf_board_{1 - b})" for i, (b, _) in enumerate(where) for r in ("above", "contact")]
+    goal = [f"(on block_{i} shelf_board_{1 - b})" for i, (b, _) in enumerate(where)]
     witness = []  # board 1's objects go to board 0's free spots first, then board 0's to the spots they left
     for i in range(n0, k):
         x, y, top = _board_point(scene, 0, SHELF_SPOTS[free0[i - n0]])
@@ -244,6 +244,7 @@ def problem_text(inst: Instance) -> str:
             f"; @scene ../scenes/{inst.name}.yaml\n"
             f"(define (problem {inst.name}) (:domain {inst.domain})\n"
             f"  (:objects {' '.join(movable)} - movable {' '.join(fixtures)} - fixture)\n"
+            f"  (:init)  ; perceived from the scene, not written\n"
             f"  (:goal (and\n    {goal})))\n")
 
 

@@ -159,7 +159,7 @@ class Planner:
         check_problem_against_scene(problem, names)
         grounding = LiteralScorer(self.model, names)
         goal = problem.atoms
-        for lit in problem.goal:
+        for lit in problem.literals:
             if lit.atom.predicate not in (*RELATIONS, MOVABLE):
                 raise ProblemError(f"{problem.path}:{lit.line}: predicate {lit.atom.predicate!r} is not in the model's vocabulary")
         latent = self.encode(perceived)
@@ -191,7 +191,7 @@ class Planner:
 
 def _check_fixed_literals(problem: Problem, p0: np.ndarray, threshold: float) -> None:
     """A goal literal no skill can change (only fixtures involved, or the movable flag) must hold already."""
-    for lit, p in zip(problem.goal, p0):
+    for lit, p in zip(problem.literals, p0):
         a = lit.atom
         fixed = a.predicate == MOVABLE or all(problem.domain.is_a(problem.objects.get(x, "segment"), FIXTURE_TYPE) for x in a.args)
         if fixed and p <= threshold:

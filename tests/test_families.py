@@ -24,16 +24,16 @@ def _holds(world, literal: str) -> bool:
     return value != neg
 
 
-def _carry_out(inst, scene_file):
+def _carry_out(goal, witness, scene_file):
     world = World(load_scene(scene_file))
     try:
         world.settle()
-        before = [_holds(world, g) for g in inst.goal]
-        for step in inst.witness:
+        before = [_holds(world, g) for g in goal]
+        for step in witness:
             out = get_skill(step["skill"]).execute(world, world.names.index(step["object"]), np.asarray(step["params"], float))
             assert out.ok, (step, out)
             world.settle()
-        return before, [_holds(world, g) for g in inst.goal]
+        return before, [_holds(world, g) for g in goal]
     finally:
         world.close()
 
@@ -49,10 +49,11 @@ def test_witness_of_the_stated_length_reaches_the_goal(tmp_path, family, domain,
     assert entry["min_steps"] == len(inst.witness) and entry["exact"] == (family != "arrange")
     problem = read_problem(tmp_path / entry["problem"])
     assert [str(lit) for lit in problem.goal] == inst.goal
+    goal = [a.pddl_str() for a in problem.atoms]  # derived literals (on) as the relations they stand for
     assert (f"minimal plan {inst.min_steps} step" if inst.exact else f"made by {inst.min_steps} random steps") in (tmp_path / entry["problem"]).read_text()
-    before, after = _carry_out(inst, tmp_path / entry["scene"])
+    before, after = _carry_out(goal, inst.witness, tmp_path / entry["scene"])
     assert not all(before), "the goal holds before any step"
-    assert all(after), [g for g, ok in zip(inst.goal, after) if not ok]
+    assert all(after), [g for g, ok in zip(goal, after) if not ok]
 
 
 def test_the_same_seed_gives_the_same_instance_and_another_seed_another():

@@ -1,8 +1,9 @@
 ; The shelf domain: the learned relations are the predicates, the skills are the actions.
-; Effects are learned (latent dynamics), so the actions declare none.
+; Effects are learned (latent dynamics), so the actions declare empty ones (the file stays portable PDDL).
+; `on` is derived from the learned predicates: resting on top of, in contact.
 ; @checkpoint erdt-shelf
 (define (domain shelf)
-  (:requirements :strips :typing :negative-preconditions)
+  (:requirements :strips :typing :negative-preconditions :derived-predicates)
   (:types movable fixture - segment)
   (:predicates
     (left ?a - segment ?b - segment)
@@ -13,6 +14,8 @@
     (below ?a - segment ?b - segment)
     (contact ?a - segment ?b - segment)
     (boundary ?a - segment ?b - segment)
-    (movable ?a - segment))
-  (:action push :parameters (?o - movable))
-  (:action pick_place :parameters (?o - movable)))
+    (movable ?a - segment)
+    (on ?a - segment ?b - segment))
+  (:derived (on ?a - segment ?b - segment) (and (above ?a ?b) (contact ?a ?b)))
+  (:action push :parameters (?o - movable) :precondition (and) :effect (and))
+  (:action pick_place :parameters (?o - movable) :precondition (and) :effect (and)))

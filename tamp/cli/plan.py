@@ -75,6 +75,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
         before = session.world.render().rgb if (args.png is not None or args.record is not None) else None
         out, after = _plan_and_execute(args, session, cfg, before)
     res = out.to_json()
+    if res["status"] != "solved":  # what the best partial plan leaves undone, as the model predicts it
+        last = res["plan"][-1]["p_goal"] if res["plan"] else res["p_goal_initial"]
+        res["unmet"] = [g for g in res["goal"] if last[g] <= args.threshold]
     res["checkpoint"] = str(session.checkpoint)
     res["seed"] = args.seed
     _report_plan(args, res)
@@ -142,6 +145,8 @@ def _report_plan(args: argparse.Namespace, res: dict) -> None:
                           f"{'achieved' if res['success'] else 'NOT achieved'} (ground truth)", highlight=False)
     else:
         _print_plan(res)
+    if res.get("unmet"):
+        console.print(f"unmet after the {'best partial ' if res['plan'] else ''}plan: {' '.join(res['unmet'])}", highlight=False)
     if res["status"] == "unreachable":
         u = res["unreachable"]
         console.print(f"unreachable: {u['skill']}({u['object']}) fails at pose {u['failed_pose']} "

@@ -35,13 +35,37 @@ class Action:
 
 
 @dataclass(frozen=True)
+class Derived:
+    """A predicate defined from others, ``(:derived (on ?a - segment ?b - segment) (and (above ?a ?b) (contact ?a ?b)))``:
+    a conjunction of literals over its parameters. A goal literal of it stands for its body."""
+
+    name: str
+    params: tuple[tuple[str, str], ...]  # (?var, type)
+    body: tuple[tuple[str, tuple[str, ...], bool], ...]  # (predicate, ?vars, negated)
+    line: int = field(default=0, compare=False)
+
+    def expand(self, args: tuple[str, ...]) -> list[GroundAtom]:
+        """The body's atoms for these arguments."""
+        bind = {v: a for (v, _), a in zip(self.params, args)}
+        return [GroundAtom(pred, tuple(bind[v] for v in vs), neg) for pred, vs, neg in self.body]
+
+    def pddl_str(self) -> str:
+        head = " ".join(f"{v} - {t}" for v, t in self.params)
+        parts = [f"({p} {' '.join(vs)})" for p, vs, _ in self.body]
+        parts = [f"(not {x})" if neg else x for x, (_, _, neg) in zip(parts, self.body)]
+        body = parts[0] if len(parts) == 1 else f"(and {' '.join(parts)})"
+        return f"(:derived ({self.name} {head}) {body})"
+
+
+@dataclass(frozen=True)
 class Domain:
     name: str
     path: Path
     types: dict[str, str | None]  # type -> parent
-    predicates: dict[str, list[str]]  # name -> parameter types
+    predicates: dict[str, list[str]]  # name -> parameter types (the derived ones included)
     actions: dict[str, Action]
     checkpoint: str | None = None
+    derived: dict[str, Derived] = field(default_factory=dict)
 
     def is_a(self, t: str, ancestor: str) -> bool:
         seen = set()
@@ -61,10 +85,12 @@ class Domain:
         types = " ".join([f"{' '.join(kids)} - {parent}" for parent, kids in children.items()] + roots)
         preds = "\n    ".join(f"({name} {' '.join(f'?{chr(97 + k)} - {t}' for k, t in enumerate(args))})"
                                for name, args in self.predicates.items())
+        derived = "".join(f"{d.pddl_str()}\n  " for d in self.derived.values())
         actions = "\n  ".join(a.pddl_str() for a in self.actions.values())
         head = f"; @checkpoint {self.checkpoint}\n" if self.checkpoint else ""
-        return (f"{head}(define (domain {self.name})\n  (:requirements :strips :typing :negative-preconditions)\n"
-                f"  (:types {types})\n  (:predicates\n    {preds})\n  {actions})\n")
+        req = ":strips :typing :negative-preconditions" + (" :derived-predicates" if self.derived else "")
+        return (f"{head}(define (domain {self.name})\n  (:requirements {req})\n"
+                f"  (:types {types})\n  (:predicates\n    {preds})\n  {derived}{actions})\n")
 
 
 @dataclass(frozen=True)
@@ -85,12 +111,23 @@ class Problem:
     path: Path
     domain: Domain
     objects: dict[str, str]  # name -> declared type
-    goal: list[Literal] = field(default_factory=list)
+    goal: list[Literal] = field(default_factory=list)  # as written (derived predicates included)
     scene: Path | None = None
 
     @property
+    def literals(self) -> list[Literal]:
+        """The goal with every derived literal replaced by its body (each part keeps the line it came from), repeats dropped."""
+        out: dict[tuple, Literal] = {}
+        for lit in self.goal:
+            d = self.domain.derived.get(lit.atom.predicate)
+            for atom in (d.expand(lit.atom.args) if d is not None else [lit.atom]):
+                out.setdefault((atom.predicate, atom.args, atom.negated), Literal(atom, lit.line))
+        return list(out.values())
+
+    @property
     def atoms(self) -> list[GroundAtom]:
-        return [lit.atom for lit in self.goal]
+        """What the planner plans for: the goal's literals, derived ones expanded (``literals``)."""
+        return [lit.atom for lit in self.literals]
 
     def pddl_str(self, init: list[GroundAtom] | None = None, comments: dict[GroundAtom, str] | None = None) -> str:
         """The problem as PDDL; ``init``: facts for ``(:init ...)`` (each with an optional trailing comment)."""

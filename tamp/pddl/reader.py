@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from tamp.pddl.model import FIXTURE_TYPE, MOVABLE_TYPE, SEGMENT_TYPE, Action, Domain, Literal, Problem, ProblemError
+from tamp.pddl.model import FIXTURE_TYPE, MOVABLE_TYPE, SEGMENT_TYPE, Action, Derived, Domain, Literal, Problem, ProblemError
 from tamp.pddl.sexpr import Node, Tok, directives, name_of, parse_sexpr, sections, typed
 from tamp.predicates import GroundAtom
 
@@ -48,15 +48,54 @@ def read_domain(path: str | Path) -> Domain:
         if t not in types:
             raise ProblemError(f"{p}:{(tnode or root).line}: domain must declare type {t!r} (movable objects and fixtures)")
     preds = _predicates(secs.get(":predicates"), types, p)
-    actions = {}
+    actions, derived = {}, {}
     for node in root.items[1:]:
         if isinstance(node, Node) and node.head() == ":action":
             a = _action(node, types, p)
             actions[a.name] = a
+        elif isinstance(node, Node) and node.head() == ":derived":
+            d = _derived(node, types, preds, p)
+            if d.name in derived:
+                raise ProblemError(f"{p}:{node.line}: derived predicate {d.name!r} is defined twice")
+            if d.name in preds and preds[d.name] != [t for _, t in d.params]:
+                raise ProblemError(f"{p}:{node.line}: derived predicate {d.name!r}: its parameters' types differ from its declaration "
+                                   f"in (:predicates ...)")
+            derived[d.name] = d
+            preds[d.name] = [t for _, t in d.params]  # declared in (:predicates ...) as PDDL 2.2 asks, or only here
     if not actions:
         raise ProblemError(f"{p}:{root.line}: domain declares no actions; add one (:action SKILL :parameters (?o - movable)) per skill")
     ck = directives(text).get("checkpoint")
-    return Domain(name, path, types, preds, actions, ck[0] if ck else None)
+    return Domain(name, path, types, preds, actions, ck[0] if ck else None, derived)
+
+
+def _derived(node: Node, types: dict[str, str | None], preds: dict[str, list[str]], p: str) -> Derived:
+    """``(:derived (NAME ?x - T ...) BODY)``, BODY a literal or an ``(and ...)`` of literals over the parameters."""
+    if len(node.items) != 3 or not isinstance(node.items[1], Node) or not isinstance(node.items[2], Node) or node.items[1].head() is None:
+        raise ProblemError(f"{p}:{node.line}: a derived predicate is (:derived (NAME ?x - TYPE ...) (and LITERAL ...))")
+    head, body = node.items[1], node.items[2]
+    name = head.items[0].value
+    params = tuple(typed(head.items[1:], p, head.line))
+    for var, t in params:
+        if not var.startswith("?") or (t != "object" and t not in types):
+            raise ProblemError(f"{p}:{head.line}: derived predicate {name!r}: parameter {var!r} - {t!r} needs a ?variable of a domain type")
+    names = {v for v, _ in params}
+    parts = []
+    for part in (body.items[1:] if body.head() == "and" else [body]):
+        neg = isinstance(part, Node) and part.head() == "not"
+        atom = part.items[1] if neg and len(part.items) == 2 else part
+        if not isinstance(atom, Node) or atom.head() in CONNECTIVES or atom.head() is None:
+            raise ProblemError(f"{p}:{getattr(part, 'line', node.line)}: derived predicate {name!r}: its body is a conjunction of "
+                               f"literals (no or, exists, forall)")
+        pred, vs = atom.head(), tuple(t.value for t in atom.items[1:] if isinstance(t, Tok))
+        if pred not in preds:
+            raise ProblemError(f"{p}:{atom.line}: derived predicate {name!r}: unknown predicate {pred!r} in its body")
+        if len(vs) != len(preds[pred]) or any(v not in names for v in vs):
+            raise ProblemError(f"{p}:{atom.line}: derived predicate {name!r}: ({pred} {' '.join(vs)}) must use {len(preds[pred])} of its "
+                               f"parameters ({', '.join(sorted(names))})")
+        parts.append((pred, vs, neg))
+    if not parts:
+        raise ProblemError(f"{p}:{node.line}: derived predicate {name!r} has an empty body")
+    return Derived(name, params, tuple(parts), node.line)
 
 
 def _predicates(node: Node | None, types: dict[str, str | None], p: str) -> dict[str, list[str]]:
@@ -112,7 +151,9 @@ def read_problem(path: str | Path, domain: Domain | None = None) -> Problem:
         objects[obj] = t
     goal = _unique(_goal_literals(secs[":goal"], p, domain, objects), p)
     scene = directives(text).get("scene")
-    return Problem(name, path, domain, objects, goal, (path.parent / scene[0]).resolve() if scene else None)
+    problem = Problem(name, path, domain, objects, goal, (path.parent / scene[0]).resolve() if scene else None)
+    _unique(problem.literals, p)  # a derived literal's body must not contradict another literal
+    return problem
 
 
 def _domain_beside(path: Path, line: int, dom_name: str) -> Domain:
@@ -164,6 +205,9 @@ def _literal(part, p: str, domain: Domain, objects: dict[str, str]) -> Literal:
         raise ProblemError(f"{p}:{atom.line}: arguments of {head!r} must be object names")
     if head not in domain.predicates:
         raise ProblemError(f"{p}:{atom.line}: unknown predicate {head!r} (domain predicates: {', '.join(domain.predicates)})")
+    if neg and head in domain.derived:
+        raise ProblemError(f"{p}:{part.line}: (not ({head} ...)): a negated derived predicate is a disjunction, and goals are "
+                           f"conjunctions; negate the literals of its definition instead")
     want = domain.predicates[head]
     if len(args) != len(want):
         raise ProblemError(f"{p}:{atom.line}: predicate {head!r} takes {len(want)} argument(s), got {len(args)} in {shown}")

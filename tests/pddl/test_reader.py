@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from conftest import REPO_ROOT
@@ -89,3 +91,55 @@ def test_shipped_domains_and_problems_parse():
         assert {1, 2, 3} <= sizes
         assert any(lit.atom.negated for p in probs for lit in read_problem(p).goal)
 
+
+
+def test_a_derived_predicate_stands_for_its_body_in_goals(tmp_path):
+    from tamp.pddl import read_problem
+
+    prob = read_problem(REPO_ROOT / "domains" / "table" / "problems" / "stack.pddl")
+    assert [str(g) for g in prob.goal] == ["(on block_0 block_2)"]  # as written
+    assert [a.pddl_str() for a in prob.atoms] == ["(above block_0 block_2)", "(contact block_0 block_2)"]  # as planned
+    assert all(lit.line == prob.goal[0].line for lit in prob.literals)
+
+
+@pytest.mark.parametrize("goal, needle", [
+    ("(not (on a b))", "a negated derived predicate is a disjunction"),
+    ("(and (on a b) (not (contact a b)))", "contradictory goal"),
+])
+def test_derived_goals_that_are_no_conjunction_are_refused(tmp_path, goal, needle):
+    from tamp.pddl import ProblemError, read_problem
+
+    (tmp_path / "domain.pddl").write_text((REPO_ROOT / "domains" / "table" / "domain.pddl").read_text())
+    (tmp_path / "p.pddl").write_text(f"(define (problem p) (:domain table) (:objects a b - movable) (:goal {goal}))")
+    with pytest.raises(ProblemError, match=needle):
+        read_problem(tmp_path / "p.pddl")
+
+
+@pytest.mark.parametrize("rule, needle", [
+    ("(:derived (on ?a - segment) (or (above ?a ?a)))", "conjunction of literals"),
+    ("(:derived (on ?a - segment ?b - segment) (and (above ?a ?c)))", "must use 2 of its parameters"),
+    ("(:derived (on ?a - segment ?b - segment) (and (atop ?a ?b)))", "unknown predicate 'atop'"),
+])
+def test_bad_derived_rules_name_the_line(tmp_path, rule, needle):
+    from tamp.pddl import ProblemError, read_domain
+
+    text = (REPO_ROOT / "domains" / "table" / "domain.pddl").read_text()
+    text = text.replace("  (:derived (on ?a - segment ?b - segment) (and (above ?a ?b) (contact ?a ?b)))", "  " + rule)
+    (tmp_path / "domain.pddl").write_text(text.replace("    (on ?a - segment ?b - segment))\n", "    )\n"))
+    with pytest.raises(ProblemError, match=r"domain.pddl:\d+: .*" + re.escape(needle)):
+        read_domain(tmp_path / "domain.pddl")
+
+
+def test_every_shipped_file_parses_with_the_pddl_library_and_fast_downwards_translator(tmp_path):
+    import subprocess
+    import sys
+
+    from pddl import parse_domain, parse_problem
+
+    for domain in sorted((REPO_ROOT / "domains").glob("*/domain.pddl")):
+        parse_domain(domain)
+        for problem in sorted((domain.parent / "problems").glob("*.pddl")):
+            parse_problem(problem)
+            r = subprocess.run([sys.executable, "-m", "fast_downward.translate", str(domain), str(problem), "--sas-file",
+                                str(tmp_path / "out.sas")], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+            assert r.returncode == 0 and "Done!" in r.stdout, (problem, r.stdout[-500:], r.stderr[-500:])

@@ -3,6 +3,7 @@
 ; @scene ../scenes/arrange3x2_shelf_s0.yaml
 (define (problem arrange3x2_shelf_s0) (:domain shelf)
   (:objects block_0 block_1 block_2 - movable shelf_frame shelf_board_0 shelf_board_1 - fixture)
+  (:init)  ; perceived from the scene, not written
   (:goal (and
     (contact block_0 block_2)
     (not (left shelf_frame block_0))

@@ -2,4 +2,5 @@
 ; @scene ../scenes/two_boards.yaml
 (define (problem stack) (:domain shelf)
   (:objects block_0 block_1 block_2 - movable shelf_frame shelf_board_0 shelf_board_1 - fixture)
-  (:goal (above block_1 block_0)))
+  (:init)  ; perceived from the scene, not written
+  (:goal (on block_1 block_0)))

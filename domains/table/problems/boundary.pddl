@@ -2,4 +2,5 @@
 ; @scene ../scenes/three_blocks.yaml
 (define (problem boundary) (:domain table)
   (:objects block_0 block_1 block_2 - movable table - fixture)
+  (:init)  ; perceived from the scene, not written
   (:goal (boundary block_1 table)))

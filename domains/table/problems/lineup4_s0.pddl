@@ -3,6 +3,7 @@
 ; @scene ../scenes/lineup4_s0.yaml
 (define (problem lineup4_s0) (:domain table)
   (:objects block_0 block_1 block_2 block_3 - movable table - fixture)
+  (:init)  ; perceived from the scene, not written
   (:goal (and
     (left block_2 block_3)
     (left block_3 block_0)
