@@ -146,6 +146,21 @@ class Planner:
         with torch.no_grad():
             return self.model.encode(torch.from_numpy(np.ascontiguousarray(pts, np.float32)), mask, ids)
 
+    def rescore(self, problem: Problem, perceived: Observation, steps: list) -> np.ndarray:
+        """(len(steps), L) the goal literals' probabilities after each of ``steps`` (search ``Step``s), rolled out from
+        ``perceived``: whether the rest of a plan still reaches the goal from a new observation."""
+        grounding = LiteralScorer(self.model, perceived.names)
+        rollout = LatentRollout(self.model, grounding, perceived.frame())
+        ops = operators(self.model, {s.skill: self.skills[s.skill] for s in steps})
+        goal = grounding.compile(problem.atoms)
+        state, out = self.encode(perceived), []
+        with torch.no_grad():
+            for s in steps:
+                nxt, probs = rollout.rollout(state, [(ops[s.skill], s.target)], [np.asarray(s.theta, float)[None]], goal)
+                state = rollout.select(nxt, 0)
+                out.append(probs[0].numpy())
+        return np.stack(out)
+
     def plan(self, problem: Problem, perceived: Observation, config: PlanConfig = PlanConfig(), reach=None, simulator=None) -> PlanOutcome:
         """Search a plan; with ``reach`` (a ``tamp.motion.reach.Reachability``) every step is one the arm can carry out.
 

@@ -70,3 +70,33 @@ def test_goal_needing_an_immobile_segment_is_an_error(slide_registered, tmp_path
     with pytest.raises(ProblemError, match="needs an immobile segment to move"):
         Planner(model, {"slide": Slide()}).plan(prob, per)
 
+
+
+def test_rescoring_a_plan_from_its_observation_gives_its_predicted_probabilities(slide_registered, tmp_path):
+    """The closed loop's warm start rolls the rest of a plan out from a new observation (Planner.rescore)."""
+    import numpy as np
+
+    from tamp.planner import PlanConfig, Planner
+
+    per, _ = line_scene([0.0, 0.5, 0.0, -0.5])
+    prob = line_problem(tmp_path, "(and (left s1 s2) (left s2 s3))")
+    planner = Planner(LineModel(immobile=(0,)), {"slide": Slide()})
+    out = planner.plan(prob, per, PlanConfig(cem=CEMConfig(samples=60)))
+    steps = out.result.steps
+    np.testing.assert_allclose(planner.rescore(prob, per, steps), np.stack([s.probs for s in steps]), atol=1e-5)
+    assert np.all(planner.rescore(prob, per, steps)[-1] > 0.5) and not np.all(planner.rescore(prob, per, steps[:1])[-1] > 0.5)
+
+
+def test_the_search_flags_choose_the_search_and_its_budget(slide_registered, tmp_path):
+    from tamp.planner import PlanConfig, Planner
+
+    per, _ = line_scene([0.0, 0.5, 0.0, -0.5])
+    prob = line_problem(tmp_path, "(and (left s1 s2) (left s2 s3))")
+    planner = Planner(LineModel(immobile=(0,)), {"slide": Slide()})
+    for search in ("cost", "exhaustive"):
+        out = planner.plan(prob, per, PlanConfig(cem=CEMConfig(samples=60), search=search))
+        assert out.status == "solved" and len(out.result.steps) == 2
+    out = planner.plan(prob, per, PlanConfig(cem=CEMConfig(samples=60), max_expansions=1))
+    assert out.result.status == "budget" and out.result.cem_calls == 1
+    with pytest.raises(ValueError, match="search 'greedy'"):
+        PlanConfig(search="greedy")

@@ -11,12 +11,19 @@ function of what was observed:
   observation, every literal above the hold threshold: the loop stops, even
   with steps left;
 * a step the arm could not carry out, or whose subgoal does not hold,
-  triggers a replan from the new observation (at most ``max_replans``);
+  triggers a replan from the new observation (at most ``max_replans``),
+  warm-started from the rest of the plan: when its remaining steps, rolled
+  out from the new observation (``Planner.rescore``), still make every goal
+  literal hold, they are kept and no search runs (``replan_log`` says
+  ``kept``); otherwise the planner searches anew;
 * a plan carried out to its end whose goal is observed with a literal at or
   below the planning threshold is replanned; with every literal above it but
   not all above the hold threshold, the loop stops: on the shelf's 3-step arm
   goals such a replan's step undid a goal that held in two of the four trials
   where one ran, and won none (docs/motion.md).
+
+Every step in the report carries its parameters, and so does every step of
+every replan in ``replan_log``.
 """
 
 from __future__ import annotations
@@ -129,7 +136,8 @@ class ClosedLoop:
         if pm is not None:
             geometry.movable = (pm > self.thresholds.movable).numpy()
         verdict = self.reach.check(self.planner.skills[s.skill], geometry, s.target, s.theta, paths=True)
-        entry = {"step": self.executed + 1, "skill": s.skill, "object": name, "reachability": verdict.to_json()}
+        entry = {"step": self.executed + 1, "skill": s.skill, "object": name, "params": [round(float(v), 5) for v in s.theta],
+                 "reachability": verdict.to_json()}
         if not verdict.ok:
             entry["executed"] = False
             self.report.append(entry)
@@ -172,12 +180,27 @@ class ClosedLoop:
             return False
         self.replans += 1
         self.say(f"replanning ({reason}), attempt {self.replans} of {self.max_replans}")
+        if self._rest_still_holds():
+            self.replan_log.append({"after_step": self.executed, "reason": reason, "status": "kept", "plan": self._listed(self.steps)})
+            self.say(f"replan: the rest of the plan ({len(self.steps)} step(s)) still reaches the goal from the new observation; kept")
+            return True
         current = self.planner.plan(self.problem, self.perceived, self.config, self.reach)
         self.replan_log.append({"after_step": self.executed, "reason": reason, "status": current.status,
-                                "plan": [{"skill": s.skill, "object": self.perceived.names[s.target]} for s in current.result.steps]})
+                                "plan": self._listed(current.result.steps)})
         self.steps = list(current.result.steps) if current.result.solved else []
         self.say(f"replan: {current.status}, {len(self.steps)} step(s)")
         return current.result.solved
+
+    def _listed(self, steps) -> list[dict[str, Any]]:
+        return [{"skill": s.skill, "object": self.perceived.names[s.target], "params": [round(float(v), 5) for v in s.theta]} for s in steps]
+
+    def _rest_still_holds(self) -> bool:
+        """The warm start: the plan's remaining steps, rolled out from the latest observation, still make every goal
+        literal hold (above the threshold) as the model predicts; then no new search is needed."""
+        if not self.steps:
+            return False
+        probs = self.planner.rescore(self.problem, self.perceived, self.steps)
+        return bool(np.all(probs[-1] > self.thresholds.holds))
 
     def _result(self) -> dict[str, Any]:
         truth = true_literals(self.world, self.outcome.goal)

@@ -46,6 +46,8 @@ def test_closed_loop_plan_with_the_arm(tmp_path):
     assert res["status"] == "solved" and res["success"] is True and res["reachability_checked"] is True
     assert res["executed_steps"] >= 1 and res["replans"] == len(res["replan_log"]) <= 2  # --max-replans 2 (the default)
     assert all(st["reachability"]["ok"] for st in res["plan"])
+    assert all(len(e["params"]) == 4 for e in res["execution"])  # every executed step with its parameters (pick_place: x y z yaw)
+    assert all("params" in st for r in res["replan_log"] for st in r["plan"])
     ex = res["execution"][-1]  # the step that finished the goal (an earlier one may have been replanned)
     assert ex["executed"] and ex["verified"] and ex["motion"]["ok"]
     assert len(res["execution"]) == res["executed_steps"] + sum(1 for e in res["execution"] if not e["executed"])
