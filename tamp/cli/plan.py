@@ -32,7 +32,14 @@ def add_parsers(sub) -> None:
 
     gr = sub.add_parser("ground", help="print the problem as PDDL with the perceived state as its :init (facts with their probabilities)")
     _add_problem_args(gr)
-    gr.add_argument("--min-p", type=real("--min-p", 0.0, 1.0), default=0.5, help="print facts at least this probable")
+    gr.add_argument("--min-p", type=real("--min-p", 0.0, 1.0), default=None,
+                    help="facts at least this probable (default: the planner's own truth threshold for a literal no step aimed "
+                         "at, --hold-threshold, 0.8)")
+    gr.add_argument("--hold-threshold", type=real("--hold-threshold", 0.0, 1.0, True, True), default=0.8,
+                    help="the planner's threshold for an observed literal to hold (the default --min-p)")
+    gr.add_argument("--problem", type=Path, default=None, dest="problem_out", metavar="OUT.pddl",
+                    help="write the complete problem (with the perceived :init) here instead of printing it")
+    gr.add_argument("--json", type=Path, default=None, help="write every fact with its probability here")
     gr.set_defaults(func=cmd_ground)
 
 
@@ -211,14 +218,27 @@ def cmd_ground(args: argparse.Namespace) -> int:
 
     from tamp.predicates.grounding import LiteralScorer
 
+    from tamp.io import atomic_write_bytes, atomic_write_json
+
+    check_outputs(problem=args.problem_out, json=args.json)
+    min_p = args.hold_threshold if args.min_p is None else args.min_p
     with _open_session(args) as session:
         latent = session.planner.encode(session.perceived)
     names = session.perceived.names
     facts = LiteralScorer(session.model, names).all_facts(latent)
-    kept = sorted((f for f in facts if f[1] >= args.min_p), key=lambda f: (f[0].predicate, f[0].args))
+    kept = sorted((f for f in facts if f[1] >= min_p), key=lambda f: (f[0].predicate, f[0].args))
     problem = session.problem
     objects = {**problem.objects, **{n: "segment" for n in names if n not in problem.objects}}  # every segment a fact names
     grounded = dataclasses.replace(problem, objects=objects)
-    print(f"; perceived state of {problem.path} with {session.checkpoint.name}: {len(kept)} of {len(facts)} facts with p >= {args.min_p}")
-    print(grounded.pddl_str(init=[a for a, _ in kept], comments={a: f"p = {p:.3f}" for a, p in kept}), end="")
+    head = f"; perceived state of {problem.path} with {session.checkpoint.name}: {len(kept)} of {len(facts)} facts with p >= {min_p}\n"
+    text = head + grounded.pddl_str(init=[a for a, _ in kept], comments={a: f"p = {p:.3f}" for a, p in kept})
+    if args.json is not None:
+        atomic_write_json(args.json, {"problem": str(problem.path), "checkpoint": str(session.checkpoint), "min_p": min_p,
+                                      "facts": [{"fact": a.pddl_str(), "p": round(float(pr), 6)} for a, pr in facts]})
+        print(f"wrote {args.json}")
+    if args.problem_out is not None:
+        atomic_write_bytes(args.problem_out, text.encode())
+        print(f"wrote {args.problem_out}")
+    elif args.json is None:
+        print(text, end="")
     return 0

@@ -168,3 +168,16 @@ def test_scene_flag_overrides_the_problems_scene(tiny_checkpoint):
     assert r.returncode == 0, r.stderr
     assert len([ln for ln in r.stdout.splitlines() if "; p = " in ln]) == 5 * 4 * 8 + 5
 
+
+
+def test_ground_writes_the_problem_and_the_probabilities_at_the_planners_threshold(tiny_checkpoint, tmp_path):
+    out, js = tmp_path / "g.pddl", tmp_path / "g.json"
+    r = tamp("ground", SHELF / "left.pddl", "--checkpoint", tiny_checkpoint, "--any-domain", "--problem", out, "--json", js)
+    assert r.returncode == 0, r.stderr
+    facts = json.loads(js.read_text())
+    assert facts["min_p"] == 0.8 and len(facts["facts"]) == 6 * 5 * 8 + 6  # every fact's probability, whatever the cut-off
+    written = [ln for ln in out.read_text().splitlines() if "; p = " in ln]
+    assert len(written) == sum(f["p"] >= 0.8 for f in facts["facts"])  # the :init holds what the planner takes as observed
+    from tamp.pddl import read_problem
+
+    assert [str(g) for g in read_problem(out, read_problem(SHELF / "left.pddl").domain).goal] == ["(left block_1 block_0)"]
