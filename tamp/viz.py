@@ -30,19 +30,11 @@ def scene_figure(
 
     rgb (H, W, 3) uint8; seg (H, W) body ids; points_world (N, K, 3); flags (N,).
     """
-    cmap = plt.get_cmap("tab20")
-    colors = [cmap(i % 20) for i in range(len(names))]
+    colors = _colors(len(names))
     fig = plt.figure(figsize=(13, 5.2))
     ax = fig.add_subplot(1, 2, 1)
     ax.imshow(rgb)
-    for i, (bid, name) in enumerate(zip(body_ids, names)):
-        vv, uu = np.nonzero(seg == bid)
-        if len(uu) == 0:
-            continue
-        ax.text(
-            float(np.median(uu)), float(np.median(vv)), name, fontsize=7, ha="center", va="center",
-            color="black", bbox={"facecolor": colors[i], "alpha": 0.8, "edgecolor": "none", "pad": 1.5},
-        )
+    label_segments(ax, seg, body_ids, names)
     ax.set_title("camera view (RGB, segment labels)")
     ax.axis("off")
     ax3 = fig.add_subplot(1, 2, 2, projection="3d")
@@ -74,15 +66,42 @@ def scene_figure(
     atomic_write_bytes(path, buf.getvalue())
 
 
-def plan_figure(before: np.ndarray, after: np.ndarray | None, title: str, plan_lines: list[str], goal_lines: list[str], path: str | Path) -> None:
-    """Write a PNG: the camera before the plan, after its execution (when run), and the plan as text."""
+def _colors(n: int) -> list:
+    cmap = plt.get_cmap("tab20")
+    return [cmap(i % 20) for i in range(n)]
+
+
+def label_segments(ax, seg: np.ndarray, body_ids: list[int], names: list[str]) -> None:
+    """Each segment's name at the middle of its pixels in the mask ``seg`` (H, W) of body ids; the view's directions
+    below the picture (the relations' left, right and behind are the camera's)."""
+    colors = _colors(len(names))
+    for i, (bid, name) in enumerate(zip(body_ids, names)):
+        vv, uu = np.nonzero(seg == bid)
+        if len(uu) == 0:
+            continue
+        ax.text(float(np.median(uu)), float(np.median(vv)), name, fontsize=7, ha="center", va="center", color="black",
+                bbox={"facecolor": colors[i], "alpha": 0.8, "edgecolor": "none", "pad": 1.5})
+    ax.text(0.5, -0.03, "<- left      (behind: away from the camera)      right ->", transform=ax.transAxes, ha="center",
+            va="top", fontsize=7, color="dimgray")
+
+
+def plan_figure(before: np.ndarray, after: np.ndarray | None, title: str, plan_lines: list[str], goal_lines: list[str], path: str | Path,
+                labels: tuple | None = None) -> None:
+    """Write a PNG: the camera before the plan, after its execution (when run), and the plan as text.
+
+    ``labels``: (mask before, mask after or None, body ids, names) to name every segment on the pictures."""
     n = 2 if after is None else 3
-    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 4.4), gridspec_kw={"width_ratios": [1] * (n - 1) + [0.9]})
+    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 4.6), gridspec_kw={"width_ratios": [1] * (n - 1) + [0.9]})
     axes[0].imshow(before)
     axes[0].set_title("before")
     if after is not None:
         axes[1].imshow(after)
         axes[1].set_title("after execution")
+    if labels is not None:
+        seg_before, seg_after, body_ids, names = labels
+        label_segments(axes[0], seg_before, body_ids, names)
+        if after is not None and seg_after is not None:
+            label_segments(axes[1], seg_after, body_ids, names)
     for ax in axes[: n - 1]:
         ax.axis("off")
     txt = axes[-1]

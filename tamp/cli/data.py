@@ -14,8 +14,9 @@ from tamp.cli.common import (Parser, UsageError, check_outputs, console, count_r
                              progress_bar)
 
 
-def add_scene_family(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--domain", choices=("table", "shelf"), required=True)
+def add_scene_family(p: argparse.ArgumentParser, domain_required: bool = True) -> None:
+    p.add_argument("--domain", choices=("table", "shelf"), required=domain_required,
+                   help=None if domain_required else "the seeded family to draw from (or give --scene FILE)")
     p.add_argument("--viewpoint", choices=("train", "novel"), default="train", help="camera pose range (see docs/data.md)")
     p.add_argument("--shapes", choices=("cuboid", "mesh", "mixed"), default="cuboid", help="object shapes: cuboids, pybullet_data meshes, or both")
     p.add_argument("--table-shapes", type=csv_list, default=("rect",), help="table top outlines to draw from: rect,round,hex")
@@ -73,10 +74,12 @@ def add_parsers(sub) -> None:
     dc.add_argument("dir", type=Path)
     dc.set_defaults(func=cmd_data_check)
 
-    s = sub.add_parser("scene", help="render one scene: RGB with labels beside the segmented cloud")
-    add_scene_family(s)
+    s = sub.add_parser("scene", help="render one scene (a seeded family's, or your --scene FILE): RGB with labels beside the segmented cloud")
+    add_scene_family(s, domain_required=False)
     s.add_argument("--seed", type=nonneg("--seed"), default=0)
     s.add_argument("--episode", type=nonneg("--episode"), default=0, help="episode index of a run with --seed")
+    s.add_argument("--scene", type=Path, default=None, metavar="FILE.yaml",
+                   help="your own scene file (docs/planning.md) instead of a seeded family's episode")
     s.add_argument("--png", type=Path, default=None, help="write the picture here")
     s.add_argument("--gui", action="store_true", help="open the pybullet GUI (needs a display)")
     s.set_defaults(func=cmd_scene)
@@ -161,34 +164,26 @@ def cmd_data_check(args: argparse.Namespace) -> int:
 
 
 def cmd_scene(args: argparse.Namespace) -> int:
-    from tamp.data.episode import run_episode
     from tamp.predicates import atoms_from_relations
     from tamp.relations import RELATIONS
     from tamp.viz import scene_figure
-    from tamp.world.sim import World
-    from tamp.world.spec import SceneSpec
 
-    cfg = generation_config(args)
     if args.png is None and not args.gui:
         raise UsageError("nothing to do: give --png FILE and/or --gui")
     check_outputs(png=args.png)
-    res = run_episode(cfg, args.seed, args.episode)
-    if res.record is None:
-        raise UsageError(f"episode {args.episode} of seed {args.seed}: every attempt was rejected ({dict(res.rejected)})")
-    rec = res.record
-    world = World(SceneSpec.from_dict(rec.scene), gui=args.gui)
+    world, shown = _scene_world(args)
     try:
         world.settle()
         frame = world.render()
-        t = Table(title=f"{cfg.domain} scene, seed {args.seed}, episode {args.episode} (attempt {rec.attempt})")
+        t = Table(title=shown["title"])
         for col in ("segment", "kind", "movable", "visible px", "points"):
             t.add_column(col)
         from tamp.perception.pointcloud import FLAG_NAMES
 
-        for i, name in enumerate(rec.names):
-            t.add_row(name, rec.kinds[i], "yes" if rec.movable[i] else "no", str(rec.n_visible[0, i]), FLAG_NAMES[int(rec.point_flags[0, i])])
+        for i, name in enumerate(shown["names"]):
+            t.add_row(name, shown["kinds"][i], "yes" if shown["movable"][i] else "no", str(shown["visible"][i]), FLAG_NAMES[int(shown["flags"][i])])
         console.print(t)
-        atoms = atoms_from_relations(rec.relations[0], rec.names)
+        atoms = atoms_from_relations(shown["relations"], shown["names"])
         rt = Table(title="ground-truth relations that hold: (relation a b)")
         rt.add_column("relation")
         rt.add_column("(a, b) pairs")
@@ -197,11 +192,8 @@ def cmd_scene(args: argparse.Namespace) -> int:
             rt.add_row(rel, ", ".join(pairs) if pairs else "-")
         console.print(rt)
         if args.png is not None:
-            scene_figure(
-                frame.rgb, frame.seg, world.body_ids, rec.names, rec.movable, rec.points_world[0],
-                rec.point_flags[0], f"{cfg.domain}, seed {args.seed}, episode {args.episode}, viewpoint {cfg.viewpoint}",
-                args.png,
-            )
+            scene_figure(frame.rgb, frame.seg, world.body_ids, shown["names"], shown["movable"], shown["points"], shown["flags"],
+                         shown["title"], args.png)
             console.print(f"wrote {args.png}", highlight=False)
         if args.gui:
             console.print("GUI open; press Ctrl-C to close")
@@ -213,3 +205,33 @@ def cmd_scene(args: argparse.Namespace) -> int:
     finally:
         world.close()
     return 0
+
+
+def _scene_world(args: argparse.Namespace):
+    """The world to show and what to show of it: the user's scene file (``--scene``), or an episode of a seeded family."""
+    from tamp.world.sim import World
+
+    if args.scene is not None:
+        from tamp.perception.observation import perceive
+        from tamp.scenefile import load_scene
+
+        world = World(load_scene(args.scene), gui=args.gui)
+        world.settle()
+        per = perceive(world)
+        return world, {"title": f"{args.scene} ({world.spec.domain})", "names": world.names, "kinds": [s.kind for s in world.segments],
+                       "movable": world.movable, "visible": ["-"] * len(world.names), "flags": per.flags, "points": per.points_world,
+                       "relations": world.relations()}
+    from tamp.data.episode import run_episode
+    from tamp.world.spec import SceneSpec
+
+    if args.domain is None:
+        raise UsageError("give --domain (an episode of a seeded family) or --scene FILE.yaml")
+    cfg = generation_config(args)
+    res = run_episode(cfg, args.seed, args.episode)
+    if res.record is None:
+        raise UsageError(f"episode {args.episode} of seed {args.seed}: every attempt was rejected ({dict(res.rejected)})")
+    rec = res.record
+    return World(SceneSpec.from_dict(rec.scene), gui=args.gui), {
+        "title": f"{cfg.domain}, seed {args.seed}, episode {args.episode} (attempt {rec.attempt}), viewpoint {cfg.viewpoint}",
+        "names": rec.names, "kinds": rec.kinds, "movable": rec.movable, "visible": rec.n_visible[0], "flags": rec.point_flags[0],
+        "points": rec.points_world[0], "relations": rec.relations[0]}

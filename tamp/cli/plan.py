@@ -79,8 +79,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     check_outputs(json=args.json, png=args.png, record=args.record)
     cfg = plan_config(args)
     with _open_session(args, robot=args.robot, reach=not args.no_reach) as session:
-        before = session.world.render().rgb if (args.png is not None or args.record is not None) else None
-        out, after = _plan_and_execute(args, session, cfg, before)
+        before = session.world.render() if (args.png is not None or args.record is not None) else None
+        out, after = _plan_and_execute(args, session, cfg, before.rgb if before is not None else None)
+        segments = (list(session.world.body_ids), list(session.world.names)) if session.world is not None else None
     res = out.to_json()
     if res["status"] != "solved":  # what the best partial plan leaves undone, as the model predicts it
         last = res["plan"][-1]["p_goal"] if res["plan"] else res["p_goal_initial"]
@@ -89,7 +90,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     res["seed"] = args.seed
     _report_plan(args, res)
     if args.png is not None:
-        _plan_png(args, res, before, after, session.problem)
+        _plan_png(args, res, before, after, session.problem, segments)
     if args.json is not None:
         from tamp.io import atomic_write_json
 
@@ -117,9 +118,9 @@ def _plan_and_execute(args: argparse.Namespace, session, cfg, before):
         out.execution = session.execute(out, cfg, args.max_replans, log_fn=lambda m: console.print(m, highlight=False))
     elif not args.robot:
         return out, None
-    after = session.world.render().rgb
+    after = session.world.render()
     if rec is not None:
-        written = write_record(args.record, before, after, rec)
+        written = write_record(args.record, before, after.rgb, rec)
         print(f"wrote {Path(args.record)}/{', '.join(written)}")
     return out, after
 
@@ -160,7 +161,8 @@ def _report_plan(args: argparse.Namespace, res: dict) -> None:
                       f"{[round(v, 3) for v in u['position'] or []]}: {u['reason']}", highlight=False)
 
 
-def _plan_png(args: argparse.Namespace, res: dict, before, after, problem) -> None:
+def _plan_png(args: argparse.Namespace, res: dict, before, after, problem, segments) -> None:
+    """plan.png: the camera's frames before and after (``Frame``s, segments named on them) beside the plan."""
     from tamp.viz import plan_figure
 
     def arm(st) -> str:
@@ -174,7 +176,9 @@ def _plan_png(args: argparse.Namespace, res: dict, before, after, problem) -> No
     goal_lines = [f"{g}  p={last[g]:.2f}" + (f"  true={'yes' if res['true_relations'][g] else 'no'}" if "true_relations" in res else "")
                   for g in res["goal"]]
     status = res["status"] + (f", {'achieved' if res.get('success') else 'not achieved'}" if "success" in res else "")
-    plan_figure(before, after, f"{problem.path.name}: {status}", plan_lines, goal_lines, args.png)
+    labels = (before.seg, after.seg if after is not None else None, *segments) if segments else None
+    plan_figure(before.rgb, after.rgb if after is not None else None, f"{problem.path.name}: {status}", plan_lines, goal_lines, args.png,
+                labels=labels)
     print(f"wrote {args.png}")
 
 

@@ -67,6 +67,17 @@ def test_scene_png(tmp_path):
     assert "shelf_board_1" in r.stdout and "above" in r.stdout
 
 
+def test_scene_png_of_the_users_own_scene_file(tmp_path):
+    from conftest import REPO_ROOT
+
+    png = tmp_path / "mine.png"
+    r = tamp("scene", "--scene", REPO_ROOT / "domains" / "table" / "scenes" / "three_blocks.yaml", "--png", png)
+    assert r.returncode == 0, r.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "block_2" in r.stdout and "three_blocks.yaml" in r.stdout
+    r = tamp("scene", "--png", png)
+    assert r.returncode == 1 and "give --domain" in r.stderr
+
+
 @pytest.mark.slow  # a real process killed mid-run and resumed
 def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
     args = ["--domain", "table", "--episodes", "8", "--steps", "2", "--seed", "5", "--shard-size", "2"]
