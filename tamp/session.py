@@ -36,9 +36,10 @@ class PlanningSession:
 
     def __init__(self, problem: Problem, model, spec=None, perceived: Observation | None = None, robot: bool = False,
                  reach: bool = True, seed: int = 0, path_budget: float | None = None, path_checks: int | None = None,
-                 planner: Planner | None = None) -> None:
+                 planner: Planner | None = None, gui: bool = False) -> None:
         """``spec``: the scene to simulate, or ``perceived``: a recorded observation (no world, no arm);
-        ``planner``: one with the caller's skills (default: the model's registered skills)."""
+        ``planner``: one with the caller's skills (default: the model's registered skills); ``gui``: show the world in
+        pybullet's GUI (``tamp.world.sim.check_display`` first)."""
         if (spec is None) == (perceived is None):
             raise ValueError("a planning session needs a scene spec or a recorded observation, not both")
         self.problem, self.model, self.planner = problem, model, planner or Planner(model)
@@ -47,17 +48,17 @@ class PlanningSession:
         self.reach = reach
         try:
             if spec is not None:
-                self._build(spec, robot, seed, path_budget, path_checks)
+                self._build(spec, robot, seed, path_budget, path_checks, gui)
                 perceived = perceive(self.world, k=model.config.points)
         except BaseException:
             self.close()
             raise
         self.perceived = perceived
 
-    def _build(self, spec, robot: bool, seed: int, path_budget: float | None, path_checks: int | None) -> None:
+    def _build(self, spec, robot: bool, seed: int, path_budget: float | None, path_checks: int | None, gui: bool = False) -> None:
         from tamp.world.sim import World
 
-        self.world = World(spec)
+        self.world = World(spec, gui=gui)
         if robot or self.reach:
             rig = ArmRig.build(self.world, robot, seed, path_budget, path_checks)
             self.base, self.arm, self.checker = rig.base, rig.arm, rig.checker
@@ -68,10 +69,15 @@ class PlanningSession:
     def open(cls, problem_path: str | Path, domain_file: str | Path | None = None, checkpoint: str | Path | None = None,
              scene: str | Path | None = None, observation: str | Path | None = None, any_domain: bool = False,
              robot: bool = False, reach: bool = True, seed: int = 0, path_budget: float | None = None,
-             path_checks: int | None = None) -> "PlanningSession":
+             path_checks: int | None = None, gui: bool = False) -> "PlanningSession":
         """Read, resolve and check every input, then build the session (see the module docstring)."""
         from tamp.pddl import check_skills, read_domain, read_problem
         from tamp.training.checkpoint import load_checkpoint, resolve_checkpoint
+
+        if gui:
+            from tamp.world.sim import check_display
+
+            check_display()  # before any file is read or model loaded
 
         domain = read_domain(domain_file) if domain_file is not None else None
         problem = read_problem(problem_path, domain)
@@ -90,7 +96,8 @@ class PlanningSession:
                 check_reach(spec)
             model, meta = load_checkpoint(folder)
             check_domains(problem, spec.domain, folder, meta, any_domain)
-            session = cls(problem, model, spec=spec, robot=robot, reach=reach, seed=seed, path_budget=path_budget, path_checks=path_checks)
+            session = cls(problem, model, spec=spec, robot=robot, reach=reach, seed=seed, path_budget=path_budget, path_checks=path_checks,
+                          gui=gui)
         session.checkpoint = folder
         return session
 

@@ -28,6 +28,7 @@ def add_parsers(sub) -> None:
     pl.add_argument("--robot", action="store_true", help="execute with the Franka Panda, closed loop (implies --execute)")
     pl.add_argument("--max-replans", type=nonneg("--max-replans", 50), default=2, help="with --robot: replans after a failed step")
     pl.add_argument("--record", default=None, metavar="DIR", help="with --robot: write before.png, after.png and execution.gif here")
+    pl.add_argument("--gui", action="store_true", help="watch planning and execution in the pybullet GUI (needs a display; checked first)")
     pl.set_defaults(func=cmd_plan)
 
     gr = sub.add_parser("ground", help="print the problem as PDDL with the perceived state as its :init (facts with their probabilities)")
@@ -63,7 +64,8 @@ def _open_session(args: argparse.Namespace, robot: bool = False, reach: bool = F
         check_outputs(save_observation=args.save_observation)
     session = PlanningSession.open(args.problem, domain_file=args.domain_file, checkpoint=args.checkpoint, scene=args.scene,
                                    observation=args.observation, any_domain=args.any_domain, robot=robot, reach=reach, seed=args.seed,
-                                   path_budget=getattr(args, "path_budget", None), path_checks=getattr(args, "path_checks", None))
+                                   path_budget=getattr(args, "path_budget", None), path_checks=getattr(args, "path_checks", None),
+                                   gui=getattr(args, "gui", False))
     if args.save_observation is not None:
         session.perceived.save(args.save_observation)
     return session
@@ -74,6 +76,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
         args.execute = True  # --robot means: execute with the arm
     if args.record is not None and not args.robot:
         raise UsageError("--record needs --robot (it films the arm's execution)")
+    if args.gui and args.observation is not None:
+        raise UsageError("--gui shows the simulated scene; a recorded --observation has none")
     if args.observation is not None and (args.png is not None or args.execute):
         raise UsageError(f"{'--png' if args.png is not None else '--execute'} needs a simulated scene (not --observation)")
     check_outputs(json=args.json, png=args.png, record=args.record)

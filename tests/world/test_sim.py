@@ -37,3 +37,33 @@ def test_gui_without_display_is_a_clear_error(monkeypatch):
     with pytest.raises(RuntimeError, match="needs a display"):
         World(spec, gui=True)
 
+
+
+@pytest.mark.parametrize("answer, needle", [(b"H", "no X server answers there"), (None, "does not answer")])
+def test_a_stale_or_foreign_display_fails_at_once(monkeypatch, answer, needle):
+    """A DISPLAY whose server is not an X server, or never answers, is refused within the check's timeout (pybullet's
+    GUI would wait)."""
+    import socket
+    import threading
+    import time
+
+    from tamp.world.sim import check_display
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+
+    def serve():
+        conn, _ = server.accept()
+        if answer is not None:
+            conn.sendall(answer)
+        time.sleep(2.0)
+        conn.close()
+
+    threading.Thread(target=serve, daemon=True).start()
+    monkeypatch.setenv("DISPLAY", f"127.0.0.1:{server.getsockname()[1] - 6000}")
+    t0 = time.perf_counter()
+    with pytest.raises(RuntimeError, match=needle):
+        check_display(timeout_s=0.5)
+    assert time.perf_counter() - t0 < 1.5
+    server.close()
