@@ -21,6 +21,9 @@ def add_parsers(sub) -> None:
     t.add_argument("--resume", action="store_true", help="continue the run in --out")
     t.add_argument("--init", metavar="CHECKPOINT", default=None,
                    help="start from these weights (a checkpoint folder or shipped name) to fine-tune; the model flags must build the same model")
+    t.add_argument("--add-skill", metavar="NAME", default=None,
+                   help="with --init: add this skill (its data in --data) to the checkpoint's model, training only its dynamics "
+                        "on the frozen encoder, decoders and other skills (docs/skills.md)")
     t.add_argument("--batch-size", type=positive("--batch-size", 65536), default=16)
     t.add_argument("--lr", type=real("--lr", 0.0, 1.0, lo_open=True), default=3e-4)
     t.add_argument("--lr-schedule", choices=("cosine", "constant"), default="cosine",
@@ -74,7 +77,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     cfg = TrainConfig(
         data=[str(d) for d in args.data], model=args.model, epochs=args.epochs, batch_size=args.batch_size,
         lr=args.lr, lr_schedule=args.lr_schedule, seed=args.seed, val_fraction=args.val_fraction, latent_weight=0.0 if args.no_latent_loss else 1.0,
-        pose_loss=args.pose_loss, device=args.device, model_overrides=_overrides(args.overrides), init=args.init,
+        pose_loss=args.pose_loss, device=args.device, model_overrides=_overrides(args.overrides), init=args.init, add_skill=args.add_skill,
     )
     with progress_bar("batches") as bar:
         task = bar.add_task("loading data", total=None)

@@ -66,6 +66,8 @@ def train_command(cfg: TrainConfig, out: str, init: str | None = None) -> str:
     parts += [f"--set {k}={json.dumps(v)}" for k, v in cfg.model_overrides.items()]
     if cfg.init:
         parts.append(f"--init {init or cfg.init}")
+    if getattr(cfg, "add_skill", None):
+        parts.append(f"--add-skill {cfg.add_skill}")
     parts.append(f"--out {out}")
     return " ".join(parts)
 

@@ -68,6 +68,7 @@ class TrainConfig:
     device: str = "auto"
     model_overrides: dict[str, Any] = field(default_factory=dict)
     init: str | None = None  # start from these weights (a checkpoint folder or shipped name): fine-tuning
+    add_skill: str | None = None  # with init: train only this new skill's dynamics, everything else frozen (training/add_skill.py)
 
     def validate(self) -> None:
         if self.epochs < 1:
@@ -86,6 +87,10 @@ class TrainConfig:
         if fixed:
             raise ValueError(f"--set {', '.join(fixed)}: taken from the data (pose_head: --pose-loss), not set by hand")
         model_config(self.model, **self.model_overrides)  # an unknown --set key or model name fails before the data are read
+        if self.add_skill and not self.init:
+            raise ValueError(f"--add-skill {self.add_skill} needs --init CHECKPOINT: the model the skill is added to")
+        if self.add_skill and self.model_overrides:
+            raise ValueError("--add-skill keeps the checkpoint's architecture; leave out --set")
 
     def comparable(self) -> dict[str, Any]:
         """Everything that must match to resume (all but the epoch count and device)."""
@@ -125,13 +130,22 @@ class _Trainer:
             _distributed().init_process_group("nccl" if use_cuda else "gloo")
         self.device = torch.device(f"cuda:{int(os.environ.get('LOCAL_RANK', '0'))}" if use_cuda else "cpu")
         torch.manual_seed(cfg.seed)
-        self.data = load_sequences(cfg.data)
+        self.added: dict[str, Any] | None = None
+        if cfg.add_skill:
+            from tamp.training.add_skill import model_with_skill
+
+            self.model, skills, self.added = model_with_skill(cfg.init, cfg.add_skill, _data_skills(cfg.data), self.device)
+            self.data = load_sequences(cfg.data, skills=skills, max_segments=self.model.config.max_segments)
+            self.mcfg = self.model.config
+        else:
+            self.data = load_sequences(cfg.data)
+            self.mcfg = model_config(cfg.model, skills=self.data.skills, points=int(self.data.points.shape[3]), pose_head=cfg.pose_loss,
+                                     **cfg.model_overrides)
+            self.model = build_model(self.mcfg).to(self.device)
         self.train_idx, self.val_idx = split_by_episode(self.data, cfg.val_fraction, cfg.seed)
         if len(self.train_idx) == 0:
             raise TrainingError("no training sequences after the validation split")
-        self.mcfg = model_config(cfg.model, skills=self.data.skills, points=int(self.data.points.shape[3]), pose_head=cfg.pose_loss, **cfg.model_overrides)
-        self.model = build_model(self.mcfg).to(self.device)
-        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=cfg.lr)
+        self.optimizer = torch.optim.Adam([q for q in self.model.parameters() if q.requires_grad], lr=cfg.lr)
         self.last, self.best_dir = out / "last", out / "best"
         self.start_epoch, self.best, self.rows, self.elapsed = 1, -1.0, [], 0.0
         self.metrics: dict[str, Any] = {}
@@ -155,7 +169,7 @@ class _Trainer:
         elif (last / CONFIG).exists() and not resume:
             raise TrainingError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
         else:
-            init_meta = _load_init(cfg, self.model, self.device)
+            init_meta = self.added if self.added is not None else _load_init(cfg, self.model, self.device)
         if cfg.init and init_meta is None:  # resumed: the first epoch recorded where the weights came from
             init_meta = json.loads((last / CONFIG).read_text()).get("init")
         return init_meta
@@ -225,11 +239,12 @@ class _Trainer:
                     f"non-finite loss ({float(loss.detach())}) at epoch {epoch}, batch {k}; stopped. "
                     f"The last good checkpoint is {self.last if self.last.exists() else 'none (first epoch)'}"
                 )
-            self.optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            if cfg.grad_clip:
-                torch.nn.utils.clip_grad_norm_(self.model.parameters(), cfg.grad_clip)
-            self.optimizer.step()
+            if loss.requires_grad:  # adding a skill, a batch without its steps trains nothing
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                if cfg.grad_clip:
+                    torch.nn.utils.clip_grad_norm_(self.model.parameters(), cfg.grad_clip)
+                self.optimizer.step()
             for name, v in parts.items():
                 sums[name] = sums.get(name, 0.0) + float(v.detach())
             if self.progress is not None and self.rank == 0:
@@ -276,6 +291,18 @@ def _load_init(cfg: TrainConfig, model: LatentModel, device: torch.device) -> di
     model.load_state_dict(loaded.state_dict())
     keep = ("code_version", "data", "train", "epoch", "training_time_s", "hardware", "init")
     return {"checkpoint": str(resolve_checkpoint(cfg.init)), **{k: meta[k] for k in keep if k in meta}}
+
+
+def _data_skills(dirs: list[str]) -> dict[str, int]:
+    """The skills the datasets' manifests name, with their encoding widths, in the order found."""
+    from tamp.data.generate import load_manifest
+    from tamp.skills.registry import get_skill
+
+    out: dict[str, int] = {}
+    for d in dirs:
+        for s in load_manifest(Path(d))["config"]["skills"]:
+            out.setdefault(s, get_skill(s).encoding_dim)
+    return out
 
 
 def epoch_lr(cfg: TrainConfig, epoch: int) -> float:

@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from conftest import REPO_ROOT, SMALL_ERDT, tamp_exe
+from conftest import REPO_ROOT, tamp_exe
 
 EXAMPLE = REPO_ROOT / "examples" / "nudge_skill"
 
@@ -32,14 +32,17 @@ def test_plugin_skill_installs_trains_and_plans(tmp_path):
     assert r.returncode == 0, r.stderr
     manifest = json.loads((tmp_path / "data" / "manifest.json").read_text())
     assert manifest["config"]["skills"] == ["push", "nudge"]
-    small = [x for k, v in SMALL_ERDT.items() for x in ("--set", f"{k}={v}")]
-    r = tamp("train", "--data", "data", "--epochs", "1", "--batch-size", "4", "--val-fraction", "0", "--out", "run", *small)
+    # the new skill onto the shipped model: its dynamics only, on the frozen encoder, decoders and old skills
+    r = tamp("train", "--data", "data", "--epochs", "1", "--batch-size", "4", "--val-fraction", "0", "--out", "run",
+             "--init", "erdt-table", "--add-skill", "nudge")
     assert r.returncode == 0, r.stderr
     ck = json.loads((tmp_path / "run" / "last" / "config.json").read_text())
-    assert ck["model"]["skills"] == {"push": 5, "nudge": 3} and ck["skills"]["nudge"]["params"][1]["name"] == "distance"
+    assert ck["model"]["skills"] == {"push": 5, "pick_place": 5, "nudge": 3} and ck["skills"]["nudge"]["params"][1]["name"] == "distance"
 
-    dom = (REPO_ROOT / "domains" / "table" / "domain.pddl").read_text().replace(
-        "(:action pick_place :parameters (?o - movable))", "(:action nudge :parameters (?o - movable))")
+    text = (REPO_ROOT / "domains" / "table" / "domain.pddl").read_text()
+    action = "(:action pick_place :parameters (?o - movable) :precondition (and) :effect (and))"
+    assert action in text
+    dom = text.replace(action, action + "\n  (:action nudge :parameters (?o - movable) :precondition (and) :effect (and))")
     (tmp_path / "nudge" / "problems").mkdir(parents=True)
     (tmp_path / "nudge" / "domain.pddl").write_text(dom)
     prob = tmp_path / "nudge" / "problems" / "left.pddl"
@@ -48,10 +51,13 @@ def test_plugin_skill_installs_trains_and_plans(tmp_path):
     r = tamp("plan", prob, "--checkpoint", "run/last", "--samples", "20", "--max-depth", "1", "--json", "plan.json", "--execute")
     res = json.loads((tmp_path / "plan.json").read_text())
     assert r.returncode == (0 if res["status"] == "solved" and res["success"] else 2), r.stderr  # a one-epoch model may not solve it
-    assert all(st["skill"] in ("push", "nudge") for st in res["plan"])
+    assert all(st["skill"] in ("push", "pick_place", "nudge") for st in res["plan"])
     assert res["candidates"] and "success" in res
     # without the plugin on the path the same domain is rejected, naming the action
     r = subprocess.run(tamp_exe() + ["plan", str(prob), "--checkpoint", "run/last"], capture_output=True, text=True, cwd=tmp_path,
                        env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"}, timeout=300)
     assert r.returncode == 1 and "action 'nudge' is not a registered skill" in r.stderr
+    # the shipped model lacks the skill's dynamics: the error names the checkpoint and how to add them
+    r = tamp("plan", prob, "--checkpoint", "erdt-table")
+    assert r.returncode == 1 and "has no dynamics for nudge" in r.stderr and "--add-skill nudge" in r.stderr, r.stderr
 
