@@ -75,7 +75,7 @@ class PlanningSession:
         from tamp.training.checkpoint import load_checkpoint, resolve_checkpoint
 
         if gui:
-            from tamp.world.sim import check_display
+            from tamp.world.display import check_display
 
             check_display()  # before any file is read or model loaded
 

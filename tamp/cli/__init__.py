@@ -37,7 +37,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     level = logging.WARNING - 10 * min(args.verbose, 2)
     logging.basicConfig(level=level, format="%(message)s", handlers=[RichHandler(console=err_console, show_path=False)])
     from tamp.data.generate import DatasetError
-    from tamp.families import FamilyError  # noqa: F401  (a ValueError: one line, exit 1)
 
     try:
         return int(args.func(args))

@@ -47,7 +47,7 @@ def test_a_stale_or_foreign_display_fails_at_once(monkeypatch, answer, needle):
     import threading
     import time
 
-    from tamp.world.sim import check_display
+    from tamp.world.display import check_display
 
     server = socket.socket()
     server.bind(("127.0.0.1", 0))
