@@ -42,12 +42,11 @@ from __future__ import annotations
 import logging
 import time
 
-import networkx as nx
 import numpy as np
 
 from tamp.predicates.thresholds import Thresholds
 from tamp.search.cem import Candidate, cem
-from tamp.search.graph import SearchConfig, SearchResult, Step
+from tamp.search.graph import SearchResult, SearchRun, Step, SubgoalSearch
 
 log = logging.getLogger(__name__)
 
@@ -59,40 +58,23 @@ class _Stop(Exception):
     """The time or work budget ran out."""
 
 
-class CostSearch:
+class CostSearch(SubgoalSearch):
     """IDA* over the subgoal graph (the module docstring); the same inputs and result as ``SubgoalSearch``."""
-
-    def __init__(self, rollout, pairs, config: SearchConfig = SearchConfig(), seed: int = 0) -> None:
-        self.rollout, self.pairs, self.config = rollout, pairs, config
-        self._skills = {op.skill.name: op.skill for op, _ in pairs}
-        self.rng = np.random.default_rng(seed)
-        self.cem_calls = 0
 
     def plan(self, latent, goal_atoms: list, geometry) -> SearchResult:
         return _Run(self, latent, goal_atoms, geometry).search()
 
 
-class _Run:
+class _Run(SearchRun):
     """One search: the graph, the CEM results per node, the transposition table, the best node, the budgets."""
 
     def __init__(self, owner: CostSearch, latent, goal_atoms: list, geometry) -> None:
-        self.owner, self.cfg, self.rollout = owner, owner.config, owner.rollout
+        super().__init__(owner, latent, goal_atoms, geometry)
         self.thresholds = Thresholds.of(self.cfg)
-        self.t0 = time.perf_counter()
-        self.deadline = self.t0 + self.cfg.timeout
-        self.goal_atoms = goal_atoms
-        self.goal = self.rollout.compile(goal_atoms)
-        self.everything = frozenset(range(len(goal_atoms)))
-        self.p0 = self.rollout.probabilities(latent, self.goal)[0].numpy()
-        self.g = nx.DiGraph()
-        self.g.add_node(0, satisfied=self._held(self.p0), latent=latent, geometry=geometry, action=None, probs=self.p0, depth=0)
-        self.next_id = 1
         self.children: dict[int, list[int]] = {}  # node -> its children, from its one CEM call
         self.seen: dict[tuple, int] = {}  # state key -> fewest steps it was reached in
-        self.best = 0
         self.bound = 0.0
         self.per_step = 1  # the most goal literals one step has achieved so far (h's divisor)
-        owner.cem_calls = 0
 
     # ------------------------------------------------------------------ the search
     def search(self) -> SearchResult:
@@ -132,11 +114,6 @@ class _Run:
                 return found, c
             least = min(least, c)
         return None, least
-
-    def finish(self, status: str, node: int) -> SearchResult:
-        path = nx.shortest_path(self.g, 0, node)
-        steps = [self.g.nodes[v]["action"] for v in path[1:]]
-        return SearchResult(status, steps, self.p0, self.g, self.owner.cem_calls, time.perf_counter() - self.t0)
 
     # ------------------------------------------------------------------ costs and states
     def f(self, node: int) -> float:

@@ -109,16 +109,9 @@ class SubgoalSearch:
         return frozenset(int(i) for i in np.nonzero(probs > Thresholds.of(self.config).held)[0])
 
 
-class _Run:
-    """One search: its graph of states, the CEM results per (node, subgoal), the best node so far, the deadline.
-
-    Nodes carry the literals they satisfy, the latent state, the geometry the
-    skills imagine there, the step that led to them and the goal literals'
-    probabilities. ``expand`` runs one CEM for a subgoal from a node (results
-    cached per node and subgoal); ``enable`` tries a step that first moves
-    what is in the arm's way; ``dfs`` walks subgoal subsets depth-first within
-    a step budget; ``search`` deepens that budget one step at a time.
-    """
+class SearchRun:
+    """What every search run starts from: the goal compiled, the root node (the observed state, the literals that hold
+    there), the clock; and how it ends (``finish``: the plan to a node)."""
 
     def __init__(self, owner: SubgoalSearch, latent, goal_atoms: list, geometry) -> None:
         self.owner, self.cfg, self.rollout = owner, owner.config, owner.rollout
@@ -132,10 +125,30 @@ class _Run:
         self.root = 0
         self.g.add_node(self.root, satisfied=owner._held(self.p0), latent=latent, geometry=geometry, action=None, probs=self.p0, depth=0)
         self.next_id = 1
-        self.cache: dict[tuple, int | None] = {}
-        self.failed: dict[tuple[int, frozenset], list[Candidate]] = {}  # per expansion: candidates the arm could not carry out
         self.best = self.root
         owner.cem_calls = 0
+
+    def finish(self, status: str, node: int) -> SearchResult:
+        path = nx.shortest_path(self.g, self.root, node)
+        steps = [self.g.nodes[v]["action"] for v in path[1:]]
+        return SearchResult(status, steps, self.p0, self.g, self.owner.cem_calls, time.perf_counter() - self.t0)
+
+
+class _Run(SearchRun):
+    """One search: its graph of states, the CEM results per (node, subgoal), the best node so far, the deadline.
+
+    Nodes carry the literals they satisfy, the latent state, the geometry the
+    skills imagine there, the step that led to them and the goal literals'
+    probabilities. ``expand`` runs one CEM for a subgoal from a node (results
+    cached per node and subgoal); ``enable`` tries a step that first moves
+    what is in the arm's way; ``dfs`` walks subgoal subsets depth-first within
+    a step budget; ``search`` deepens that budget one step at a time.
+    """
+
+    def __init__(self, owner: SubgoalSearch, latent, goal_atoms: list, geometry) -> None:
+        super().__init__(owner, latent, goal_atoms, geometry)
+        self.cache: dict[tuple, int | None] = {}
+        self.failed: dict[tuple[int, frozenset], list[Candidate]] = {}  # per expansion: candidates the arm could not carry out
 
     def search(self) -> SearchResult:
         if self.g.nodes[self.root]["satisfied"] == self.everything:
@@ -150,11 +163,6 @@ class _Run:
         except _Timeout:
             return self.finish("timeout", self.best)
         return self.finish("no_plan", self.best)
-
-    def finish(self, status: str, node: int) -> SearchResult:
-        path = nx.shortest_path(self.g, self.root, node)
-        steps = [self.g.nodes[v]["action"] for v in path[1:]]
-        return SearchResult(status, steps, self.p0, self.g, self.owner.cem_calls, time.perf_counter() - self.t0)
 
     def check_time(self) -> None:
         if time.perf_counter() > self.deadline:

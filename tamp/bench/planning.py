@@ -139,23 +139,17 @@ def run(args: argparse.Namespace) -> Path:
 
 def _section_steps(b: _Bench, ax: Any) -> None:
     """Success by plan length, per domain."""
-    m = b.m
-    args = b.args
-    planners = b.planners
-    base = b.base
-    rep = b.rep
-    results = b.results
     rows = []
-    for d in m["domains"]:
-        for s in m["steps"]:
-            sm = _summary(_sweep(planners[d], d, s, args.seed, m["trials"], dict(base)))
+    for d in b.m["domains"]:
+        for s in b.m["steps"]:
+            sm = _summary(_sweep(b.planners[d], d, s, b.args.seed, b.m["trials"], dict(b.base)))
             rows.append({"domain": d, "steps": s, **sm})
             say(f"planning: {d} {s}-step: {pct(sm['success'])} of {sm['trials']}")
-    results["by_steps"] = rows
-    rep.add("Success by plan length (shipped erdt-table / erdt-shelf, fast executors)", md_table(
+    b.results["by_steps"] = rows
+    b.rep.add("Success by plan length (shipped erdt-table / erdt-shelf, fast executors)", md_table(
         ["domain", "goal from k random steps", "trials", "success", "median planning s", "mean plan length"],
         [[r["domain"], r["steps"], r["trials"], pct(r["success"]), r["median_time_s"], r["mean_length"]] for r in rows]))
-    for d in m["domains"]:
+    for d in b.m["domains"]:
         rr = [r for r in rows if r["domain"] == d]
         ax.plot([r["steps"] for r in rr], [r["success"] for r in rr], "o-", label=d)
     ax.set(xlabel="goal from k random steps", ylabel="success", title="by plan length")
@@ -164,19 +158,13 @@ def _section_steps(b: _Bench, ax: Any) -> None:
 
 def _section_objects(b: _Bench, ax: Any) -> None:
     """Success against the number of objects on the table."""
-    m = b.m
-    args = b.args
-    planners = b.planners
-    base = b.base
-    rep = b.rep
-    results = b.results
     rows = []
-    for k in m["objects"]:
-        sm = _summary(_sweep(planners["table"], "table", 1, args.seed + 100 * k, m["per_objects"], dict(base), objects=(k, k)))
+    for k in b.m["objects"]:
+        sm = _summary(_sweep(b.planners["table"], "table", 1, b.args.seed + 100 * k, b.m["per_objects"], dict(b.base), objects=(k, k)))
         rows.append({"objects": k, **sm})
         say(f"planning: {k} objects: {pct(sm['success'])}")
-    results["by_objects"] = rows
-    rep.add("Success against the number of objects (table, 1-step goals; training saw 2-6)", md_table(
+    b.results["by_objects"] = rows
+    b.rep.add("Success against the number of objects (table, 1-step goals; training saw 2-6)", md_table(
         ["objects", "trials", "success", "median planning s"], [[r["objects"], r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))
     ax.plot([r["objects"] for r in rows], [r["success"] for r in rows], "o-")
     ax.set(xlabel="objects on the table", ylabel="success", title="by objects (table, 1 step)")
@@ -184,19 +172,13 @@ def _section_objects(b: _Bench, ax: Any) -> None:
 
 def _section_literals(b: _Bench, ax: Any) -> None:
     """Success against the number of goal literals."""
-    m = b.m
-    args = b.args
-    planners = b.planners
-    base = b.base
-    rep = b.rep
-    results = b.results
     rows = []
-    for n_lit in m["literals"]:
-        sm = _summary(_sweep(planners["table"], "table", 2, args.seed + 5000 + n_lit, m["per_literals"], dict(base), literals=n_lit, fill=True))
+    for n_lit in b.m["literals"]:
+        sm = _summary(_sweep(b.planners["table"], "table", 2, b.args.seed + 5000 + n_lit, b.m["per_literals"], dict(b.base), literals=n_lit, fill=True))
         rows.append({"literals": n_lit, **sm})
         say(f"planning: {n_lit} literals: {pct(sm['success'])}")
-    results["by_literals"] = rows
-    rep.add("Success against the number of goal literals (table, goals from 2 random steps, filled up with kept relations)", md_table(
+    b.results["by_literals"] = rows
+    b.rep.add("Success against the number of goal literals (table, goals from 2 random steps, filled up with kept relations)", md_table(
         ["goal literals", "trials", "success", "median planning s", "mean plan length"],
         [[r["literals"], r["trials"], pct(r["success"]), r["median_time_s"], r["mean_length"]] for r in rows]))
     ax.plot([r["literals"] for r in rows], [r["success"] for r in rows], "o-")
@@ -205,25 +187,19 @@ def _section_literals(b: _Bench, ax: Any) -> None:
 
 def _section_prune(b: _Bench, ax: Any) -> None:
     """Success and time with and without pruning the segments predicted immobile."""
-    m = b.m
-    args = b.args
-    planners = b.planners
-    base = b.base
-    rep = b.rep
-    results = b.results
     rows = []
-    for d in m["domains"]:
+    for d in b.m["domains"]:
         for prune in (True, False):
-            sm = _summary(_sweep(planners[d], d, 1, args.seed + 7000, m["prune"], {**base, "prune": prune}, typed=False))
+            sm = _summary(_sweep(b.planners[d], d, 1, b.args.seed + 7000, b.m["prune"], {**b.base, "prune": prune}, typed=False))
             rows.append({"domain": d, "prune": prune, **sm})
-    results["pruning"] = rows
+    b.results["pruning"] = rows
     labels = [f"{r['domain']}\n{'pruned' if r['prune'] else 'kept'}" for r in rows]
     ax.bar(range(len(rows)), [r["success"] for r in rows], color=["tab:blue" if r["prune"] else "tab:gray" for r in rows])
     for k, r in enumerate(rows):
         ax.text(k, 0.03, f"{r['median_time_s']:.2f} s", ha="center", fontsize=7, color="white")
     ax.set_xticks(range(len(rows)), labels, fontsize=8)
     ax.set(ylabel="success", title="immobile pruning (1 step; median s)")
-    rep.add("Pruning segments predicted immobile (1-step goals; problems leave every object untyped, so only the movable "
+    b.rep.add("Pruning segments predicted immobile (1-step goals; problems leave every object untyped, so only the movable "
             "head tells fixtures from objects)", md_table(
         ["domain", "pruning", "trials", "success", "median planning s"],
         [[r["domain"], "on" if r["prune"] else "off", r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))
@@ -231,24 +207,18 @@ def _section_prune(b: _Bench, ax: Any) -> None:
 
 def _section_reach(b: _Bench, ax: Any) -> None:
     """The Panda in closed loop, with and without reachability in planning."""
-    m = b.m
-    args = b.args
-    planners = b.planners
-    base = b.base
-    rep = b.rep
-    results = b.results
     rows = []
     # (goals, steps, reachability): goals from the data's floating-gripper skills, with and without
     # reachability, then goals from skills the arm itself can carry out (``trials(arm=True)``)
-    variants = [("gripper", 1, True), ("gripper", 1, False)] + [("arm", s, True) for s in m["arm_steps"]]
-    for d in m["domains"][: 1 if args.quick else None]:
+    variants = [("gripper", 1, True), ("gripper", 1, False)] + [("arm", s, True) for s in b.m["arm_steps"]]
+    for d in b.m["domains"][: 1 if b.args.quick else None]:
         for goals, steps, reach in variants:
-            sm = _summary(_sweep(planners[d], d, steps, args.seed, m["robot"], dict(base), robot=True, reach=reach,
+            sm = _summary(_sweep(b.planners[d], d, steps, b.args.seed, b.m["robot"], dict(b.base), robot=True, reach=reach,
                                  arm=goals == "arm"))
             rows.append({"domain": d, "goals": goals, "steps": steps, "reach": reach, **sm})
             say(f"planning: {d} arm, {goals} goals, {steps}-step, reach={reach}: {pct(sm['success'])}")
-    results["reachability"] = rows
-    rep.add("The Franka Panda executing closed loop: with and without reachability in planning, and goals the arm can "
+    b.results["reachability"] = rows
+    b.rep.add("The Franka Panda executing closed loop: with and without reachability in planning, and goals the arm can "
             "achieve", md_table(
         ["domain", "goals from", "steps", "reachability in planning", "trials", "success", "median planning s",
          "steps unreachable at execution", "replans"],
@@ -269,16 +239,10 @@ def _section_reach(b: _Bench, ax: Any) -> None:
 
 def _section_models(b: _Bench, ax: Any) -> None:
     """Model against model, on the same table trials."""
-    m = b.m
-    args = b.args
-    base = b.base
-    rep = b.rep
-    results = b.results
-    compare = b.compare
     from tamp.planner import Planner
     from tamp.training.checkpoint import CheckpointError, load_checkpoint, resolve_checkpoint
 
-    runs, where = compare
+    runs, where = b.compare
 
     missing = []
     for r, path in runs.items():
@@ -288,7 +252,7 @@ def _section_models(b: _Bench, ax: Any) -> None:
         except CheckpointError:
             missing.append(r)
     if missing:
-        rep.add("Model against model", f"Not run: no checkpoint for {', '.join(missing)} ({where}); run `tamp bench f1` first, "
+        b.rep.add("Model against model", f"Not run: no checkpoint for {', '.join(missing)} ({where}); run `tamp bench f1` first, "
                                        f"or pass `--compare NAME=CHECKPOINT ...`.")
         ax.text(0.5, 0.5, "model vs model: not run", ha="center", transform=ax.transAxes)
     else:
@@ -296,16 +260,16 @@ def _section_models(b: _Bench, ax: Any) -> None:
         for r, path in runs.items():
             pl = Planner(load_checkpoint(path)[0])
             for s in (1, 2):
-                sm = _summary(_sweep(pl, "table", s, args.seed + 9000, m["compare"], dict(base)))
+                sm = _summary(_sweep(pl, "table", s, b.args.seed + 9000, b.m["compare"], dict(b.base)))
                 rows.append({"model": r, "steps": s, **sm})
                 say(f"planning: {r} {s}-step: {pct(sm['success'])}")
-        results["models"] = rows
+        b.results["models"] = rows
         for k, s in enumerate((1, 2)):
             rr = [r for r in rows if r["steps"] == s]
             ax.bar(np.arange(len(rr)) + 0.4 * k - 0.2, [r["success"] for r in rr], 0.4, label=f"{s} step{'s' if s > 1 else ''}")
         ax.set_xticks(range(len(runs)), list(runs), fontsize=8)
         ax.set(ylabel="success", title="model vs model (table)")
         ax.legend(fontsize=8)
-        rep.add(f"Model against model (table, fast executors; {where})", md_table(
+        b.rep.add(f"Model against model (table, fast executors; {where})", md_table(
             ["model", "goal from k random steps", "trials", "success", "median planning s"],
             [[r["model"], r["steps"], r["trials"], pct(r["success"]), r["median_time_s"]] for r in rows]))

@@ -1,17 +1,4 @@
-"""Training with the paper's losses (``tamp.training.losses``) into a run folder.
-
-Losses for a batch of sequences Z_0..Z_T with actions A_0..A_{T-1}, summed:
-
-* detection: relation BCE (every ordered pair of real segments) and movable BCE
-  on X_t = E(E_p(Z_t)) for every observed t;
-* latent consistency: mean squared error between the rollout
-  delta(...delta(X_t, A_t)..., A_{t+j-1}) and X_{t+j}, for every start t and
-  horizon j (weight ``latent_weight``; off for the ablation), over the
-  segments the camera saw at t+j (in ``--no-carry`` data a hidden segment's
-  encoding says only that it is hidden, so it is no target for the rollout);
-* prediction: relation and movable BCE decoded from every rolled-out latent;
-* pose (``pose_loss``): squared error of the pose head (view-frame position
-  and 6D rotation) on observed and rolled-out latents.
+"""Training with the paper's losses (``tamp.training.losses``: detection, latent consistency, prediction, pose) into a run folder.
 
 A run folder holds ``train_config.json``, ``metrics.csv``, ``curves.png``,
 ``last/`` (a checkpoint plus optimizer and loop state, written every epoch and
