@@ -89,7 +89,7 @@ class PlanningSession:
         if observation is not None:
             model, meta = load_checkpoint(folder)
             check_domains(problem, None, folder, meta, any_domain)
-            check_model_skills(problem, model, folder)
+            check_model_skills(problem, model, str(ck))
             session = cls(problem, model, perceived=load_observation(observation, k=model.config.points))
         else:
             spec = scene_for(problem, scene)
@@ -97,7 +97,7 @@ class PlanningSession:
                 check_reach(spec)
             model, meta = load_checkpoint(folder)
             check_domains(problem, spec.domain, folder, meta, any_domain)
-            check_model_skills(problem, model, folder)
+            check_model_skills(problem, model, str(ck))
             session = cls(problem, model, spec=spec, robot=robot, reach=reach, seed=seed, path_budget=path_budget, path_checks=path_checks,
                           gui=gui)
         session.checkpoint = folder
@@ -162,13 +162,12 @@ class ArmRig:
         self.checker.close()
 
 
-def check_model_skills(problem: Problem, model, folder: Path) -> None:
+def check_model_skills(problem: Problem, model, checkpoint: str) -> None:
     """Every action of the domain needs a dynamics head in the checkpoint; the error says how to add one."""
     missing = [a for a in problem.domain.actions if a not in model.config.skills]
     if missing:
-        raise SessionError(f"checkpoint {folder} has no dynamics for {', '.join(missing)} (a {problem.domain.path} action; it has "
-                           f"{', '.join(model.config.skills)}): add it with `tamp train --init {folder} --data DATA_WITH_{missing[0].upper()} "
-                           f"--add-skill {missing[0]} --out runs/NAME` (docs/skills.md)")
+        raise SessionError(f"checkpoint {checkpoint} has no dynamics for {', '.join(missing)} (it has {', '.join(model.config.skills)}); "
+                           f"add with: tamp train --init {checkpoint} --add-skill {missing[0]} --data DATA --out DIR")
 
 
 def check_domains(problem: Problem, scene_domain: str | None, folder: Path, meta: dict, any_domain: bool) -> None:

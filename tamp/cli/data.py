@@ -218,7 +218,7 @@ def _scene_world(args: argparse.Namespace):
         world = World(load_scene(args.scene), gui=args.gui)
         world.settle()
         per = perceive(world)
-        return world, {"title": f"{args.scene} ({world.spec.domain})", "names": world.names, "kinds": [s.kind for s in world.segments],
+        return world, {"title": f"{Path(args.scene).name} ({world.spec.domain})", "names": world.names, "kinds": [s.kind for s in world.segments],
                        "movable": world.movable, "visible": ["-"] * len(world.names), "flags": per.flags, "points": per.points_world,
                        "relations": world.relations()}
     from tamp.data.episode import run_episode

@@ -10,8 +10,24 @@ import numpy as np
 from tamp.io import atomic_write_bytes
 
 
+def labelled(world, frame) -> np.ndarray:
+    """The frame's RGB (H, W, 3) with every segment's name written at the middle of its pixels."""
+    from PIL import Image, ImageDraw
+
+    img = Image.fromarray(np.ascontiguousarray(frame.rgb[..., :3]))
+    draw = ImageDraw.Draw(img)
+    for bid, name in zip(world.body_ids, world.names):
+        vv, uu = np.nonzero(frame.seg == bid)
+        if len(uu):
+            x, y = float(np.median(uu)), float(np.median(vv))
+            box = draw.textbbox((x, y), name, anchor="mm")
+            draw.rectangle((box[0] - 2, box[1] - 1, box[2] + 2, box[3] + 1), fill=(255, 255, 255))
+            draw.text((x, y), name, fill=(0, 0, 0), anchor="mm")
+    return np.asarray(img)
+
+
 class FrameRecorder:
-    """Camera frames every ``every`` simulation steps (for a GIF of the execution)."""
+    """Camera frames every ``every`` simulation steps (for a GIF of the execution), each segment named on them."""
 
     def __init__(self, world, every: int = 24, limit: int = 400) -> None:
         self.world, self.every, self.limit = world, every, limit
@@ -21,7 +37,7 @@ class FrameRecorder:
     def __call__(self) -> None:
         self._n += 1
         if self._n % self.every == 0 and len(self.frames) < self.limit:
-            self.frames.append(self.world.render().rgb[..., :3].copy())
+            self.frames.append(labelled(self.world, self.world.render()))
 
     def save_gif(self, path: str | Path, fps: int = 10) -> None:
         from PIL import Image
@@ -35,7 +51,7 @@ class FrameRecorder:
 
 
 def write_record(folder: str | Path, before: np.ndarray, after: np.ndarray, recorder: FrameRecorder) -> list[str]:
-    """``before.png``, ``after.png`` and (with frames) ``execution.gif`` in ``folder``; the names written."""
+    """``before.png``, ``after.png`` (RGB arrays, labelled or not) and (with frames) ``execution.gif`` in ``folder``; the names written."""
     from PIL import Image
 
     out = Path(folder)

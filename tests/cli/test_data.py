@@ -73,7 +73,8 @@ def test_scene_png_of_the_users_own_scene_file(tmp_path):
     png = tmp_path / "mine.png"
     r = tamp("scene", "--scene", REPO_ROOT / "domains" / "table" / "scenes" / "three_blocks.yaml", "--png", png)
     assert r.returncode == 0, r.stderr
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "block_2" in r.stdout and "three_blocks.yaml" in r.stdout
+    shown = "".join(r.stdout.split())  # rich wraps long lines to the terminal's width
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "block_2" in shown and "three_blocks.yaml" in shown
     r = tamp("scene", "--png", png)
     assert r.returncode == 1 and "give --domain" in r.stderr
 
