@@ -124,9 +124,7 @@ class World:
 
     def _build_cuboid(self, b: BodySpec) -> Segment:
         """A box."""
-        color = list(b.color)
-        size = np.asarray(b.size, float)
-        zero = np.zeros(3)
+        color, size, zero = list(b.color), np.asarray(b.size, float), np.zeros(3)
         c = self.client
         half = size / 2.0
         col, vis = self._shape(p.GEOM_BOX, half, color)
@@ -135,8 +133,7 @@ class World:
 
     def _build_mesh(self, b: BodySpec) -> Segment:
         """A mesh scaled to the spec's size, its box centre placed at the spec's position."""
-        color = list(b.color)
-        size = np.asarray(b.size, float)
+        color, size = list(b.color), np.asarray(b.size, float)
         c = self.client
         assert b.mesh is not None
         scale = float(size[0]) / unit_extent(c, b.mesh)
@@ -154,9 +151,7 @@ class World:
 
     def _build_table(self, b: BodySpec) -> Segment:
         """A rectangular, round or hexagonal top on legs."""
-        color = list(b.color)
-        size = np.asarray(b.size, float)
-        zero = np.zeros(3)
+        color, size, zero = list(b.color), np.asarray(b.size, float), np.zeros(3)
         sx, sy, h = size
         t = TABLE_THICKNESS
         top_off = [0.0, 0.0, h / 2.0 - t / 2.0]
@@ -193,9 +188,7 @@ class World:
 
     def _build_board(self, b: BodySpec) -> Segment:
         """One shelf board."""
-        color = list(b.color)
-        size = np.asarray(b.size, float)
-        zero = np.zeros(3)
+        color, size, zero = list(b.color), np.asarray(b.size, float), np.zeros(3)
         half = size / 2.0
         base = self._shape(p.GEOM_BOX, half, color)
         bid = self._compound(b, base, [])
@@ -203,9 +196,7 @@ class World:
 
     def _build_frame(self, b: BodySpec) -> Segment:
         """The shelf frame: back panel as base, side panels as links; local +x is the open front."""
-        color = list(b.color)
-        size = np.asarray(b.size, float)
-        zero = np.zeros(3)
+        color, size, zero = list(b.color), np.asarray(b.size, float), np.zeros(3)
         d, w, h = size
         tp = PANEL_THICKNESS
         back = self._shape(p.GEOM_BOX, np.array([tp / 2, w / 2, h / 2]), color, offset=[-d / 2 + tp / 2, 0, 0])
