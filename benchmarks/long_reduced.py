@@ -1,0 +1,44 @@
+"""The reduced run of the long-horizon section behind docs/results.md (4 trials per row), rows written as they finish.
+
+    python benchmarks/long_reduced.py --out runs/long-reduced.json [--trials 4] [--seed 71000] [--families tower sort ...]
+
+Families and sizes: towers of 2-5 blocks, lineups of 2-5, sorting 1-5 objects,
+swapping 2-5, and arrangements of 4 objects from 2, 4, 6, 8 random steps
+(table) and 2, 4, 6 (shelf); the cost search on every row, the exhaustive one
+where the plan has at most 4 steps. Fast executors, 200 CEM samples, 60 s per
+plan (``tamp.bench.long.run_cases``). ``tamp bench planning --sections long``
+is the full benchmark (20 trials per row, the arm's rows too).
+"""
+
+from __future__ import annotations
+
+import time
+
+from tamp.bench.long import run_cases
+from tamp.cli.common import Parser, nonneg, positive
+from tamp.io import atomic_write_json
+
+CASES = ([("tower", "table", k, 0) for k in (2, 3, 4, 5)] + [("lineup", "table", k, 0) for k in (2, 3, 4, 5)]
+         + [("sort", "shelf", k, 0) for k in (1, 2, 3, 4, 5)] + [("swap", "shelf", k, 0) for k in (2, 3, 4, 5)]
+         + [("arrange", "table", 4, k) for k in (2, 4, 6, 8)] + [("arrange", "shelf", 4, k) for k in (2, 4, 6)])
+
+
+def main() -> None:
+    ap = Parser(prog="benchmarks/long_reduced.py", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True, help="JSON of the rows (rewritten after each row)")
+    ap.add_argument("--trials", type=positive("--trials", 1000), default=4)
+    ap.add_argument("--seed", type=nonneg("--seed"), default=71000)
+    ap.add_argument("--families", nargs="+", default=["tower", "lineup", "sort", "swap", "arrange"],
+                    choices=["tower", "lineup", "sort", "swap", "arrange"])
+    args = ap.parse_args()
+    rows, t0 = [], time.time()
+    for case in (c for c in CASES if c[0] in args.families):
+        family, _, objects, steps = case
+        short = (steps if family == "arrange" else objects) <= 4
+        rows += run_cases([case], args.trials, args.seed, ("cost", "exhaustive") if short else ("cost",), False, 200)
+        atomic_write_json(args.out, {"rows": rows, "elapsed_s": time.time() - t0, "args": vars(args)})
+    print(f"wrote {args.out} ({len(rows)} rows, {(time.time() - t0) / 60:.1f} min)")
+
+
+if __name__ == "__main__":
+    main()
