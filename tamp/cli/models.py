@@ -41,6 +41,8 @@ def add_parsers(sub) -> None:
     e.add_argument("--checkpoint", nargs="+", required=True, help="checkpoint folder(s) or shipped name(s)")
     e.add_argument("--data", type=Path, nargs="+", required=True)
     e.add_argument("--json", type=Path, default=None, help="also write the results here")
+    e.add_argument("--breakdown", action="store_true",
+                   help="also detection F1 per relation for pairs both seen and pairs with a hidden segment, and per scene size")
     e.set_defaults(func=cmd_eval)
 
     sp = sub.add_parser("ship", help="copy a run's checkpoint to checkpoints/NAME with a model card from a test evaluation")
@@ -107,6 +109,10 @@ def cmd_eval(args: argparse.Namespace) -> int:
         model, meta = load_checkpoint(c)
         data = load_sequences([str(d) for d in args.data], skills=model.config.skills, max_segments=model.config.max_segments)
         m = evaluate(model, data)
+        if args.breakdown:
+            from tamp.training.evaluation import breakdown
+
+            m["breakdown"] = breakdown(model, data)
         results.append({"checkpoint": str(c), "model": meta["model"]["model"], **m})
     t = Table(title=f"F1 on {', '.join(map(str, args.data))} ({results[0]['transitions']} transitions)")
     t.add_column("metric")
@@ -120,10 +126,23 @@ def cmd_eval(args: argparse.Namespace) -> int:
     for rel in results[0]["per_relation"]:
         t.add_row(f"  {rel}: prediction / detection", *[f"{r['per_relation'][rel]['prediction']:.3f} / {r['per_relation'][rel]['detection']:.3f}" for r in results])
     console.print(t)
+    for r in results if args.breakdown else []:
+        _print_breakdown(r)
     if args.json is not None:
         atomic_write_json(args.json, {"data": [str(d) for d in args.data], "models": results})
         print(f"wrote {args.json}")
     return 0
+
+
+def _print_breakdown(r: dict) -> None:
+    groups = r["breakdown"]
+    rels = list(next(iter(groups.values()))["per_relation"])
+    t = Table(title=f"detection F1 by group: {r['checkpoint']}")
+    for col in ("group", "positive pairs", "F1", *rels):
+        t.add_column(col, justify="left" if col == "group" else "right")
+    for name, g in groups.items():
+        t.add_row(name, str(g["pairs"]), f"{g['f1']:.3f}", *[f"{g['per_relation'][k]:.3f}" for k in rels])
+    console.print(t)
 
 
 def cmd_ship(args: argparse.Namespace) -> int:

@@ -60,3 +60,32 @@ def evaluate(model: LatentModel, data: SequenceData, batch_size: int = 32, devic
         "per_relation": {r: {"prediction": pp[r], "detection": dd[r]} for r in data.relation_names},
         "transitions": len(data) * data.steps, "observations": len(data) * (data.steps + 1),
     }
+
+
+@torch.no_grad()
+def breakdown(model: LatentModel, data: SequenceData, batch_size: int = 32) -> dict[str, Any]:
+    """Where the detection errors are: F1 per relation for pairs whose segments the camera both saw and for pairs with
+    a hidden one (``--no-carry`` data: no points), and per scene size (segments in the scene)."""
+    model.eval()
+    groups: dict[str, F1Accumulator] = {}
+
+    def acc(name: str) -> F1Accumulator:
+        return groups.setdefault(name, F1Accumulator(data.relation_names))
+
+    for start in range(0, len(data), batch_size):
+        batch = batch_of(data, torch.arange(start, min(start + batch_size, len(data))), torch.device("cpu"))
+        pts, mask, b, t1 = flatten_steps(batch)
+        n = mask.shape[1]
+        lat = model.encode(pts, mask, torch.arange(n).expand(b * t1, n))
+        rel = batch["relations"].reshape(b * t1, n, n, -1)
+        logits = model.relation_logits(lat)
+        seen = observed(pts, mask)
+        both = pair_mask(seen)
+        acc("pairs both seen").add(logits, rel, both)
+        acc("pairs with a hidden segment").add(logits, rel, pair_mask(mask) & ~both)
+        sizes = mask.sum(1)
+        for k in sizes.unique().tolist():
+            rows = sizes == k
+            acc(f"scenes of {k} segments").add(logits[rows], rel[rows], pair_mask(mask[rows]))
+    return {name: {"pairs": int(a.tp.sum() + a.fn.sum()), "f1": a.micro(), "per_relation": a.per_relation()}
+            for name, a in sorted(groups.items(), key=lambda kv: (not kv[0].startswith("pairs"), kv[0]))}

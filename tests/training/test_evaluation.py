@@ -1,0 +1,16 @@
+"""Tests of `tamp.training.evaluation` (tamp/training/evaluation.py)."""
+
+from tamp.training.checkpoint import load_checkpoint
+from tamp.training.data import load_sequences
+from tamp.training.evaluation import breakdown, evaluate
+
+
+def test_the_breakdown_splits_the_detection_pairs_without_losing_any(tiny_table, tiny_checkpoint):
+    model, _ = load_checkpoint(tiny_checkpoint)
+    data = load_sequences([str(tiny_table)], skills=model.config.skills, max_segments=model.config.max_segments)
+    groups = breakdown(model, data)
+    seen, hidden = groups["pairs both seen"], groups["pairs with a hidden segment"]
+    sizes = [g for name, g in groups.items() if name.startswith("scenes of")]
+    assert sizes and sum(g["pairs"] for g in sizes) == seen["pairs"] + hidden["pairs"]  # every positive pair in one size group
+    all_pairs = evaluate(model, data)
+    assert 0.0 <= seen["f1"] <= 1.0 and set(seen["per_relation"]) == set(all_pairs["per_relation"])
