@@ -26,8 +26,33 @@ def labelled(world, frame) -> np.ndarray:
     return np.asarray(img)
 
 
+def observer_camera(world):
+    """A 640x480 camera that sees the robot and the scene: the robot camera's view of its target turned 50 degrees about
+    the vertical, further back and higher, looking over the arm (which stands in front of the robot's camera) into
+    the scene's open side."""
+    from tamp.world.spec import CameraSpec
+
+    cam = world.spec.camera
+    target = np.asarray(cam.target, float)
+    back = np.asarray(cam.eye, float)[:2] - target[:2]
+    c, s = np.cos(np.deg2rad(50.0)), np.sin(np.deg2rad(50.0))
+    side = np.array([c * back[0] - s * back[1], s * back[0] + c * back[1]]) * 1.5
+    eye = (float(target[0] + side[0]), float(target[1] + side[1]), float(target[2] + 0.8))
+    return CameraSpec(eye=eye, target=tuple(float(v) for v in target), fov_deg=60.0, width=640, height=480)
+
+
+def both_views(world) -> np.ndarray:
+    """(480, 1280, 3): the observer's view beside the robot camera's (scaled to 640x480), segments named on both."""
+    from PIL import Image
+
+    side = labelled(world, world.render(observer_camera(world)))
+    own = Image.fromarray(labelled(world, world.render())).resize((640, 480), Image.NEAREST)
+    return np.concatenate([side, np.asarray(own)], axis=1)
+
+
 class FrameRecorder:
-    """Camera frames every ``every`` simulation steps (for a GIF of the execution), each segment named on them."""
+    """Frames every ``every`` simulation steps for a GIF of the execution: the observer's view beside the robot
+    camera's (``both_views``), each segment named on them."""
 
     def __init__(self, world, every: int = 24, limit: int = 400) -> None:
         self.world, self.every, self.limit = world, every, limit
@@ -37,7 +62,7 @@ class FrameRecorder:
     def __call__(self) -> None:
         self._n += 1
         if self._n % self.every == 0 and len(self.frames) < self.limit:
-            self.frames.append(labelled(self.world, self.world.render()))
+            self.frames.append(both_views(self.world))
 
     def save_gif(self, path: str | Path, fps: int = 10) -> None:
         from PIL import Image

@@ -295,8 +295,9 @@ class World:
         """Ground-truth relation tensor (N, N, 8) in this world's camera view frame."""
         return compute_relations(self.segment_boxes(poses=poses), self.contact_matrix())
 
-    def render(self) -> Frame:
-        return render(self.client, self.spec.camera)
+    def render(self, camera=None) -> Frame:
+        """The robot's camera (or ``camera``, a ``CameraSpec``): RGB, depth and the body-id mask."""
+        return render(self.client, camera or self.spec.camera)
 
     # ------------------------------------------------------------------ physics
     def step(self, n: int = 1) -> None:
