@@ -86,7 +86,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         before = session.world.render() if (args.png is not None or args.record is not None) else None
         from tamp.execution.recording import both_views
 
-        out, after = _plan_and_execute(args, session, cfg, both_views(session.world) if before is not None else None)
+        out, after = _plan_and_execute(args, session, cfg, both_views(session.world, before) if before is not None else None)
         segments = (list(session.world.body_ids), list(session.world.names)) if session.world is not None else None
     res = out.to_json()
     if res["status"] != "solved":  # what the best partial plan leaves undone, as the model predicts it
@@ -128,7 +128,7 @@ def _plan_and_execute(args: argparse.Namespace, session, cfg, before):
     if rec is not None:
         from tamp.execution.recording import both_views
 
-        written = write_record(args.record, before, both_views(session.world), rec)
+        written = write_record(args.record, before, both_views(session.world, after), rec)
         print(f"wrote {Path(args.record)}/{', '.join(written)}")
     return out, after
 

@@ -41,12 +41,13 @@ def observer_camera(world):
     return CameraSpec(eye=eye, target=tuple(float(v) for v in target), fov_deg=60.0, width=640, height=480)
 
 
-def both_views(world) -> np.ndarray:
-    """(480, 1280, 3): the observer's view beside the robot camera's (scaled to 640x480), segments named on both."""
+def both_views(world, own_frame=None) -> np.ndarray:
+    """(480, 1280, 3): the observer's view beside the robot camera's (``own_frame`` when already rendered; scaled to
+    640x480), segments named on both."""
     from PIL import Image
 
     side = labelled(world, world.render(observer_camera(world)))
-    own = Image.fromarray(labelled(world, world.render())).resize((640, 480), Image.NEAREST)
+    own = Image.fromarray(labelled(world, own_frame if own_frame is not None else world.render())).resize((640, 480), Image.NEAREST)
     return np.concatenate([side, np.asarray(own)], axis=1)
 
 
