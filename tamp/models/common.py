@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 from tamp.relations import RELATIONS
@@ -48,40 +49,70 @@ class PointConvSA(nn.Module):
         self.linear = nn.Linear((in_ch + 3) * weight_ch, out_ch)
         self.norm = nn.LayerNorm(out_ch)
 
-    def forward(self, xyz: Tensor, feats: Tensor) -> tuple[Tensor, Tensor]:
-        # xyz (M, P, 3), feats (M, P, C) -> new_xyz (M, S, 3), new_feats (M, S, out)
+    def forward(self, xyz: Tensor, feats: Tensor, near: Neighbours | None = None) -> tuple[Tensor, Tensor]:
+        """xyz (M, P, 3), feats (M, P, C) -> new_xyz (M, S, 3), new_feats (M, S, out).
+
+        ``near``: the points' nearest neighbours, already found (``neighbours``, at
+        least ``nsample`` of them); the encoder finds them once for its two local levels.
+        """
         m, p, _ = xyz.shape
-        sq = (xyz * xyz).sum(-1)  # (M, P)
-        d2 = (sq[:, :, None] + sq[:, None, :] - 2.0 * xyz @ xyz.transpose(1, 2)).clamp_min(0.0)  # (M, P, P)
         if self.npoint is None:
             new_xyz = xyz.mean(1, keepdim=True)  # (M, 1, 3)
             idx = torch.arange(p, device=xyz.device).expand(m, 1, p)  # (M, 1, P)
-            density = torch.exp(-d2 / (2 * self.bandwidth**2)).mean(-1)  # (M, P)
+            density = torch.exp(-square_distances(xyz) / (2 * self.bandwidth**2)).mean(-1)  # (M, P)
         else:
-            near = d2.topk(self.nsample, dim=-1, largest=False)  # every point's neighbourhood
+            dist2, nearest = near if near is not None else neighbours(xyz, self.nsample)
             # Gaussian kernel density from each point's own neighbourhood (m^-3 up to a constant)
-            density = torch.exp(-near.values / (2 * self.bandwidth**2)).mean(-1)  # (M, P)
+            density = torch.exp(-dist2[..., : self.nsample] / (2 * self.bandwidth**2)).mean(-1)  # (M, P)
             new_xyz = xyz[:, : self.npoint]  # (M, S, 3)
-            idx = near.indices[:, : self.npoint]  # (M, S, ns)
+            idx = nearest[:, : self.npoint, : self.nsample]  # (M, S, ns)
         s, ns = idx.shape[1], idx.shape[2]
-        flat = idx.reshape(m, s * ns)  # (M, S*ns)
-        g_xyz = torch.gather(xyz, 1, flat[..., None].expand(-1, -1, 3)).reshape(m, s, ns, 3)
+        rows = (idx + torch.arange(m, device=xyz.device)[:, None, None] * p).reshape(-1)  # (M*S*ns,) rows of the flattened sets
+
+        def grouped(t: Tensor) -> Tensor:  # (M, P, C) -> (M, S, ns, C): each centroid's neighbours
+            return t.reshape(m * p, -1).index_select(0, rows).reshape(m, s, ns, -1)
+
+        g_xyz = grouped(xyz)  # coordinates carry no gradient
         if self.npoint is not None:  # local levels see offsets; the last level keeps absolute positions
             g_xyz = g_xyz - new_xyz[:, :, None]
-        g_feat = torch.gather(feats, 1, flat[..., None].expand(-1, -1, feats.shape[-1])).reshape(m, s, ns, -1)
-        inv = torch.gather(1.0 / density.clamp_min(1e-6), 1, flat).reshape(m, s, ns, 1)  # (M, S, ns, 1)
+        inv = grouped(1.0 / density.clamp_min(1e-6)[..., None])  # (M, S, ns, 1)
         scale = self.density_net(inv / inv.amax(dim=2, keepdim=True))  # (M, S, ns, 1)
         w = self.weight_net(g_xyz) * scale  # (M, S, ns, Cw): density folded into the weights
-        out = torch.cat([g_xyz.transpose(-1, -2) @ w, g_feat.transpose(-1, -2) @ w], dim=2)  # (M, S, C+3, Cw)
-        out = torch.relu(self.norm(self.linear(out.reshape(m, s, -1))))  # (M, S, out)
+        # [offsets ; features]^T w, with the features' rows looked up together with the absolute coordinates
+        # (one lookup, one product); the centroid's share of the offsets is taken off after the linear layer
+        out = grouped(torch.cat([xyz, feats], dim=-1)).transpose(-1, -2) @ w  # (M, S, 3 + C, Cw)
+        out = self.linear(out.reshape(m, s, -1))  # (M, S, out)
+        if self.npoint is not None:
+            cw = w.shape[-1]
+            centre = (new_xyz[..., None] * w.sum(2)[:, :, None]).reshape(m, s, 3 * cw)  # (M, S, 3*Cw): c (sum_k w_k)^T
+            out = out - centre @ self.linear.weight[:, : 3 * cw].T
+        out = torch.relu(self.norm(out))  # (M, S, out)
         return new_xyz, out
+
+
+Neighbours = tuple[Tensor, Tensor]  # squared distances and indices (M, P, k) of each point's k nearest, nearest first
+
+
+def square_distances(xyz: Tensor) -> Tensor:
+    """(M, P, 3) -> (M, P, P) squared distances between every two points of each set."""
+    sq = (xyz * xyz).sum(-1)  # (M, P)
+    return (sq[:, :, None] + sq[:, None, :] - 2.0 * xyz @ xyz.transpose(1, 2)).clamp_min(0.0)
+
+
+def neighbours(xyz: Tensor, k: int) -> Neighbours:
+    """Each point's ``k`` nearest points of its own set (itself included), nearest first."""
+    near = square_distances(xyz).topk(k, dim=-1, largest=False)
+    return near.values, near.indices
 
 
 class PointEncoder(nn.Module):
     """E_p: three set-abstraction levels, K points -> one feature per segment.
 
     Levels (points / neighbours / channels / bandwidth m): K/8/32/0.1 ->
-    K/2/16/64/0.2 -> all/128/0.4, the layout of the authors' release.
+    K/2/16/64/0.2 -> all/128/0.4, the layout of the authors' release. The first
+    level keeps all K points as centroids, so both local levels group the same
+    points: their nearest neighbours are found once (this is most of the cost
+    of a training step otherwise).
     """
 
     def __init__(self, out_ch: int = 128, k: int = 128, box_features: bool = True) -> None:
@@ -97,10 +128,14 @@ class PointEncoder(nn.Module):
         # points (B, N, K, 3), mask (B, N) -> (B, N, out_ch), zeros at padding
         b, n, k, _ = points.shape
         valid = points[mask]  # (M, K, 3) only real segments
-        xyz, f = self.sa1(valid, valid)
-        xyz, f = self.sa2(xyz, f)
-        _, f = self.sa3(xyz, f)  # (M, 1, out)
-        f = f[:, 0]  # (M, out)
+        # a segment seen identically in several frames (a board, an object nothing touched) is encoded once
+        sets, again = torch.unique(valid.reshape(valid.shape[0], -1), dim=0, return_inverse=True)
+        sets = sets.reshape(-1, k, 3)  # (U, K, 3)
+        near = neighbours(sets, min(max(self.sa1.nsample, self.sa2.nsample), k)) if self.sa1.npoint == k else None
+        xyz, f = self.sa1(sets, sets, near)
+        xyz, f = self.sa2(xyz, f, near)  # sa1 kept every point, in order: the same neighbourhoods
+        _, f = self.sa3(xyz, f)  # (U, 1, out)
+        f = f[again, 0]  # (M, out)
         if self.box_mlp is not None:
             stats = torch.cat([valid.mean(1), valid.amin(1), valid.amax(1)], dim=-1)  # (M, 9)
             f = f + self.box_mlp(stats)

@@ -5,7 +5,7 @@ import torch
 
 from support.models import scene, small
 from tamp.models import MODELS, model_config
-from tamp.models.common import pair_mask
+from tamp.models.common import PointEncoder, neighbours, pair_mask
 
 
 @pytest.mark.parametrize("name", list(MODELS))
@@ -81,3 +81,40 @@ def test_decoding_selected_pairs_matches_full(name):
         some = m.relation_logits(lat, pairs)
     assert torch.allclose(some, full[:, pairs[:, 0], pairs[:, 1]], atol=1e-5)
 
+
+
+def _clouds(m: int, k: int = 128, seed: int = 0) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    return torch.rand(m, k, 3, generator=g) * torch.tensor([0.3, 0.2, 0.1]) + torch.tensor([0.5, 0.0, 0.7])
+
+
+def test_shared_neighbourhoods_equal_each_levels_own():
+    # the encoder finds the nearest neighbours once for its two local levels; each level finding its own gives the same
+    enc = PointEncoder(32, 128)
+    xyz = _clouds(5)
+    with torch.no_grad():
+        near = neighbours(xyz, 16)
+        x1, f1 = enc.sa1(xyz, xyz, near)
+        x1_own, f1_own = enc.sa1(xyz, xyz)
+        _, f2 = enc.sa2(x1, f1, near)
+        _, f2_own = enc.sa2(x1_own, f1_own)
+    assert torch.equal(x1, xyz) and torch.allclose(f1, f1_own, atol=1e-5) and torch.allclose(f2, f2_own, atol=1e-5)
+
+
+def test_identical_segments_are_encoded_once_with_the_same_values_and_gradients():
+    enc = PointEncoder(32, 128)
+    a, b = _clouds(2, seed=1)
+    points = torch.stack([torch.stack([a, b, a]), torch.stack([b, b, a])])  # (2, 3, K, 3): 2 distinct sets, 6 segments
+    mask = torch.ones(2, 3, dtype=torch.bool)
+    calls = []
+    enc.sa1.register_forward_hook(lambda _m, inp, _out: calls.append(inp[0].shape[0]))
+    out = enc(points, mask)
+    assert calls == [2]  # the first level saw each distinct set once
+    single = torch.cat([enc(c[None, None], torch.ones(1, 1, dtype=torch.bool))[0] for c in (a, b)])  # (2, F)
+    expected = single[torch.tensor([[0, 1, 0], [1, 1, 0]])]
+    assert torch.allclose(out, expected, atol=1e-5)
+    out.square().sum().backward()  # gradients of the shared encoding sum over its copies, as if each were encoded apart
+    shared = [q.grad.clone() for q in enc.parameters()]
+    enc.zero_grad()
+    sum(enc(points[:, i : i + 1], mask[:, :1]).square().sum() for i in range(3)).backward()
+    assert all(torch.allclose(s, q.grad, atol=1e-4, rtol=1e-3) for s, q in zip(shared, enc.parameters()))
