@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import copy
 import sys
 import time
 from typing import NoReturn
@@ -77,7 +78,33 @@ class UsageError(Exception):
     """Bad input from the user: printed as one line, exit code 1."""
 
 
+class _DefaultsFormatter(argparse.HelpFormatter):
+    """``--help`` names each option's default, unless its help already says it or there is none (a switch, unset, empty)."""
+
+    @staticmethod
+    def _shown(action: argparse.Action) -> bool:
+        d = action.default
+        if not action.option_strings or d is None or isinstance(d, bool) or d == argparse.SUPPRESS:
+            return False
+        return not (isinstance(d, (list, tuple, dict)) and not d)
+
+    def _format_action(self, action: argparse.Action) -> str:
+        if action.help is None and self._shown(action):  # an option with no help text still shows its default
+            action = copy.copy(action)
+            action.help = "(default: %(default)s)"
+        return super()._format_action(action)
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.help == argparse.SUPPRESS or "default" in (action.help or "") or not self._shown(action):
+            return action.help
+        return f"{action.help} (default: %(default)s)"
+
+
 class Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", _DefaultsFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str) -> NoReturn:  # one line, exit 1, as every bad input
         error_line(f"{message} (see {self.prog} --help)")
         sys.exit(1)

@@ -177,9 +177,10 @@ def _plan_png(args: argparse.Namespace, res: dict, before, after, problem, segme
         r = st.get("reachability")
         return "" if not isinstance(r, dict) else ("  [arm: reachable]" if r["ok"] else f"  [arm: unreachable at {r['failed_pose']}]")
 
-    plan_lines = [f"{k}. {st['skill']}({st['object']}){arm(st)}" for k, st in enumerate(res["plan"], 1)]
-    if res.get("replans"):
-        plan_lines.append(f"{res['replans']} replan(s) during execution")
+    if "execution" in res:  # --robot: what the arm did, replans included, rather than the first plan
+        plan_lines = _executed_lines(res)
+    else:
+        plan_lines = [f"{k}. {st['skill']}({st['object']}){arm(st)}" for k, st in enumerate(res["plan"], 1)]
     last = res["plan"][-1]["p_goal"] if res["plan"] else res["p_goal_initial"]
     goal_lines = [f"{g}  p={last[g]:.2f}" + (f"  true={'yes' if res['true_relations'][g] else 'no'}" if "true_relations" in res else "")
                   for g in res["goal"]]
@@ -188,6 +189,30 @@ def _plan_png(args: argparse.Namespace, res: dict, before, after, problem, segme
     plan_figure(before.rgb, after.rgb if after is not None else None, f"{problem.path.name}: {status}", plan_lines, goal_lines, args.png,
                 labels=labels)
     print(f"wrote {args.png}")
+
+
+def _executed_lines(res: dict) -> list[str]:
+    """The closed loop's steps in the order they ran, each with its parameters and outcome, and each replan where it came."""
+    import textwrap
+
+    from tamp.skills.registry import get_skill
+
+    def listed(steps: list[dict]) -> str:
+        return ", ".join(f"{st['skill']}({st['object']})" for st in steps) or "nothing"
+
+    lines = [f"first plan: {listed(res['plan'])}"]
+    for k, e in enumerate(res["execution"], 1):
+        names = [q.name for q in get_skill(e["skill"]).params]
+        params = " ".join(f"{n}={v:.2f}" for n, v in zip(names, e["params"]))
+        if not e.get("executed"):
+            outcome = f"not run: unreachable at {e['reachability'].get('failed_pose')}"
+        else:
+            outcome = "verified" if e.get("verified") else f"not verified{': ' + e['motion']['reason'] if e['motion'].get('reason') else ''}"
+        lines += [f"{e['step']}. {e['skill']}({e['object']}) {params}", f"   {outcome}"]
+        for r in res.get("replan_log", []):
+            if r.get("after_attempts") == k:
+                lines.append(f"   replan ({r['reason']}): {r['status']}, then {listed(r['plan'])}")
+    return [w for line in lines for w in textwrap.wrap(line, 62, subsequent_indent="      ")]
 
 
 def _print_plan(res: dict) -> None:

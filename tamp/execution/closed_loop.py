@@ -181,11 +181,12 @@ class ClosedLoop:
         self.replans += 1
         self.say(f"replanning ({reason}), attempt {self.replans} of {self.max_replans}")
         if self._rest_still_holds():
-            self.replan_log.append({"after_step": self.executed, "reason": reason, "status": "kept", "plan": self._listed(self.steps)})
+            self.replan_log.append({"after_step": self.executed, "after_attempts": len(self.report), "reason": reason, "status": "kept",
+                                    "plan": self._listed(self.steps)})
             self.say(f"replan: the rest of the plan ({len(self.steps)} step(s)) still reaches the goal from the new observation; kept")
             return True
         current = self.planner.plan(self.problem, self.perceived, self.config, self.reach)
-        self.replan_log.append({"after_step": self.executed, "reason": reason, "status": current.status,
+        self.replan_log.append({"after_step": self.executed, "after_attempts": len(self.report), "reason": reason, "status": current.status,
                                 "plan": self._listed(current.result.steps)})
         self.steps = list(current.result.steps) if current.result.solved else []
         self.say(f"replan: {current.status}, {len(self.steps)} step(s)")

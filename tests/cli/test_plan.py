@@ -181,3 +181,30 @@ def test_ground_writes_the_problem_and_the_probabilities_at_the_planners_thresho
     from tamp.pddl import read_problem
 
     assert [str(g) for g in read_problem(out, read_problem(SHELF / "left.pddl").domain).goal] == ["(left block_1 block_0)"]
+
+
+def test_plan_picture_lists_the_steps_as_run_with_replans_in_place():
+    """With --robot, plan.png shows what the arm did: each step tried with its parameters and outcome, each replan after it."""
+    from tamp.cli.plan import _executed_lines
+
+    def tried(step, obj, executed, verified=False, reason=""):
+        e = {"step": step, "skill": "pick_place", "object": obj, "params": [0.8, 0.1, 0.3, 1.5], "executed": executed,
+             "reachability": {"ok": executed, "failed_pose": None if executed else "pre-grasp"}}
+        if executed:
+            e.update(verified=verified, motion={"ok": not reason, "reason": reason})
+        return e
+
+    res = {
+        "plan": [{"skill": "pick_place", "object": "block_0"}, {"skill": "push", "object": "block_1"}],
+        "execution": [tried(1, "block_0", True, reason="dropped"), tried(2, "block_2", False), tried(2, "block_3", True, verified=True)],
+        "replan_log": [
+            {"after_step": 1, "after_attempts": 1, "reason": "step 1 dropped", "status": "solved", "plan": [{"skill": "pick_place", "object": "block_2"}]},
+            {"after_step": 1, "after_attempts": 2, "reason": "unreachable", "status": "solved", "plan": [{"skill": "pick_place", "object": "block_3"}]},
+        ],
+    }
+    text = "\n".join(_executed_lines(res))
+    order = [text.index(s) for s in ("first plan: pick_place(block_0), push(block_1)", "1. pick_place(block_0) x=0.80 y=0.10 z=0.30 yaw=1.50",
+                                     "not verified: dropped", "then pick_place(block_2)", "2. pick_place(block_2)", "not run: unreachable at pre-grasp",
+                                     "then pick_place(block_3)", "2. pick_place(block_3)", "   verified")]
+    assert order == sorted(order)
+    assert max(len(line) for line in text.splitlines()) <= 62
