@@ -24,11 +24,12 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from tamp.pddl.reader import SHIPPED_DOMAINS
 from tamp.predicates import GroundAtom
 from tamp.relations import RELATIONS
 
 GOAL_RELATIONS = ("left", "behind", "above", "contact", "boundary")
-DOMAINS_DIR = Path(__file__).resolve().parent.parent.parent / "domains"
+DOMAINS_DIR = SHIPPED_DOMAINS
 
 
 @dataclass

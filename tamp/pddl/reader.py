@@ -11,6 +11,7 @@ skills is ``tamp.pddl.check.check_skills``, a separate step.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from tamp.pddl.model import FIXTURE_TYPE, MOVABLE_TYPE, SEGMENT_TYPE, Action, Derived, Domain, Literal, Problem, ProblemError
@@ -156,13 +157,24 @@ def read_problem(path: str | Path, domain: Domain | None = None) -> Problem:
     return problem
 
 
+SHIPPED_DOMAINS = Path(__file__).resolve().parent.parent.parent / "domains"  # domains/<name>/domain.pddl of this checkout
+
+
+def shipped_domain_file(name: str) -> Path:
+    return SHIPPED_DOMAINS / name / "domain.pddl"
+
+
 def _domain_beside(path: Path, line: int, dom_name: str) -> Domain:
-    cand = path.parent.parent / "domain.pddl"
-    if not cand.exists():
-        cand = path.parent / "domain.pddl"
-    if not cand.exists():
-        raise ProblemError(f"{path}:{line}: no domain.pddl next to the problem or one folder up (domain {dom_name!r})")
-    return read_domain(cand)
+    """The domain file one folder up or next to the problem; else the shipped domain the problem names."""
+    cands = [path.parent.parent / "domain.pddl", path.parent / "domain.pddl"]
+    if re.fullmatch(r"[a-z0-9_-]+", dom_name.lower()):  # a plain name, never a path
+        cands.append(shipped_domain_file(dom_name.lower()))
+    for cand in cands:
+        if cand.exists():
+            return read_domain(cand)
+    shipped = ", ".join(sorted(d.name for d in SHIPPED_DOMAINS.iterdir() if (d / "domain.pddl").exists())) if SHIPPED_DOMAINS.is_dir() else "none"
+    raise ProblemError(f"{path}:{line}: no domain.pddl next to the problem or one folder up, and no shipped domain {dom_name!r} "
+                       f"(shipped: {shipped}); pass --domain-file")
 
 
 def _unique(goal: list[Literal], p: str) -> list[Literal]:

@@ -143,3 +143,13 @@ def test_every_shipped_file_parses_with_the_pddl_library_and_fast_downwards_tran
             r = subprocess.run([sys.executable, "-m", "fast_downward.translate", str(domain), str(problem), "--sas-file",
                                 str(tmp_path / "out.sas")], capture_output=True, text=True, timeout=120, cwd=tmp_path)
             assert r.returncode == 0 and "Done!" in r.stdout, (problem, r.stdout[-500:], r.stderr[-500:])
+
+
+def test_a_problem_with_no_domain_file_near_it_uses_the_shipped_domain_it_names(tmp_path):
+    prob = tmp_path / "mine.pddl"
+    prob.write_text("(define (problem mine) (:domain table)\n (:objects a b - movable)\n (:goal (on a b)))\n")
+    p = read_problem(prob)
+    assert p.domain.path.resolve() == (REPO_ROOT / "domains" / "table" / "domain.pddl").resolve()
+    prob.write_text("(define (problem mine) (:domain kitchen)\n (:objects a b - movable)\n (:goal (on a b)))\n")
+    with pytest.raises(ProblemError, match=r"mine\.pddl:1: no domain\.pddl .* no shipped domain 'kitchen' \(shipped: shelf, table\); pass --domain-file"):
+        read_problem(prob)
