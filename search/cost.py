@@ -121,7 +121,7 @@ class _Run(SearchRun):
         how surely it does not hold yet (1 - p), over the most literals one step has achieved in this search."""
         data = self.g.nodes[node]
         unmet = sorted(self.everything - data["satisfied"])
-        return data["depth"] + float(np.sum(1.0 - data["probs"][unmet])) / self.per_step
+        return data["depth"] + self.cfg.weight * float(np.sum(1.0 - data["probs"][unmet])) / self.per_step
 
     def state_key(self, node: int) -> tuple:
         data = self.g.nodes[node]

@@ -42,6 +42,9 @@ from tamp.predicates.thresholds import Thresholds
 from tamp.search.cem import Candidate, CEMConfig, Operator, ReachConfig, cem
 
 
+WEIGHT = 1.0  # the cost search's default heuristic weight (tamp.search.cost)
+
+
 @dataclass
 class SearchConfig:
     max_depth: int = 3
@@ -55,6 +58,7 @@ class SearchConfig:
     branching: int = 3  # cost search: children per node (the best candidates of distinct pairs that make progress)
     focus: int = 4  # cost search: unmet literals tried one at a time where the whole goal's CEM makes no progress
     max_expansions: int | None = None  # a budget of CEM calls, as deterministic as the seed on any machine load
+    weight: float = WEIGHT  # cost search: f = g + weight * h (1: IDA*'s shortest plans; more: deeper dives, fewer CEM calls)
     progress: Callable[[dict], None] | None = None  # called after each expansion of the cost search (depth, bound, expansions, ...)
 
 

@@ -163,6 +163,8 @@ def one_line(msg: str) -> str:
 
 def add_search_arguments(p: argparse.ArgumentParser, timeout: float = 60.0) -> None:
     """The search's flags, with their validators: ``tamp plan`` and the planning benchmarks share them."""
+    from tamp.search.graph import WEIGHT
+
     p.add_argument("--timeout", type=real("--timeout", 0.0, MAX_TIMEOUT_S, lo_open=True), default=timeout,
                    help="seconds; returns the best partial plan when reached")
     p.add_argument("--max-depth", type=positive("--max-depth", 20), default=8, help="longest plan tried (default: %(default)s)")
@@ -172,6 +174,9 @@ def add_search_arguments(p: argparse.ArgumentParser, timeout: float = 60.0) -> N
                         "give it a small --max-depth)")
     p.add_argument("--max-expansions", type=positive("--max-expansions"), default=None,
                    help="a budget of CEM calls, beside --timeout: the same plan for a seed on any machine load")
+    p.add_argument("--weight", type=real("--weight", 1.0, 20.0), default=WEIGHT,
+                   help="the cost search's heuristic weight, f = steps + weight * estimated steps left: 1 finds the shortest "
+                        "plans (IDA*); more dives deeper first, with fewer CEM calls and plans possibly longer")
     p.add_argument("--samples", type=positive("--samples", 5000), default=200, help="CEM samples per (skill, segment) and iteration")
     p.add_argument("--iterations", type=positive("--iterations", 50), default=2, help="CEM iterations")
     p.add_argument("--elites", type=positive("--elites", 1000), default=3, help="CEM elites per (skill, segment)")
@@ -192,5 +197,5 @@ def plan_config(args: argparse.Namespace, **override):
     fields = dict(seed=getattr(args, "seed", 0), timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
                   hold_threshold=args.hold_threshold, prune=not args.no_prune,
                   cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites), enabling=not args.no_enabling,
-                  search=args.search, max_expansions=args.max_expansions)
+                  search=args.search, max_expansions=args.max_expansions, weight=args.weight)
     return PlanConfig(**{**fields, **override})

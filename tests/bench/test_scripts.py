@@ -28,3 +28,20 @@ def test_the_planning_script_reruns_chosen_episodes_with_the_same_goals(tmp_path
     assert [t["episode"] for t in again] == chosen
     assert [(t["goal"], t["success"]) for t in again] == [(t["goal"], t["success"]) for t in full[1:]]
 
+
+
+def test_the_training_speed_script_prints_throughput_and_the_same_losses_for_a_seed(tiny_table):
+    import sys
+
+    def run():
+        r = subprocess.run([sys.executable, str(REPO_ROOT / "benchmarks" / "train_speed.py"), "--data", str(tiny_table), "--batches", "1",
+                            "--batch-size", "2", "--set", "point_feature=32", "--set", "id_dim=32"], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr[-2000:]
+        return r.stdout
+
+    a, b = run(), run()
+    assert "transitions/s (1 batches of 2 sequences of 2 steps" in a
+    assert a.splitlines()[1] == b.splitlines()[1] and len(a.splitlines()[1].split()) == 1 + 3  # "losses:" and warm-up + timed batches
+    r = subprocess.run([sys.executable, str(REPO_ROOT / "benchmarks" / "train_speed.py"), "--data", str(tiny_table), "--batches", "50"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1 and "the data hold 6 sequences" in r.stderr and len(r.stderr.strip().splitlines()) == 1
