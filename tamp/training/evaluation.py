@@ -64,8 +64,9 @@ def evaluate(model: LatentModel, data: SequenceData, batch_size: int = 32, devic
 
 @torch.no_grad()
 def breakdown(model: LatentModel, data: SequenceData, batch_size: int = 32) -> dict[str, Any]:
-    """Where the detection errors are: F1 per relation for pairs whose segments the camera both saw and for pairs with
-    a hidden one (``--no-carry`` data: no points), and per scene size (segments in the scene)."""
+    """Where the detection errors are: F1 per relation for pairs whose segments the camera both saw, those of them with a
+    segment seen by fewer than K points (occluded, at the image border or small), pairs with a hidden one
+    (``--no-carry`` data: no points), and per scene size (segments in the scene)."""
     model.eval()
     groups: dict[str, F1Accumulator] = {}
 
@@ -80,8 +81,12 @@ def breakdown(model: LatentModel, data: SequenceData, batch_size: int = 32) -> d
         rel = batch["relations"].reshape(b * t1, n, n, -1)
         logits = model.relation_logits(lat)
         seen = observed(pts, mask)
+        # fewer visible points than K (occluded, cut by the image border, or small): the sampler repeated them, so the
+        # first point comes again
+        few = seen & (pts[:, :, 1:] == pts[:, :, :1]).all(-1).any(-1)
         both = pair_mask(seen)
         acc("pairs both seen").add(logits, rel, both)
+        acc("pairs both seen, one with few points").add(logits, rel, both & (few[:, :, None] | few[:, None, :]))
         acc("pairs with a hidden segment").add(logits, rel, pair_mask(mask) & ~both)
         sizes = mask.sum(1)
         for k in sizes.unique().tolist():

@@ -12,5 +12,7 @@ def test_the_breakdown_splits_the_detection_pairs_without_losing_any(tiny_table,
     seen, hidden = groups["pairs both seen"], groups["pairs with a hidden segment"]
     sizes = [g for name, g in groups.items() if name.startswith("scenes of")]
     assert sizes and sum(g["pairs"] for g in sizes) == seen["pairs"] + hidden["pairs"]  # every positive pair in one size group
+    few = groups["pairs both seen, one with few points"]
+    assert 0 < few["pairs"] < seen["pairs"]  # small blocks are seen by fewer than 128 points, the table by more
     all_pairs = evaluate(model, data)
     assert 0.0 <= seen["f1"] <= 1.0 and set(seen["per_relation"]) == set(all_pairs["per_relation"])
