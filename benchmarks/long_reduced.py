@@ -1,6 +1,7 @@
 """The reduced run of the long-horizon section behind docs/results.md (4 trials per row), rows written as they finish.
 
     python benchmarks/long_reduced.py --out runs/long-reduced.json [--trials 4] [--seed 71000] [--families tower sort ...]
+        [--searches cost exhaustive] [--weight W]
 
 Families and sizes: towers of 2-5 blocks, lineups of 2-5, sorting 1-5 objects,
 swapping 2-5, and arrangements of 4 objects from 2, 4, 6, 8 random steps
@@ -15,7 +16,7 @@ from __future__ import annotations
 import time
 
 from tamp.bench.long import run_cases
-from tamp.cli.common import Parser, nonneg, positive
+from tamp.cli.common import Parser, nonneg, positive, real
 from tamp.io import atomic_write_json
 
 CASES = ([("tower", "table", k, 0) for k in (2, 3, 4, 5)] + [("lineup", "table", k, 0) for k in (2, 3, 4, 5)]
@@ -28,6 +29,8 @@ def main() -> None:
     ap.add_argument("--out", required=True, help="JSON of the rows (rewritten after each row)")
     ap.add_argument("--trials", type=positive("--trials", 1000), default=4)
     ap.add_argument("--seed", type=nonneg("--seed"), default=71000)
+    ap.add_argument("--weight", type=real("--weight", 1.0, 20.0), default=None, help="the cost search's heuristic weight (default: the planner's)")
+    ap.add_argument("--searches", nargs="+", default=["cost", "exhaustive"], choices=["cost", "exhaustive"])
     ap.add_argument("--families", nargs="+", default=["tower", "lineup", "sort", "swap", "arrange"],
                     choices=["tower", "lineup", "sort", "swap", "arrange"])
     args = ap.parse_args()
@@ -35,7 +38,8 @@ def main() -> None:
     for case in (c for c in CASES if c[0] in args.families):
         family, _, objects, steps = case
         short = (steps if family == "arrange" else objects) <= 4
-        rows += run_cases([case], args.trials, args.seed, ("cost", "exhaustive") if short else ("cost",), False, 200)
+        searches = tuple(s for s in args.searches if short or s == "cost")
+        rows += run_cases([case], args.trials, args.seed, searches, False, 200, weight=args.weight) if searches else []
         atomic_write_json(args.out, {"rows": rows, "elapsed_s": time.time() - t0, "args": vars(args)})
     print(f"wrote {args.out} ({len(rows)} rows, {(time.time() - t0) / 60:.1f} min)")
 

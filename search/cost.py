@@ -2,7 +2,9 @@
 
 Each node of the graph is a state the search reached (its latent state, the
 geometry the skills imagine there, the step that led to it, the goal
-literals' probabilities). Its cost is ``f = g + h``: ``g`` the steps taken,
+literals' probabilities). Its cost is ``f = g + w * h`` (``w`` the config's
+``weight``; 1 is IDA* proper, more lets a dive that nearly reached the goal
+finish before the search widens): ``g`` the steps taken,
 ``h`` the learned predicates' estimate of the steps still needed: the sum of
 ``1 - p`` over the goal literals it does not yet satisfy (an unmet literal
 counts nearly one when the model is sure it does not hold, less when it

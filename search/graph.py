@@ -42,7 +42,7 @@ from tamp.predicates.thresholds import Thresholds
 from tamp.search.cem import Candidate, CEMConfig, Operator, ReachConfig, cem
 
 
-WEIGHT = 1.0  # the cost search's default heuristic weight (tamp.search.cost)
+WEIGHT = 3.0  # the cost search's default heuristic weight (tamp.search.cost; docs/results.md, "Long plans")
 
 
 @dataclass

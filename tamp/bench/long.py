@@ -34,7 +34,8 @@ ARM_CASES = {"quick": [], "full": [("sort", "shelf", k, 0) for k in (4, 5)] + [(
              + [("arrange", "table", 4, k) for k in (4, 6)]}
 
 
-def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False, samples: int = 200, timeout: float = 60.0) -> dict[str, Any]:
+def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False, samples: int = 200, timeout: float = 60.0,
+                 weight: float | None = None) -> dict[str, Any]:
     """Write the instance, plan it from its scene file and carry the plan out; the trial's record."""
     from tamp.bench.trials import DOMAINS_DIR
     from tamp.families import write
@@ -45,6 +46,8 @@ def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False
     write([inst], folder, DOMAINS_DIR / inst.domain / "domain.pddl")
     depth = 8 if search == "cost" else max(1, inst.min_steps)
     cfg = PlanConfig(seed=seed, timeout=timeout, max_depth=depth, search=search, cem=CEMConfig(samples=samples))
+    if weight is not None:
+        cfg.weight = weight
     with PlanningSession.open(folder / "problems" / f"{inst.name}.pddl", robot=robot, reach=robot, seed=seed) as session:
         out = session.plan(cfg)
         res = out.to_json()
@@ -63,7 +66,7 @@ def _row(rs: list[dict[str, Any]]) -> dict[str, Any]:
             "median_cem_calls": float(statistics.median([r["cem_calls"] for r in rs])) if rs else float("nan")}
 
 
-def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, samples: int) -> list[dict[str, Any]]:
+def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, samples: int, weight: float | None = None) -> list[dict[str, Any]]:
     from tamp.families import make
 
     rows = []
@@ -71,7 +74,7 @@ def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, 
         for family, domain, objects, steps in cases:
             insts = [make(family, domain, objects, seed + k, steps=steps or 3) for k in range(n)]
             for search in searches:
-                rs = [family_trial(i, Path(tmp) / f"{i.name}-{search}", search, seed + k, robot=robot, samples=samples)
+                rs = [family_trial(i, Path(tmp) / f"{i.name}-{search}", search, seed + k, robot=robot, samples=samples, weight=weight)
                       for k, i in enumerate(insts)]
                 row = {"family": family, "domain": domain, "objects": objects, "min_steps": insts[0].min_steps,
                        "exact": insts[0].exact, "literals": float(np.mean([len(i.goal) for i in insts])), "search": search,

@@ -36,6 +36,10 @@ def test_the_tutorial_scene_and_goal_plan_and_are_achieved_as_the_readme_says(tm
     # the problem lies outside domains/: it finds the shipped table domain by the name it gives
     r = tamp("plan", TUTORIAL / "stack_red_on_blue.pddl", "--no-reach", "--execute", "--png", tmp_path / "plan.png", "--json", out)
     assert r.returncode == 0, r.stdout + r.stderr
+    shown = _readme_block("**4. Plan and carry it out**", "").splitlines()[1:]  # the output below the command
+    printed = [line.rstrip() for line in r.stdout.splitlines() if not line.startswith("wrote ")]
+    assert [re.sub(r"in [\d.]+ s", "in T s", line.rstrip()) for line in shown if not line.startswith("wrote ")] == \
+        [re.sub(r"in [\d.]+ s", "in T s", line) for line in printed]  # the README shows what the command prints
     res = json.loads(out.read_text())
     assert res["status"] == "solved" and res["success"] is True
     assert [(st["skill"], st["object"]) for st in res["plan"]] == [("pick_place", "red_block"), ("pick_place", "duck")]

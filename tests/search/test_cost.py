@@ -70,3 +70,11 @@ def test_a_goal_beyond_the_depth_limit_is_no_plan_with_the_best_partial_one():
     res, _ = _run(6, SearchConfig(max_depth=3, cem=CEMConfig(samples=100)))
     assert res.status == "no_plan" and 0 < len(res.steps) <= 3
     assert np.sum(res.steps[-1].probs > 0.5) >= 3  # the best partial plan keeps what it achieved
+
+
+def test_a_heavier_heuristic_weight_still_finds_the_shortest_lineups_with_no_more_work():
+    for n in (3, 5):
+        plain, _ = _run(n, SearchConfig(max_depth=8, cem=CEMConfig(samples=100), weight=1.0))
+        heavy, x = _run(n, SearchConfig(max_depth=8, cem=CEMConfig(samples=100), weight=3.0))
+        assert plain.solved and heavy.solved and len(heavy.steps) == len(plain.steps) == n - 1
+        assert heavy.cem_calls <= plain.cem_calls
