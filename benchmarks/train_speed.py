@@ -17,6 +17,7 @@ import time
 import torch
 
 from tamp.cli.common import Parser, nonneg, positive
+from tamp.data.generate import DatasetError
 from tamp.models import build_model, model_config
 from tamp.training.data import load_sequences
 from tamp.training.losses import LossModule, batch_of, random_ids
@@ -31,10 +32,19 @@ def main() -> None:
     ap.add_argument("--seed", type=nonneg("--seed"), default=0)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="model hyperparameter (JSON value)")
     args = ap.parse_args()
-    overrides = {k: json.loads(v) for k, v in (kv.split("=", 1) for kv in args.set)}
+    overrides = {}
+    for kv in args.set:
+        key, eq, value = kv.partition("=")
+        try:
+            overrides[key] = json.loads(value) if eq else ap.error(f"--set {kv!r}: expected KEY=VALUE")
+        except json.JSONDecodeError:
+            ap.error(f"--set {kv!r}: the value is not JSON")
     torch.manual_seed(args.seed)
-    data = load_sequences(args.data)
-    cfg = model_config(args.model, skills=data.skills, points=int(data.points.shape[3]), **overrides)
+    try:
+        data = load_sequences(args.data)
+        cfg = model_config(args.model, skills=data.skills, points=int(data.points.shape[3]), **overrides)
+    except (DatasetError, OSError, ValueError) as exc:
+        ap.error(str(exc).splitlines()[0])
     model = build_model(cfg)
     net = LossModule(model, 1.0, 1.0)
     opt = torch.optim.Adam(model.parameters(), lr=1e-3)
