@@ -94,6 +94,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         res["unmet"] = [g for g in res["goal"] if last[g] <= args.threshold]
     res["checkpoint"] = str(session.checkpoint)
     res["seed"] = args.seed
+    res["search"] = {"search": cfg.search, "weight": cfg.weight, "max_depth": cfg.max_depth, "samples": cfg.cem.samples}  # to rerun it
     _report_plan(args, res)
     if args.png is not None:
         _plan_png(args, res, before, after, session.problem, segments)

@@ -61,6 +61,7 @@ def test_plan_execute_writes_json(tiny_checkpoint, tmp_path):
     assert res["status"] in ("solved", "no_plan") and res["goal"] == ["(left block_0 block_1)"]
     assert {"plan", "planning_time_s", "success", "true_relations"} <= set(res)
     assert set(res["true_relations"]) == {"(left block_0 block_1)"}
+    assert res["search"]["search"] == "cost" and res["search"]["weight"] == 3.0  # what to rerun it with
     for step in res["plan"]:
         assert step["skill"] in ("push", "pick_place") and step["object"].startswith("block_")
         assert set(step["p_goal"]) == {"(left block_0 block_1)"}

@@ -222,6 +222,8 @@ def test_binary_and_oversized_problem_files(capsys, tmp_path):
     ("--max-depth", "1000", "--max-depth must be at most 20"),
     ("--path-budget", "0", "--path-budget must lie in (0, 86400]"),
     ("--max-replans", "-2", "--max-replans must be non-negative"),
+    ("--weight", "0.5", "--weight must lie in [1, 20]"),
+    ("--weight", "nan", "--weight must be finite"),
 ])
 def test_plan_flags_are_finite_and_bounded(capsys, tmp_path, flag, value, needle):
     _, line = run_cli(capsys, tmp_path, "plan", TABLE / "problems" / "left.pddl", flag, value)
