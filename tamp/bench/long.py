@@ -37,13 +37,13 @@ ARM_CASES = {"quick": [], "full": [("sort", "shelf", k, 0) for k in (4, 5)] + [(
 def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False, samples: int = 200, timeout: float = 60.0,
                  weight: float | None = None) -> dict[str, Any]:
     """Write the instance, plan it from its scene file and carry the plan out; the trial's record."""
-    from tamp.bench.trials import DOMAINS_DIR
+    from tamp.pddl.reader import shipped_domain_file
     from tamp.families import write
     from tamp.planner import PlanConfig
     from tamp.search.cem import CEMConfig
     from tamp.session import PlanningSession
 
-    write([inst], folder, DOMAINS_DIR / inst.domain / "domain.pddl")
+    write([inst], folder, shipped_domain_file(inst.domain))
     depth = 8 if search == "cost" else max(1, inst.min_steps)
     cfg = PlanConfig(seed=seed, timeout=timeout, max_depth=depth, search=search, cem=CEMConfig(samples=samples))
     if weight is not None:

@@ -24,12 +24,11 @@ from typing import Any, Iterator
 
 import numpy as np
 
-from tamp.pddl.reader import SHIPPED_DOMAINS
+from tamp.pddl.reader import shipped_domain_file
 from tamp.predicates import GroundAtom
 from tamp.relations import RELATIONS
 
 GOAL_RELATIONS = ("left", "behind", "above", "contact", "boundary")
-DOMAINS_DIR = SHIPPED_DOMAINS
 
 
 @dataclass
@@ -119,7 +118,7 @@ def trials(domain: str, steps: int, seed: int, literals: int = 0, objects: tuple
 def _domain(name: str):
     from tamp.pddl import read_domain
 
-    return read_domain(DOMAINS_DIR / name / "domain.pddl")
+    return read_domain(shipped_domain_file(name))
 
 
 def problem_for(trial: Trial, typed: bool = True):

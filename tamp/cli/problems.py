@@ -26,13 +26,13 @@ def add_parsers(sub) -> None:
 
 
 def cmd_problems(args: argparse.Namespace) -> int:
-    from tamp.bench.trials import DOMAINS_DIR
+    from tamp.pddl.reader import shipped_domain_file
     from tamp.families import check_request, make, write
 
     check_outputs(out=args.out)
     for n in args.objects:  # every request is checked before any instance is drawn
         check_request(args.family, args.domain, n)
-    domain_file = DOMAINS_DIR / args.domain / "domain.pddl"
+    domain_file = shipped_domain_file(args.domain)
     insts = [make(args.family, args.domain, n, s, steps=args.steps) for n in args.objects for s in args.seed]
     index = write(insts, args.out, domain_file)
     table = Table("problem", "objects", "goal literals", "plan length", title=f"{args.family} ({args.domain})")
