@@ -195,7 +195,7 @@ def reset_world(cfg: GenerationConfig, rng: np.random.Generator, gui: bool = Fal
 
 def _observe(world: World, cfg: GenerationConfig, prev: tuple[SegmentClouds, np.ndarray] | None) -> tuple[SegmentClouds, np.ndarray]:
     poses = world.poses()
-    frame = world.render()
+    frame = world.render(floor=False)
     obs = segment_clouds(
         frame, world.camera, world.body_ids, k=cfg.points_per_segment, min_points=cfg.min_points,
         previous=prev[0] if (prev and cfg.carry_out_of_view) else None,

@@ -144,7 +144,7 @@ def perceive(world, k: int = 128, min_points: int = 20) -> Observation:
     """Render the world's camera and segment it (no carried points: the planner sees what is visible)."""
     from tamp.perception.pointcloud import segment_clouds
 
-    frame = world.render()
+    frame = world.render(floor=False)
     obs = segment_clouds(frame, world.camera, world.body_ids, k=k, min_points=min_points)
     return Observation(world.names, obs.points_world, obs.flags, world.camera.view_rotation.copy())
 

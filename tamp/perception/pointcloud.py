@@ -30,20 +30,53 @@ def farthest_point_sample(points: np.ndarray, k: int) -> np.ndarray:
     Deterministic: starts at the point farthest from the centroid. If M < k the
     chosen order is repeated cyclically.
     """
-    m = points.shape[0]
-    if m == 0:
+    return farthest_point_sample_many([points], k)[0]
+
+
+def farthest_point_sample_many(clouds: list[np.ndarray], k: int) -> list[np.ndarray]:
+    """``farthest_point_sample`` of each cloud (M_i, 3), all in one loop over the k picks.
+
+    A frame's segments are sampled together: the clouds are padded to the
+    largest (padding is never picked) and kept as three coordinate planes, so
+    each pick is a few whole-array operations in float64.
+    """
+    if any(c.shape[0] == 0 for c in clouds):
         raise ValueError("farthest_point_sample needs at least one point")
-    if m <= k:
-        return np.resize(np.arange(m), k)
-    pts = np.asarray(points, dtype=np.float64)
-    idx = np.empty(k, dtype=np.int64)
-    idx[0] = int(np.argmax(((pts - pts.mean(0)) ** 2).sum(1)))
-    dist = ((pts - pts[idx[0]]) ** 2).sum(1)  # (M,)
+    out: list[np.ndarray | None] = [None] * len(clouds)
+    big = [i for i, c in enumerate(clouds) if c.shape[0] > k]
+    for i, c in enumerate(clouds):
+        if c.shape[0] <= k:
+            out[i] = np.resize(np.arange(c.shape[0]), k)
+    if not big:
+        return out  # type: ignore[return-value]
+    m = max(clouds[i].shape[0] for i in big)
+    planes = np.zeros((3, len(big), m))  # x, y, z, each (B, M)
+    valid = np.zeros((len(big), m), dtype=bool)
+    for r, i in enumerate(big):
+        planes[:, r, : clouds[i].shape[0]] = np.asarray(clouds[i], dtype=np.float64).T
+        valid[r, : clouds[i].shape[0]] = True
+    rows = np.arange(len(big))
+    acc, tmp = np.empty((len(big), m)), np.empty((len(big), m))
+
+    def square_distances(to: np.ndarray) -> np.ndarray:  # (B, 3) -> (B, M), into acc
+        np.subtract(planes[0], to[:, 0:1], out=acc)
+        np.multiply(acc, acc, out=acc)
+        for a in (1, 2):
+            np.subtract(planes[a], to[:, a : a + 1], out=tmp)
+            np.multiply(tmp, tmp, out=tmp)
+            np.add(acc, tmp, out=acc)
+        return acc
+
+    idx = np.empty((len(big), k), dtype=np.int64)
+    centres = np.stack([np.asarray(clouds[i], dtype=np.float64).mean(0) for i in big])
+    idx[:, 0] = np.where(valid, square_distances(centres), -np.inf).argmax(1)
+    dist = np.where(valid, square_distances(planes[:, rows, idx[:, 0]].T), -np.inf)
     for s in range(1, k):
-        idx[s] = int(dist.argmax())
-        d = pts - pts[idx[s]]  # (M, 3)
-        np.minimum(dist, np.einsum("ij,ij->i", d, d), out=dist)
-    return idx
+        idx[:, s] = dist.argmax(1)
+        np.minimum(dist, square_distances(planes[:, rows, idx[:, s]].T), out=dist)
+    for r, i in enumerate(big):
+        out[i] = idx[r]
+    return out  # type: ignore[return-value]
 
 
 @dataclass
@@ -82,13 +115,14 @@ def segment_clouds(
     flags = np.full(n, VISIBLE, dtype=np.uint8)
     t_wc = model.T_world_cam
     t_cw = np.linalg.inv(t_wc)
+    seen: dict[int, np.ndarray] = {}  # segment -> its visible points, presampled
     for i, bid in enumerate(body_ids):
         mine = pts_cam[seg == bid]  # (M, 3)
         n_vis[i] = mine.shape[0]
         if mine.shape[0] >= min_points:
             if mine.shape[0] > FPS_PRESAMPLE:  # even stride keeps it deterministic
                 mine = mine[:: int(np.ceil(mine.shape[0] / FPS_PRESAMPLE))]
-            out_cam[i] = mine[farthest_point_sample(mine, k)]
+            seen[i] = mine
             continue
         if previous is not None and previous_poses is not None and poses is not None:
             move = pose_matrix(poses[i, :3], poses[i, 3:]) @ np.linalg.inv(
@@ -101,6 +135,8 @@ def segment_clouds(
         flags[i] = PADDED
         if mine.shape[0] > 0:
             out_cam[i] = mine[farthest_point_sample(mine, k)]
+    for i, idx in zip(seen, farthest_point_sample_many(list(seen.values()), k)):
+        out_cam[i] = seen[i][idx]
     out_world = transform_points(t_wc, out_cam.astype(np.float64)).astype(np.float32)
     out_world[(flags == PADDED) & (n_vis == 0)] = 0.0
     return SegmentClouds(points_cam=out_cam, points_world=out_world, n_visible=n_vis, flags=flags)

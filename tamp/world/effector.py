@@ -107,12 +107,15 @@ class FloatingEffector:
         goal_o = start_o if orientation is None else np.asarray(orientation, float)
         dist = float(np.linalg.norm(np.asarray(position) - start_p))
         n = max(1, int(np.ceil(dist / (speed * TIME_STEP))))
-        for k in range(1, n + 1):
-            t = k / n
-            self.position = start_p + t * (np.asarray(position) - start_p)
-            self.orientation = _slerp(start_o, goal_o, t)
+        ts = np.arange(1, n + 1) / n
+        path = start_p + ts[:, None] * (np.asarray(position, float) - start_p)  # (n, 3) waypoints, one per step
+        turning = not np.array_equal(goal_o, start_o)
+        fixed_o = _slerp(start_o, goal_o, 1.0)  # without a turn every step's orientation is this one
+        for k in range(n):
+            self.position = path[k]
+            self.orientation = _slerp(start_o, goal_o, float(ts[k])) if turning else fixed_o
             p.changeConstraint(
-                self.cid, self.position.tolist(), jointChildFrameOrientation=self.orientation.tolist(),
+                self.cid, path[k].tolist(), jointChildFrameOrientation=self.orientation.tolist(),
                 maxForce=MAX_FORCE, physicsClientId=c,
             )
             p.stepSimulation(physicsClientId=c)

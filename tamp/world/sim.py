@@ -24,6 +24,7 @@ from tamp.world.spec import BodySpec, SceneSpec
 log = logging.getLogger(__name__)
 
 TIME_STEP = 1.0 / 240.0
+FLOOR_RGBA = [1.0, 1.0, 1.0, 1.0]  # pybullet_data's plane.urdf: white, under its checker texture
 WORKSPACE_RADIUS = 2.5  # m from the camera's look-at point
 PENETRATION_TOLERANCE = 0.003  # m
 
@@ -62,6 +63,22 @@ def _ngon(r: float, n: int) -> np.ndarray:
     return np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
 
 
+# A headless client costs about 25 ms to connect and disconnect, as much as the rest of building a scene, and data
+# generation builds one per attempt: a closed world's client is reset (pybullet.resetSimulation removes every body
+# and constraint) and handed to the next world of the same process. Each world sets the engine parameters again, and
+# nothing else in the toolkit changes them, so a reused client simulates exactly as a fresh one.
+_SPARE_CLIENTS: list[int] = []
+MAX_SPARE_CLIENTS = 2
+
+
+def _direct_client() -> int:
+    while _SPARE_CLIENTS:
+        c = _SPARE_CLIENTS.pop()
+        if p.isConnected(c):
+            return c
+    return p.connect(p.DIRECT)
+
+
 class World:
     """A built scene in its own pybullet client."""
 
@@ -72,7 +89,8 @@ class World:
             from tamp.world.display import check_display
 
             check_display()
-        self.client = p.connect(p.GUI if gui else p.DIRECT)
+        self.client = p.connect(p.GUI) if gui else _direct_client()
+        self._gui = gui
         c = self.client
         p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
         p.setGravity(0, 0, -9.81, physicsClientId=c)
@@ -295,9 +313,20 @@ class World:
         """Ground-truth relation tensor (N, N, 8) in this world's camera view frame."""
         return compute_relations(self.segment_boxes(poses=poses), self.contact_matrix())
 
-    def render(self, camera=None) -> Frame:
-        """The robot's camera (or ``camera``, a ``CameraSpec``): RGB, depth and the body-id mask."""
-        return render(self.client, camera or self.spec.camera)
+    def render(self, camera=None, floor: bool = True) -> Frame:
+        """The robot's camera (or ``camera``, a ``CameraSpec``): RGB, depth and the body-id mask.
+
+        ``floor=False`` leaves the floor out (its pixels read as background, id -1): perception
+        uses only the segments' pixels, nothing lies below the floor, and the textured floor
+        is four fifths of the TinyRenderer's time.
+        """
+        if floor:
+            return render(self.client, camera or self.spec.camera)
+        p.changeVisualShape(self.floor, -1, rgbaColor=[1.0, 1.0, 1.0, 0.0], physicsClientId=self.client)
+        try:
+            return render(self.client, camera or self.spec.camera)
+        finally:
+            p.changeVisualShape(self.floor, -1, rgbaColor=FLOOR_RGBA, physicsClientId=self.client)
 
     # ------------------------------------------------------------------ physics
     def step(self, n: int = 1) -> None:
@@ -358,7 +387,11 @@ class World:
     # ------------------------------------------------------------------ lifecycle
     def close(self) -> None:
         if self.client is not None and p.isConnected(self.client):
-            p.disconnect(self.client)
+            if self._gui or len(_SPARE_CLIENTS) >= MAX_SPARE_CLIENTS:
+                p.disconnect(self.client)
+            else:  # emptied and kept for the next world of this process
+                p.resetSimulation(physicsClientId=self.client)
+                _SPARE_CLIENTS.append(self.client)
         self.client = None  # type: ignore[assignment]
 
     def __enter__(self) -> "World":

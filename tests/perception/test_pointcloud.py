@@ -5,7 +5,7 @@ import pytest
 
 from conftest import cuboid, make_world
 from tamp.geometry import quat_to_matrix
-from tamp.perception.pointcloud import CARRIED, PADDED, VISIBLE, farthest_point_sample, segment_clouds
+from tamp.perception.pointcloud import CARRIED, PADDED, VISIBLE, farthest_point_sample, farthest_point_sample_many, segment_clouds
 
 
 def test_backprojected_points_lie_on_the_box():
@@ -43,6 +43,44 @@ def test_fps_is_deterministic_spread_and_repeats_small_sets():
     assert sorted(set(small.tolist())) == [0, 1, 2, 3, 4] and len(small) == 12
     with pytest.raises(ValueError):
         farthest_point_sample(pts[:0], 4)
+
+
+def _fps_reference(points: np.ndarray, k: int) -> np.ndarray:
+    """Farthest-point sampling written plainly, one point at a time."""
+    chosen = [int(np.argmax(((points - points.mean(0)) ** 2).sum(1)))]
+    dist = ((points - points[chosen[0]]) ** 2).sum(1)
+    while len(chosen) < k:
+        chosen.append(int(dist.argmax()))
+        dist = np.minimum(dist, ((points - points[chosen[-1]]) ** 2).sum(1))
+    return np.array(chosen)
+
+
+def test_fps_of_a_frames_segments_together_equals_each_alone():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        clouds = [rng.normal(size=(int(m), 3)) * rng.uniform(0.01, 0.2, 3) + rng.uniform(-1, 1, 3)
+                  for m in rng.integers(5, 1100, int(rng.integers(1, 8)))]
+        together = farthest_point_sample_many(clouds, 64)
+        for c, idx in zip(clouds, together):
+            want = _fps_reference(c, 64) if len(c) > 64 else np.resize(np.arange(len(c)), 64)
+            assert np.array_equal(idx, want)
+    with pytest.raises(ValueError):
+        farthest_point_sample_many([clouds[0], clouds[0][:0]], 4)
+
+
+def test_render_without_the_floor_keeps_every_segment_pixel():
+    w = make_world([cuboid("a", (0.5, 0.0, 0.025), (0.05, 0.05, 0.05)), cuboid("b", (0.55, 0.15, 0.04), (0.06, 0.05, 0.08))])
+    try:
+        w.settle()
+        full, bare, again = w.render(), w.render(floor=False), w.render()
+        on_segments = np.isin(full.seg, w.body_ids)
+        assert on_segments.sum() > 100 and (full.seg == w.floor).sum() > 1000
+        assert np.array_equal(bare.seg[on_segments], full.seg[on_segments])
+        assert np.array_equal(bare.depth[on_segments], full.depth[on_segments])
+        assert not (bare.seg == w.floor).any()  # the floor's pixels are background
+        assert np.array_equal(again.rgb, full.rgb)  # and the floor is back as it was, texture and all
+    finally:
+        w.close()
 
 
 def test_hidden_segment_is_carried_or_padded():

@@ -67,3 +67,29 @@ def test_a_stale_or_foreign_display_fails_at_once(monkeypatch, answer, needle):
         check_display(timeout_s=0.5)
     assert time.perf_counter() - t0 < 1.5
     server.close()
+
+
+def test_a_reused_client_simulates_exactly_as_a_fresh_one():
+    """Closed worlds hand their reset client to the next world; nothing of the old scene may leak into the new one."""
+    import pybullet as p
+
+    import tamp.world.sim as sim
+    from tamp.data.episode import GenerationConfig, run_episode
+
+    cfg = GenerationConfig(domain="table", steps=2)
+    saved = sim.MAX_SPARE_CLIENTS
+    try:
+        sim.MAX_SPARE_CLIENTS = 0  # every world connects anew
+        fresh = run_episode(cfg, 5, 0).record
+        sim.MAX_SPARE_CLIENTS = 2
+        w = make_world([cuboid("left_over", (0.4, 0.1, 0.3), (0.05, 0.05, 0.05))])
+        p.setGravity(0, 0, -1.0, physicsClientId=w.client)
+        w.step(10)
+        client = w.client
+        w.close()
+        assert sim._SPARE_CLIENTS[-1] == client and p.getNumBodies(physicsClientId=client) == 0
+        reused = run_episode(cfg, 5, 0).record
+    finally:
+        sim.MAX_SPARE_CLIENTS = saved
+    for name in ("poses", "points_world", "relations", "n_visible"):
+        assert np.array_equal(getattr(fresh, name), getattr(reused, name)), name
