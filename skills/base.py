@@ -191,8 +191,12 @@ class Skill(ABC):
             "encoding_dim": self.encoding_dim,
         }
 
+    # Options of ``sample`` a dataset may set (``tamp generate --sample-option SKILL.NAME=VALUE``): name -> (low, high,
+    # what it does). ``sample`` receives only the options a dataset sets; with none it must draw as it always has.
+    sample_options: dict[str, tuple[float, float, str]] = {}
+
     @abstractmethod
-    def sample(self, world: World, target: int, rng: np.random.Generator) -> np.ndarray:
+    def sample(self, world: World, target: int, rng: np.random.Generator, **options: float) -> np.ndarray:
         """Random parameters for ``target``, biased towards ones that change relations."""
 
     @abstractmethod

@@ -50,7 +50,14 @@ class PickPlace(Skill):
         Param("yaw", "rad", -np.pi, np.pi, "goal heading of the object", angle=True, frame="yaw"),
     )
 
-    def sample(self, world: World, target: int, rng: np.random.Generator) -> np.ndarray:
+    sample_options = {
+        "stack": (0.0, 1.0, "chance of a placement onto another object (the rest go onto a surface, half of them next to "
+                            "an object); 0.3 unless set"),
+        "stack_tops": (0.0, 1.0, "chance that a placement onto another object goes onto the top of a stack, when the "
+                                 "scene has one (taller stacks in the data; 0 draws every object alike)"),
+    }
+
+    def sample(self, world: World, target: int, rng: np.random.Generator, stack: float = 0.3, stack_tops: float = 0.0) -> np.ndarray:
         poses = world.poses()
         carried = {target} | riders(world, target, poses)
         b0, t0 = z_range(world, target, poses)
@@ -63,15 +70,19 @@ class PickPlace(Skill):
         theta[3] = rng.uniform(-np.pi, np.pi)
         for _ in range(30):
             mode = rng.random()
-            if objects and mode < 0.3:  # stack on another object
-                j = objects[int(rng.integers(len(objects)))]
+            if objects and mode < stack:  # stack on another object
+                tops = _stack_tops(world, objects, poses) if stack_tops > 0 else []
+                if tops and rng.random() < stack_tops:
+                    j = tops[int(rng.integers(len(tops)))]
+                else:
+                    j = objects[int(rng.integers(len(objects)))]
                 xy = poses[j, :2] + rng.normal(0.0, 0.01, size=2)
                 z = z_range(world, j, poses)[1] + half_h + 0.005
             else:
                 j = surfaces[int(rng.integers(len(surfaces)))] if surfaces else None
                 if j is None:
                     break
-                if objects and mode < 0.65:  # next to an object on some surface
+                if objects and mode < stack + 0.5 * (1.0 - stack):  # next to an object on some surface (0.65 by default)
                     k = objects[int(rng.integers(len(objects)))]
                     a = rng.uniform(-np.pi, np.pi)
                     rk = float(np.linalg.norm(world.segments[k].half_extents[:2]))
@@ -398,3 +409,9 @@ def _top_waypoints(g: np.ndarray, pl: np.ndarray, rise: tuple[float, float]) -> 
         Waypoint("place", pl, "linear", carrying=True, gripper="open"),
         Waypoint("retreat", translated(pl, rp * up), "linear", "target"),
     ]
+
+
+def _stack_tops(world: World, objects: list[int], poses: np.ndarray) -> list[int]:
+    """The objects among ``objects`` that rest on another movable object and carry none: the tops of stacks."""
+    on_movable = {j for k in range(len(world.segments)) if world.segments[k].movable for j in riders(world, k, poses)}
+    return [j for j in objects if j in on_movable and not riders(world, j, poses)]

@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 from rich.table import Table
 
 from tamp.cli.common import (Parser, UsageError, check_outputs, console, count_range, csv_list, image_size, nonneg, positive,
@@ -19,15 +20,15 @@ def add_scene_family(p: argparse.ArgumentParser, domain_required: bool = True) -
                    help=None if domain_required else "the seeded family to draw from (or give --scene FILE)")
     p.add_argument("--viewpoint", choices=("train", "novel"), default="train", help="camera pose range (see docs/data.md)")
     p.add_argument("--shapes", choices=("cuboid", "mesh", "mixed"), default="cuboid", help="object shapes: cuboids, pybullet_data meshes, or both")
-    p.add_argument("--table-shapes", type=csv_list, default=("rect",), help="table top outlines to draw from: rect,round,hex")
+    p.add_argument("--table-shapes", type=csv_list, default="rect", help="table top outlines to draw from: rect,round,hex")
     p.add_argument("--boards", type=positive("--boards", 12), default=2, help="shelf boards (2 in training, 3-6 for tests)")
     p.add_argument("--varied-boards", action="store_true", help="draw each board spacing independently (varied heights)")
     p.add_argument("--objects", type=count_range("--objects"), default=None, metavar="MIN-MAX",
                    help="movable objects per scene, e.g. 7-8 (default: table 2-6, shelf 3-6, as in training)")
-    p.add_argument("--image", type=image_size, default=(320, 240), help="camera resolution WIDTHxHEIGHT")
+    p.add_argument("--image", type=image_size, default="320x240", help="camera resolution WIDTHxHEIGHT")
     p.add_argument("--points", type=positive("--points", 4096), default=128, help="points per segment K")
     p.add_argument("--min-points", type=positive("--min-points"), default=20, help="fewer visible points than this flags a segment")
-    p.add_argument("--skills", type=csv_list, default=("push", "pick_place"), help="skills to draw from, comma separated")
+    p.add_argument("--skills", type=csv_list, default="push,pick_place", help="skills to draw from, comma separated")
     p.add_argument("--steps", type=positive("--steps", 100), default=2, help="skills per episode")
     p.add_argument("--no-carry", action="store_true", help="do not carry points of segments that left the view (test data)")
     p.add_argument("--arm-actions", action="store_true",
@@ -42,12 +43,29 @@ def generation_config(args: argparse.Namespace):
         min_points=args.min_points, carry_out_of_view=not args.no_carry, arm_actions=args.arm_actions, viewpoint=args.viewpoint,
         shapes=args.shapes, table_shapes=tuple(args.table_shapes), n_boards=args.boards,
         varied_boards=args.varied_boards, objects=args.objects, image_width=args.image[0], image_height=args.image[1],
+        sample_options=sample_options(getattr(args, "sample_option", None) or []),
     )
     try:
         cfg.validate()
     except (ValueError, KeyError) as exc:
         raise UsageError(str(exc).strip("'\"")) from None
     return cfg
+
+
+def sample_options(items: list[str]) -> dict[str, dict[str, float]]:
+    """``SKILL.NAME=VALUE`` items -> {skill: {name: value}}; the values are checked against the skill by the config."""
+    out: dict[str, dict[str, float]] = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        skill, dot, name = key.partition(".")
+        try:
+            number = float(value)
+        except ValueError:
+            number = None
+        if not (eq and dot and skill and name) or number is None or not np.isfinite(number):
+            raise UsageError(f"--sample-option {item!r}: expected SKILL.NAME=NUMBER, such as pick_place.stack_tops=0.7")
+        out.setdefault(skill, {})[name] = number
+    return out
 
 
 def add_parsers(sub) -> None:
@@ -58,6 +76,9 @@ def add_parsers(sub) -> None:
     g.add_argument("--workers", type=positive("--workers", 1024), default=1, help="worker processes (or Ray tasks in flight)")
     g.add_argument("--seed", type=nonneg("--seed"), required=True)
     g.add_argument("--out", type=Path, required=True, help="dataset folder")
+    g.add_argument("--sample-option", action="append", metavar="SKILL.NAME=VALUE",
+                   help="an option of a skill's random parameters, such as pick_place.stack_tops=0.7 (taller stacks); "
+                        "repeatable; docs/data.md lists them")
     g.add_argument("--shard-size", type=positive("--shard-size"), default=10, help="episodes per HDF5 shard")
     g.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
     g.add_argument("--ray", metavar="ADDRESS", default=None, help="run shards on a Ray cluster ('local' starts one here)")

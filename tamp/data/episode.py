@@ -57,6 +57,8 @@ class GenerationConfig:
     # every drawn action is one the Franka Panda could carry out where ``robot_base`` puts it (IK and OMPL paths,
     # ``tamp.motion.action_filter.ArmActionFilter``), redrawn up to ACTION_DRAWS times; the floating executors still run it
     arm_actions: bool = False
+    # per-skill options of ``Skill.sample`` ({"pick_place": {"stack_tops": 0.7}}); see each skill's ``sample_options``
+    sample_options: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def validate(self) -> None:
         if self.domain not in DOMAINS:
@@ -86,6 +88,16 @@ class GenerationConfig:
                 raise ValueError(f"objects={lo}-{hi}: expected 1 <= min <= max <= 12")
         if self.max_attempts < 1:
             raise ValueError("max_attempts must be at least 1")
+        for name, options in self.sample_options.items():
+            if name not in self.skills:
+                raise ValueError(f"sample option for skill {name!r}, which is not among the skills {list(self.skills)}")
+            known = get_skill(name).sample_options
+            for key, value in options.items():
+                if key not in known:
+                    raise ValueError(f"skill {name!r} has no sample option {key!r}; it has {sorted(known) or 'none'}")
+                lo, hi, _ = known[key]
+                if not (isinstance(value, (int, float)) and lo <= value <= hi):
+                    raise ValueError(f"sample option {name}.{key}={value!r}: expected a number in [{lo}, {hi}]")
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -97,6 +109,8 @@ class GenerationConfig:
             d["objects"] = list(self.objects)
         if not self.arm_actions:
             del d["arm_actions"]  # likewise
+        if not self.sample_options:
+            del d["sample_options"]  # likewise
         return d
 
     @staticmethod
@@ -109,6 +123,9 @@ class GenerationConfig:
         for k in ("skills", "table_shapes", "objects"):
             if k in d:
                 d[k] = tuple(d[k])
+        if not isinstance(d.get("sample_options", {}), dict) or not all(
+                isinstance(v, dict) for v in d.get("sample_options", {}).values()):
+            raise ValueError("sample_options must map skill names to {option: value}")
         cfg = GenerationConfig(**d)
         cfg.validate()
         return cfg
@@ -256,7 +273,7 @@ def _attempt(cfg: GenerationConfig, rng: np.random.Generator, skills: list, seed
             for _draw in range(ACTION_DRAWS if action_filter is not None else 1):
                 skill = skills[int(rng.integers(len(skills)))]
                 target = int(movable[int(rng.integers(len(movable)))])
-                theta = skill.sample(world, target, rng)
+                theta = skill.sample(world, target, rng, **cfg.sample_options.get(skill.name, {}))
                 if action_filter is None or action_filter(world, skill, target, theta):
                     break
             else:

@@ -26,6 +26,10 @@ from tamp.data.generate import generate
         (["data", "info", "no/such/dir"], "no manifest.json"),
         (["generate", "--domain", "table", "--episodes", "2", "--seed", "1", "--out", "x", "--objects", "5-3"], "need 1 <= MIN <= MAX"),
         (["generate", "--domain", "table", "--episodes", "2", "--seed", "1", "--out", "x", "--objects", "lots"], "expected MIN-MAX"),
+        (["generate", "--domain", "table", "--episodes", "2", "--seed", "1", "--out", "x", "--sample-option", "pick_place.stack=1.5"],
+         "pick_place.stack=1.5: expected a number in [0.0, 1.0]"),
+        (["generate", "--domain", "table", "--episodes", "2", "--seed", "1", "--out", "x", "--sample-option", "stack=1"],
+         "expected SKILL.NAME=NUMBER"),
         (["bench", "f1", "--quick", "--rows", "transformer"], "invalid choice: 'transformer'"),
     ],
 )

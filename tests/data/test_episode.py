@@ -56,6 +56,21 @@ def test_config_validation_messages():
         GenerationConfig(domain="table", skills=("fly",)).validate()
     with pytest.raises(ValueError, match="table shapes"):
         GenerationConfig(domain="table", table_shapes=("star",)).validate()
+    with pytest.raises(ValueError, match=r"sample option pick_place.stack_tops=2: expected a number in \[0.0, 1.0\]"):
+        GenerationConfig(domain="table", sample_options={"pick_place": {"stack_tops": 2}}).validate()
+    with pytest.raises(ValueError, match="skill 'push' has no sample option 'stack'"):
+        GenerationConfig(domain="table", sample_options={"push": {"stack": 0.5}}).validate()
+    with pytest.raises(ValueError, match="not among the skills"):
+        GenerationConfig(domain="table", skills=("push",), sample_options={"pick_place": {"stack": 0.5}}).validate()
+
+
+def test_sample_options_are_kept_in_the_manifest_config_and_absent_by_default():
+    plain = GenerationConfig(domain="table")
+    assert "sample_options" not in plain.to_dict()  # manifests written before the option read the same
+    tall = GenerationConfig(domain="table", sample_options={"pick_place": {"stack": 0.8, "stack_tops": 1.0}})
+    assert GenerationConfig.from_dict(tall.to_dict()) == tall
+    with pytest.raises(ValueError, match="sample_options must map"):
+        GenerationConfig.from_dict({"domain": "table", "sample_options": {"pick_place": 1}})
 
 
 def test_arm_actions_keep_only_steps_the_panda_can_carry_out(tmp_path, monkeypatch):

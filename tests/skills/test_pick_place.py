@@ -49,6 +49,29 @@ def test_pick_place_moves_stack_together():
         w.close()
 
 
+def test_sampling_onto_the_tops_of_stacks():
+    """``stack=1, stack_tops=1``: every draw goes onto an object, and onto the top of a stack when there is one."""
+    w = table_world([
+        cuboid("base", (0.5, 0.0, 0.63), (0.07, 0.07, 0.06)),
+        cuboid("top", (0.5, 0.0, 0.69), (0.05, 0.05, 0.06)),  # resting on base
+        cuboid("free", (0.75, 0.2, 0.63), (0.05, 0.05, 0.06)),
+        cuboid("other", (0.4, -0.2, 0.63), (0.05, 0.05, 0.06)),
+    ])
+    try:
+        w.settle()
+        pp, poses = get_skill("pick_place"), w.poses()
+        top, free, other = w.index("top"), w.index("free"), w.index("other")
+        rng = np.random.default_rng(0)
+        for _ in range(10):
+            theta = pp.sample(w, free, rng, stack=1.0, stack_tops=1.0)
+            assert np.linalg.norm(theta[:2] - poses[top, :2]) < 0.05 and theta[2] > poses[top, 2] + 0.05
+        near = [np.linalg.norm(pp.sample(w, free, rng, stack=1.0)[:2] - poses[other, :2]) < 0.05 for _ in range(30)]
+        assert any(near)  # without stack_tops any object may be the one stacked on
+        assert pp.sample_options.keys() == {"stack", "stack_tops"}
+    finally:
+        w.close()
+
+
 def test_pick_place_between_shelf_boards():
     spec = sample_scene("shelf", np.random.default_rng(2))
     with World(spec) as w:
