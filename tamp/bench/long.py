@@ -66,15 +66,79 @@ def _row(rs: list[dict[str, Any]]) -> dict[str, Any]:
             "median_cem_calls": float(statistics.median([r["cem_calls"] for r in rs])) if rs else float("nan")}
 
 
-def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, samples: int, weight: float | None = None) -> list[dict[str, Any]]:
+class TrialStore:
+    """Finished trials kept as one JSON file each under ``folder``, so an interrupted run continues where it stopped.
+
+    A trial is reused when everything that decides it is the same: the instance, the search and its settings, the
+    executor, and the weights of the domain's shipped checkpoint (their SHA-256). The code version that ran it is
+    recorded with it and reported (``versions``), not compared: a run assembled over several sessions says which
+    code versions made it. ``folder=None`` keeps nothing.
+    """
+
+    def __init__(self, folder: Path | None) -> None:
+        self.folder = folder
+        self.reused = 0
+        self.versions: dict[str, int] = {}
+        self._weights: dict[str, str] = {}
+
+    def weights(self, domain: str) -> str:
+        if domain not in self._weights:
+            import hashlib
+
+            from tamp.training.checkpoint import resolve_checkpoint
+
+            data = (resolve_checkpoint(f"erdt-{domain}") / "model.safetensors").read_bytes()
+            self._weights[domain] = hashlib.sha256(data).hexdigest()[:16]
+        return self._weights[domain]
+
+    def run(self, key: dict[str, Any], trial) -> dict[str, Any]:
+        """The stored record of ``key``, or ``trial()``'s, stored (written whole or not at all)."""
+        import json
+
+        from tamp.version import code_version
+
+        key = {**key, "weights": self.weights(key["domain"])}
+        path = None
+        if self.folder is not None:
+            name = "-".join(str(key[k]) for k in ("instance", "search", "samples", "weight", "timeout", "weights"))
+            path = self.folder / f"{name}{'-arm' if key['robot'] else ''}.json"
+            if path.exists():
+                try:
+                    stored = json.loads(path.read_text())
+                except (OSError, ValueError):
+                    stored = {}
+                if stored.get("key") == key:
+                    self.reused += 1
+                    self.versions[stored["code_version"]] = self.versions.get(stored["code_version"], 0) + 1
+                    return stored["record"]
+        record = trial()
+        version = code_version()
+        self.versions[version] = self.versions.get(version, 0) + 1
+        if path is not None:
+            from tamp.io import atomic_write_json
+
+            self.folder.mkdir(parents=True, exist_ok=True)
+            atomic_write_json(path, {"key": key, "code_version": version, "record": record})
+        return record
+
+
+def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, samples: int, weight: float | None = None,
+              store: TrialStore | None = None, timeout: float = 60.0) -> list[dict[str, Any]]:
     from tamp.families import make
 
+    from tamp.search.graph import WEIGHT
+
+    store = store or TrialStore(None)
     rows = []
     with tempfile.TemporaryDirectory(prefix="tamp-long-") as tmp:
         for family, domain, objects, steps in cases:
             insts = [make(family, domain, objects, seed + k, steps=steps or 3) for k in range(n)]
             for search in searches:
-                rs = [family_trial(i, Path(tmp) / f"{i.name}-{search}", search, seed + k, robot=robot, samples=samples, weight=weight)
+                rs = [store.run({"instance": i.name, "family": family, "domain": domain, "objects": objects, "steps": steps,
+                                 "seed": seed + k, "search": search, "robot": robot, "samples": samples, "weight": weight or WEIGHT,
+                                 "timeout": timeout},
+                                lambda i=i, k=k, search=search: family_trial(i, Path(tmp) / f"{i.name}-{search}", search, seed + k, robot=robot,
+                                                              samples=samples, timeout=timeout, weight=weight))
                       for k, i in enumerate(insts)]
                 row = {"family": family, "domain": domain, "objects": objects, "min_steps": insts[0].min_steps,
                        "exact": insts[0].exact, "literals": float(np.mean([len(i.goal) for i in insts])), "search": search,
@@ -88,9 +152,11 @@ def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, 
 def section(b, ax) -> None:
     """The long-horizon section of the planning benchmark (the module docstring)."""
     mode = "quick" if b.args.quick else "full"
-    rows = run_cases(CASES[mode], TRIALS[mode], b.args.seed, ("cost", "exhaustive"), False, b.base["samples"])
-    rows += run_cases(ARM_CASES[mode], TRIALS[mode], b.args.seed, ("cost",), True, b.base["samples"])
+    store = TrialStore(Path(b.args.out) / "long-trials")
+    rows = run_cases(CASES[mode], TRIALS[mode], b.args.seed, ("cost", "exhaustive"), False, b.base["samples"], store=store)
+    rows += run_cases(ARM_CASES[mode], TRIALS[mode], b.args.seed, ("cost",), True, b.base["samples"], store=store)
     b.results["long"] = rows
+    b.results["long_trials"] = {"reused": store.reused, "code_versions": store.versions}
     b.rep.add("Long plans and large goals (task families, `tamp problems`)", md_table(
         ["family", "domain", "objects", "plan length", "goal literals", "search", "executor", "trials", "success",
          "median planning s", "median CEM calls", "mean plan length"],
@@ -99,7 +165,9 @@ def section(b, ax) -> None:
           r["mean_length"]] for r in rows])
         + "\n\nPlan length: the family's minimal number of steps (arrange: the random steps that made the goal, an upper "
           "bound). Success: the goal holds by ground truth after execution. The exhaustive search's depth limit is the "
-          "instance's plan length; the cost search's is 8.")
+          "instance's plan length; the cost search's is 8. Finished trials are kept in `long-trials/` of the output "
+          "folder and reused by a rerun with the same weights and settings; this report's trials came from code "
+          + ", ".join(f"{v} ({n})" for v, n in sorted(store.versions.items())) + ".")
     for search, style in (("cost", "o-"), ("exhaustive", "s--")):
         rr = sorted((r for r in rows if r["search"] == search and not r["robot"]), key=lambda r: r["min_steps"])
         by = {}

@@ -41,6 +41,8 @@ def test_bench_quick_writes_table_plot_and_json(quick_benches, name):
         for row in long:
             assert row["trials"] == len(row["per_trial"]) == 1 and row["success"] == row["per_trial"][0]["success"]
             assert row["per_trial"][0]["min_steps"] == row["min_steps"] and row["literals"] >= 2
+        stored = sorted((folder / "long-trials").glob("*.json"))  # each trial kept for a rerun to reuse
+        assert len(stored) == sum(row["trials"] for row in long) and data["long_trials"]["reused"] == 0
     elif name == "generalisation":
         from tamp.bench.generalisation import VARIATIONS
 

@@ -1,0 +1,46 @@
+"""Tests of `tamp.bench.long.TrialStore`: finished trials of the long-horizon benchmark kept and reused."""
+
+import json
+
+from tamp.bench.long import TrialStore
+
+
+def _key(**over):
+    key = {"instance": "tower3_s70000", "family": "tower", "domain": "table", "objects": 3, "steps": 0, "seed": 70000,
+           "search": "cost", "robot": False, "samples": 200, "weight": 3.0, "timeout": 60.0}
+    return {**key, **over}
+
+
+def test_a_rerun_reuses_finished_trials_and_reruns_what_differs(tmp_path):
+    calls = []
+
+    def trial(n):
+        def run():
+            calls.append(n)
+            return {"success": True, "n": n}
+        return run
+
+    first = TrialStore(tmp_path)
+    assert first.run(_key(), trial(1)) == {"success": True, "n": 1}
+    assert first.run(_key(search="exhaustive"), trial(2))["n"] == 2
+    assert first.reused == 0 and sum(first.versions.values()) == 2
+    again = TrialStore(tmp_path)
+    assert again.run(_key(), trial(3))["n"] == 1  # reused, not run
+    assert again.run(_key(samples=100), trial(4))["n"] == 4  # other settings: run
+    assert calls == [1, 2, 4] and again.reused == 1
+    stored = json.loads(next(tmp_path.glob("tower3_s70000-cost-200-*.json")).read_text())
+    assert stored["key"]["weights"] == again.weights("table") and stored["code_version"] in again.versions
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_a_damaged_or_foreign_record_is_run_again(tmp_path):
+    store = TrialStore(tmp_path)
+    store.run(_key(), lambda: {"n": 1})
+    path = next(tmp_path.glob("*.json"))
+    path.write_text("{not json")
+    assert TrialStore(tmp_path).run(_key(), lambda: {"n": 2}) == {"n": 2}
+    record = json.loads(path.read_text())
+    record["key"]["weights"] = "0" * 16  # made with other weights
+    path.write_text(json.dumps(record))
+    assert TrialStore(tmp_path).run(_key(), lambda: {"n": 3}) == {"n": 3}
+    assert TrialStore(None).run(_key(), lambda: {"n": 4}) == {"n": 4} and not list(tmp_path.glob("*.tmp"))
