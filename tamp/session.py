@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from tamp.execution import execute_plan, execute_with_robot
+from tamp.execution import execute_closed_loop, execute_plan, execute_with_robot
 from tamp.perception.observation import Observation, load_observation, perceive
 from tamp.planner import PlanConfig, PlanOutcome, Planner, check_problem_against_scene, scene_for
 from tamp.pddl import Problem
@@ -108,13 +108,16 @@ class PlanningSession:
         return self.planner.plan(self.problem, perceived or self.perceived, config, self.checker if self.reach else None)
 
     def execute(self, outcome: PlanOutcome, config: PlanConfig, max_replans: int = 2,
-                log_fn: Callable[[str], None] | None = None) -> dict[str, Any]:
-        """Carry a solved plan out: the Panda in closed loop when the session has one, else the fast executors."""
+                log_fn: Callable[[str], None] | None = None, closed_loop: bool = False) -> dict[str, Any]:
+        """Carry a solved plan out: the Panda in closed loop when the session has one, else the fast executors, open
+        loop or (``closed_loop``) observed, verified and replanned after each step as the arm's loop does."""
         if self.world is None:
             raise SessionError("executing needs a simulated scene; a recorded observation cannot be run")
         if self.arm is not None:
             return execute_with_robot(self.world, self.planner, self.problem, outcome, config, self.checker, self.arm,
                                       max_replans, log_fn=log_fn)
+        if closed_loop:
+            return execute_closed_loop(self.world, self.planner, self.problem, outcome, config, max_replans, log_fn=log_fn)
         return execute_plan(self.world, outcome, self.planner.skills)
 
     def close(self) -> None:

@@ -4,8 +4,9 @@ Per family and size, seeded instances (test seeds) are written as problems,
 planned from their scene files with the shipped checkpoint of the domain and
 carried out, judged by ground truth: with the cost-bounded search (the
 default) and with the exhaustive one (``--search exhaustive``, its depth
-limit the instance's plan length), with the fast executors, and (``arm``)
-with the Franka Panda in closed loop. The rows give success, the median
+limit the instance's plan length), with the fast executors open loop, the
+cost search also with the fast executors in closed loop (each step observed,
+verified and replanned), and (``arm``) with the Franka Panda in closed loop. The rows give success, the median
 planning time and the mean plan length against the family's minimal plan
 length; arranged scenes (``arrange``) give the goal sizes of up to 20 literals.
 """
@@ -35,8 +36,9 @@ ARM_CASES = {"quick": [], "full": [("sort", "shelf", k, 0) for k in (4, 5)] + [(
 
 
 def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False, samples: int = 200, timeout: float = 60.0,
-                 weight: float | None = None) -> dict[str, Any]:
-    """Write the instance, plan it from its scene file and carry the plan out; the trial's record."""
+                 weight: float | None = None, closed_loop: bool = False) -> dict[str, Any]:
+    """Write the instance, plan it from its scene file and carry the plan out (the fast executors open loop, or
+    ``closed_loop``, or the Panda with ``robot``, closed loop); the trial's record."""
     from tamp.pddl.reader import shipped_domain_file
     from tamp.families import write
     from tamp.planner import PlanConfig
@@ -52,9 +54,10 @@ def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False
         out = session.plan(cfg)
         res = out.to_json()
         if out.result.solved:
-            res.update(session.execute(out, cfg))
+            res.update(session.execute(out, cfg, closed_loop=closed_loop))
     return {"instance": inst.name, "family": inst.family, "objects": inst.objects, "min_steps": inst.min_steps,
-            "exact": inst.exact, "literals": len(inst.goal), "search": search, "robot": robot, "status": res["status"],
+            "exact": inst.exact, "literals": len(inst.goal), "search": search, "robot": robot,
+            "closed_loop": robot or closed_loop, "replans": res.get("replans", 0), "status": res["status"],
             "success": bool(res.get("success", False)), "plan_length": len(res["plan"]), "planning_time_s": res["planning_time_s"],
             "cem_calls": res["cem_calls"]}
 
@@ -101,7 +104,8 @@ class TrialStore:
         path = None
         if self.folder is not None:
             name = "-".join(str(key[k]) for k in ("instance", "search", "samples", "weight", "timeout", "weights"))
-            path = self.folder / f"{name}{'-arm' if key['robot'] else ''}.json"
+            loop = "-arm" if key["robot"] else "-closed" if key.get("closed_loop") else ""
+            path = self.folder / f"{name}{loop}.json"
             if path.exists():
                 try:
                     stored = json.loads(path.read_text())
@@ -123,7 +127,7 @@ class TrialStore:
 
 
 def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, samples: int, weight: float | None = None,
-              store: TrialStore | None = None, timeout: float = 60.0) -> list[dict[str, Any]]:
+              store: TrialStore | None = None, timeout: float = 60.0, closed_loop: bool = False) -> list[dict[str, Any]]:
     from tamp.families import make
 
     from tamp.search.graph import WEIGHT
@@ -136,15 +140,17 @@ def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, 
             for search in searches:
                 rs = [store.run({"instance": i.name, "family": family, "domain": domain, "objects": objects, "steps": steps,
                                  "seed": seed + k, "search": search, "robot": robot, "samples": samples, "weight": weight or WEIGHT,
-                                 "timeout": timeout},
+                                 "timeout": timeout, **({"closed_loop": True} if closed_loop and not robot else {})},
                                 lambda i=i, k=k, search=search: family_trial(i, Path(tmp) / f"{i.name}-{search}", search, seed + k, robot=robot,
-                                                              samples=samples, timeout=timeout, weight=weight))
+                                                              samples=samples, timeout=timeout, weight=weight,
+                                                              closed_loop=closed_loop))
                       for k, i in enumerate(insts)]
                 row = {"family": family, "domain": domain, "objects": objects, "min_steps": insts[0].min_steps,
                        "exact": insts[0].exact, "literals": float(np.mean([len(i.goal) for i in insts])), "search": search,
-                       "robot": robot, **_row(rs), "per_trial": rs}
+                       "robot": robot, "closed_loop": robot or closed_loop, **_row(rs), "per_trial": rs}
                 rows.append(row)
-                say(f"planning long: {family} {objects} ({domain}{', arm' if robot else ''}) {search}: {pct(row['success'])} of "
+                how = ", arm" if robot else ", closed loop" if closed_loop else ""
+                say(f"planning long: {family} {objects} ({domain}{how}) {search}: {pct(row['success'])} of "
                     f"{row['trials']}, median {row['median_time_s']:.2f} s")
     return rows
 
@@ -154,6 +160,7 @@ def section(b, ax) -> None:
     mode = "quick" if b.args.quick else "full"
     store = TrialStore(Path(b.args.out) / "long-trials")
     rows = run_cases(CASES[mode], TRIALS[mode], b.args.seed, ("cost", "exhaustive"), False, b.base["samples"], store=store)
+    rows += run_cases(CASES[mode], TRIALS[mode], b.args.seed, ("cost",), False, b.base["samples"], store=store, closed_loop=True)
     rows += run_cases(ARM_CASES[mode], TRIALS[mode], b.args.seed, ("cost",), True, b.base["samples"], store=store)
     b.results["long"] = rows
     b.results["long_trials"] = {"reused": store.reused, "code_versions": store.versions}
@@ -161,7 +168,7 @@ def section(b, ax) -> None:
         ["family", "domain", "objects", "plan length", "goal literals", "search", "executor", "trials", "success",
          "median planning s", "median CEM calls", "mean plan length"],
         [[r["family"], r["domain"], r["objects"], r["min_steps"] if r["exact"] else f"<= {r['min_steps']}", f"{r['literals']:.0f}",
-          r["search"], "Panda" if r["robot"] else "fast", r["trials"], pct(r["success"]), r["median_time_s"], r["median_cem_calls"],
+          r["search"], "Panda, closed loop" if r["robot"] else "fast, closed loop" if r["closed_loop"] else "fast", r["trials"], pct(r["success"]), r["median_time_s"], r["median_cem_calls"],
           r["mean_length"]] for r in rows])
         + "\n\nPlan length: the family's minimal number of steps (arrange: the random steps that made the goal, an upper "
           "bound). Success: the goal holds by ground truth after execution. The exhaustive search's depth limit is the "
@@ -169,7 +176,7 @@ def section(b, ax) -> None:
           "folder and reused by a rerun with the same weights and settings; this report's trials came from code "
           + ", ".join(f"{v} ({n})" for v, n in sorted(store.versions.items())) + ".")
     for search, style in (("cost", "o-"), ("exhaustive", "s--")):
-        rr = sorted((r for r in rows if r["search"] == search and not r["robot"]), key=lambda r: r["min_steps"])
+        rr = sorted((r for r in rows if r["search"] == search and not r["closed_loop"]), key=lambda r: r["min_steps"])
         by = {}
         for r in rr:
             by.setdefault(r["min_steps"], []).append(r["median_time_s"])

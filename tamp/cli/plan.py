@@ -26,7 +26,11 @@ def add_parsers(sub) -> None:
                     help="wall-clock seconds of motion planning per candidate, the safety net behind --path-checks "
                          "(default: tamp.motion.reach.PATH_BUDGET_S, 5)")
     pl.add_argument("--robot", action="store_true", help="execute with the Franka Panda, closed loop (implies --execute)")
-    pl.add_argument("--max-replans", type=nonneg("--max-replans", 50), default=2, help="with --robot: replans after a failed step")
+    pl.add_argument("--closed-loop", action="store_true",
+                    help="execute with the fast executors, observing and verifying each step and replanning when one "
+                         "failed, as --robot does (implies --execute)")
+    pl.add_argument("--max-replans", type=nonneg("--max-replans", 50), default=2,
+                    help="with --robot or --closed-loop: replans after a failed step")
     pl.add_argument("--record", default=None, metavar="DIR", help="with --robot: write before.png, after.png and execution.gif here")
     pl.add_argument("--gui", action="store_true", help="watch planning and execution in the pybullet GUI (needs a display; checked first)")
     pl.set_defaults(func=cmd_plan)
@@ -72,8 +76,8 @@ def _open_session(args: argparse.Namespace, robot: bool = False, reach: bool = F
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    if args.robot and not args.execute:
-        args.execute = True  # --robot means: execute with the arm
+    if (args.robot or args.closed_loop) and not args.execute:
+        args.execute = True  # --robot means: execute with the arm; --closed-loop: execute, observing each step
     if args.record is not None and not args.robot:
         raise UsageError("--record needs --robot (it films the arm's execution)")
     if args.gui and args.observation is not None:
@@ -114,7 +118,7 @@ def _plan_and_execute(args: argparse.Namespace, session, cfg, before):
     with _SearchStatus() as progress:
         cfg.progress = progress
         out = session.plan(cfg)
-    if args.robot:
+    if args.robot or args.closed_loop:
         _print_plan(out.to_json())
     if not args.execute:
         return out, None
@@ -122,7 +126,8 @@ def _plan_and_execute(args: argparse.Namespace, session, cfg, before):
     if session.arm is not None:
         session.arm.on_step = rec
     if out.result.solved:
-        out.execution = session.execute(out, cfg, args.max_replans, log_fn=lambda m: console.print(m, highlight=False))
+        out.execution = session.execute(out, cfg, args.max_replans, log_fn=lambda m: console.print(m, highlight=False),
+                                        closed_loop=args.closed_loop)
     elif not args.robot:
         return out, None
     after = session.world.render()
@@ -156,7 +161,7 @@ class _SearchStatus:
 
 
 def _report_plan(args: argparse.Namespace, res: dict) -> None:
-    if args.robot:
+    if args.robot or args.closed_loop:
         if "success" in res:
             console.print(f"execution: {res['executed_steps']} step(s), {res['replans']} replan(s); goal "
                           f"{'achieved' if res['success'] else 'NOT achieved'} (ground truth)", highlight=False)
@@ -178,7 +183,7 @@ def _plan_png(args: argparse.Namespace, res: dict, before, after, problem, segme
         r = st.get("reachability")
         return "" if not isinstance(r, dict) else ("  [arm: reachable]" if r["ok"] else f"  [arm: unreachable at {r['failed_pose']}]")
 
-    if "execution" in res:  # --robot: what the arm did, replans included, rather than the first plan
+    if "execution" in res:  # --robot or --closed-loop: what was carried out, replans included, rather than the first plan
         plan_lines = _executed_lines(res)
     else:
         plan_lines = [f"{k}. {st['skill']}({st['object']}){arm(st)}" for k, st in enumerate(res["plan"], 1)]

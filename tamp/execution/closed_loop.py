@@ -1,4 +1,4 @@
-"""Closed loop: the Panda carries the plan out step by step; each step is verified and the plan repaired.
+"""Closed loop: the Panda (or the fast executors) carries the plan out step by step; each step is verified and the plan repaired.
 
 Before each step the scene is observed again and the step's motion is
 planned against it (IK + OMPL); the arm carries it out; the scene is
@@ -24,6 +24,10 @@ function of what was observed:
 
 Every step in the report carries its parameters, and so does every step of
 every replan in ``replan_log``.
+
+``execute_closed_loop`` runs the same loop with the skills' fast executors in
+the arm's place (``FastExecutors``): no motion to check, the same observing,
+verifying and replanning (``tamp plan --execute --closed-loop``).
 """
 
 from __future__ import annotations
@@ -185,7 +189,8 @@ class ClosedLoop:
                                     "plan": self._listed(self.steps)})
             self.say(f"replan: the rest of the plan ({len(self.steps)} step(s)) still reaches the goal from the new observation; kept")
             return True
-        current = self.planner.plan(self.problem, self.perceived, self.config, self.reach)
+        reach = None if isinstance(self.reach, FastExecutors) else self.reach  # nothing to check without the arm
+        current = self.planner.plan(self.problem, self.perceived, self.config, reach)
         self.replan_log.append({"after_step": self.executed, "after_attempts": len(self.report), "reason": reason, "status": current.status,
                                 "plan": self._listed(current.result.steps)})
         self.steps = list(current.result.steps) if current.result.solved else []
@@ -223,3 +228,45 @@ class ClosedLoop:
 def execute_with_robot(world, planner, problem, outcome, config, reach, arm, max_replans: int = 2, log_fn=None) -> dict[str, Any]:
     """Run the plan with the Panda, closed loop (the module docstring); the execution report."""
     return ClosedLoop(world, planner, problem, outcome, config, reach, arm, max_replans, log_fn).run()
+
+
+@dataclass
+class FastStep:
+    """The fast executors' verdict on a step: there is no arm to check, so every step may run."""
+
+    skill: Any
+    target: int
+    theta: np.ndarray
+    ok: bool = True
+    stage: str = "fast executor"
+    reason: str = ""
+    failed_pose: None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"ok": True, "stage": self.stage}
+
+
+class FastExecutors:
+    """The skills' fast executors (a floating gripper) in the arm's place in the closed loop.
+
+    ``check`` passes every step, ``run`` carries it out with the skill's own
+    executor; the loop observes, verifies and replans exactly as with the arm.
+    """
+
+    def __init__(self, world) -> None:
+        self.world = world
+
+    def check(self, skill, geometry, target: int, theta: np.ndarray, paths: bool = True) -> FastStep:
+        return FastStep(skill, target, np.asarray(theta))
+
+    def run(self, verdict: FastStep, body_id: int) -> dict[str, Any]:
+        if not self.world.segments[verdict.target].movable:  # only when a problem leaves fixtures untyped and pruning is off
+            return {"ok": False, "reason": f"target {self.world.names[verdict.target]!r} is a fixture"}
+        out = verdict.skill.execute(self.world, verdict.target, verdict.theta)
+        return {"ok": bool(out.ok), "reason": out.reason or ""}
+
+
+def execute_closed_loop(world, planner, problem, outcome, config, max_replans: int = 2, log_fn=None) -> dict[str, Any]:
+    """Run the plan with the fast executors, closed loop: each step observed, verified and replanned as with the arm."""
+    fast = FastExecutors(world)
+    return ClosedLoop(world, planner, problem, outcome, config, fast, fast, max_replans, log_fn).run()

@@ -70,6 +70,18 @@ def test_plan_execute_writes_json(tiny_checkpoint, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_plan_closed_loop_with_the_fast_executors(tmp_path):
+    """``--closed-loop`` (implies --execute): each step observed and verified, the report lists what ran."""
+    out = tmp_path / "plan.json"
+    r = tamp("plan", TABLE / "left.pddl", "--closed-loop", "--no-reach", "--json", out, "--samples", "60")
+    res = json.loads(out.read_text())
+    assert r.returncode == (0 if res["success"] else 2), r.stdout + r.stderr
+    assert res["status"] == "solved" and res["executed_steps"] >= 1 and res["replans"] == len(res["replan_log"])
+    assert all(e["reachability"] == {"ok": True, "stage": "fast executor"} and len(e["params"]) for e in res["execution"])
+    assert f"execution: {res['executed_steps']} step(s), {res['replans']} replan(s)" in r.stdout
+    assert "leaked" not in r.stdout + r.stderr
+
+
 def test_plan_from_a_recorded_observation_matches_the_simulated_one(tiny_checkpoint, tmp_path):
     obs = tmp_path / "obs.npz"
     a, b = tmp_path / "a.json", tmp_path / "b.json"

@@ -160,3 +160,49 @@ def test_after_a_carried_out_plan_the_loop_replans_only_when_a_goal_literal_is_o
         reach.close()
         world.close()
 
+
+
+def test_the_fast_executors_in_closed_loop_replan_after_a_step_that_went_wrong(monkeypatch):
+    """``--closed-loop`` without the arm: a step whose object is knocked back (forced here) is observed not to hold, and
+    the loop replans from the new observation with no reachability check; the open loop gives up on the same plan."""
+    from tamp.execution import execute_closed_loop, execute_plan
+    from tamp.pddl import read_problem
+    from tamp.perception.observation import perceive
+    from tamp.planner import PlanConfig, Planner
+    from tamp.scenefile import load_scene
+    from tamp.search.cem import CEMConfig
+    from tamp.skills import get_skill
+    from tamp.training.checkpoint import load_checkpoint
+    from tamp.world.sim import World
+
+    problem = read_problem(SHELF / "problems" / "to_top_board.pddl")
+    planner = Planner(load_checkpoint("erdt-shelf")[0])
+    cfg = PlanConfig(cem=CEMConfig(samples=100))
+    pick = type(get_skill("pick_place"))
+    real, calls = pick.execute, []
+
+    def undone(self, world, target, theta):  # the first step is carried out, then the object is put back where it was
+        calls.append(target)
+        before = world.poses()[target].copy()
+        out = real(self, world, target, theta)
+        if len(calls) == 1:
+            import pybullet as p
+
+            p.resetBasePositionAndOrientation(world.segments[target].body_id, before[:3].tolist(), before[3:].tolist(),
+                                              physicsClientId=world.client)
+        return out
+
+    monkeypatch.setattr(pick, "execute", undone)
+    results = {}
+    for loop in ("open", "closed"):
+        calls.clear()
+        with World(load_scene(problem.scene)) as world:
+            out = planner.plan(problem, perceive(world), cfg, None)
+            assert out.result.solved and [s.skill for s in out.result.steps] == ["pick_place"]
+            results[loop] = (execute_plan(world, out, planner.skills) if loop == "open"
+                             else execute_closed_loop(world, planner, problem, out, cfg, max_replans=2))
+    assert results["open"]["success"] is False
+    res = results["closed"]
+    assert res["replans"] >= 1 and res["replan_log"][0]["reason"] == "step 1 subgoal not verified"
+    assert res["execution"][0]["verified"] is False and res["execution"][0]["reachability"] == {"ok": True, "stage": "fast executor"}
+    assert res["executed_steps"] >= 2 and res["success"] is True
