@@ -117,7 +117,8 @@ class PlanningSession:
             return execute_with_robot(self.world, self.planner, self.problem, outcome, config, self.checker, self.arm,
                                       max_replans, log_fn=log_fn)
         if closed_loop:
-            return execute_closed_loop(self.world, self.planner, self.problem, outcome, config, max_replans, log_fn=log_fn)
+            return execute_closed_loop(self.world, self.planner, self.problem, outcome, config, max_replans, log_fn=log_fn,
+                                       reach=self.checker if self.reach else None)
         return execute_plan(self.world, outcome, self.planner.skills)
 
     def close(self) -> None:

@@ -102,6 +102,7 @@ class ClosedLoop:
                  log_fn: Callable[[str], None] | None = None) -> None:
         self.world, self.planner, self.problem, self.outcome = world, planner, problem, outcome
         self.config, self.reach, self.arm, self.max_replans = config, reach, arm, max_replans
+        self.plan_reach = reach  # what a replan checks its steps with (the fast executors' loop: the planning's own, or None)
         self.say = log_fn or (lambda msg: None)
         self.thresholds = Thresholds.of(config)
         self.grounding = LiteralScorer(planner.model, world.names)
@@ -189,8 +190,7 @@ class ClosedLoop:
                                     "plan": self._listed(self.steps)})
             self.say(f"replan: the rest of the plan ({len(self.steps)} step(s)) still reaches the goal from the new observation; kept")
             return True
-        reach = None if isinstance(self.reach, FastExecutors) else self.reach  # nothing to check without the arm
-        current = self.planner.plan(self.problem, self.perceived, self.config, reach)
+        current = self.planner.plan(self.problem, self.perceived, self.config, self.plan_reach)
         self.replan_log.append({"after_step": self.executed, "after_attempts": len(self.report), "reason": reason, "status": current.status,
                                 "plan": self._listed(current.result.steps)})
         self.steps = list(current.result.steps) if current.result.solved else []
@@ -266,7 +266,10 @@ class FastExecutors:
         return {"ok": bool(out.ok), "reason": out.reason or ""}
 
 
-def execute_closed_loop(world, planner, problem, outcome, config, max_replans: int = 2, log_fn=None) -> dict[str, Any]:
-    """Run the plan with the fast executors, closed loop: each step observed, verified and replanned as with the arm."""
+def execute_closed_loop(world, planner, problem, outcome, config, max_replans: int = 2, log_fn=None, reach=None) -> dict[str, Any]:
+    """Run the plan with the fast executors, closed loop: each step observed, verified and replanned as with the arm;
+    replans check their steps with ``reach`` (the arm's reachability the plan was made with), or nothing."""
     fast = FastExecutors(world)
-    return ClosedLoop(world, planner, problem, outcome, config, fast, fast, max_replans, log_fn).run()
+    loop = ClosedLoop(world, planner, problem, outcome, config, fast, fast, max_replans, log_fn)
+    loop.plan_reach = reach
+    return loop.run()
