@@ -15,7 +15,8 @@ function of what was observed:
   warm-started from the rest of the plan: when its remaining steps, rolled
   out from the new observation (``Planner.rescore``), still make every goal
   literal hold, they are kept and no search runs (``replan_log`` says
-  ``kept``); otherwise the planner searches anew;
+  ``kept``; it does not count against ``max_replans``, which bounds the
+  searches); otherwise the planner searches anew;
 * a plan carried out to its end whose goal is observed with a literal at or
   below the planning threshold is replanned; with every literal above it but
   not all above the hold threshold, the loop stops: on the shelf's 3-step arm
@@ -180,16 +181,19 @@ class ClosedLoop:
         return after_step(probs, ok_learned, bool(run["ok"]), run["reason"], len(self.steps), self.executed, self.thresholds)
 
     def _replan(self, reason: str) -> bool:
+        """Keep the rest of the plan when it still reaches the goal from the new observation (no search, so it does not
+        spend ``max_replans``), else search anew if the budget allows."""
+        if self._rest_still_holds():
+            self.replan_log.append({"after_step": self.executed, "after_attempts": len(self.report), "reason": reason, "status": "kept",
+                                    "plan": self._listed(self.steps)})
+            self.say(f"{reason}: the rest of the plan ({len(self.steps)} step(s)) still reaches the goal from the new "
+                     "observation; kept")
+            return True
         if self.replans >= self.max_replans:
             self.say(f"replan needed ({reason}) but --max-replans {self.max_replans} is spent")
             return False
         self.replans += 1
         self.say(f"replanning ({reason}), attempt {self.replans} of {self.max_replans}")
-        if self._rest_still_holds():
-            self.replan_log.append({"after_step": self.executed, "after_attempts": len(self.report), "reason": reason, "status": "kept",
-                                    "plan": self._listed(self.steps)})
-            self.say(f"replan: the rest of the plan ({len(self.steps)} step(s)) still reaches the goal from the new observation; kept")
-            return True
         current = self.planner.plan(self.problem, self.perceived, self.config, self.plan_reach)
         self.replan_log.append({"after_step": self.executed, "after_attempts": len(self.report), "reason": reason, "status": current.status,
                                 "plan": self._listed(current.result.steps)})

@@ -76,7 +76,7 @@ def test_plan_closed_loop_with_the_fast_executors(tmp_path):
     r = tamp("plan", TABLE / "left.pddl", "--closed-loop", "--no-reach", "--json", out, "--samples", "60")
     res = json.loads(out.read_text())
     assert r.returncode == (0 if res["success"] else 2), r.stdout + r.stderr
-    assert res["status"] == "solved" and res["executed_steps"] >= 1 and res["replans"] == len(res["replan_log"])
+    assert res["status"] == "solved" and res["executed_steps"] >= 1 and res["replans"] == sum(r["status"] != "kept" for r in res["replan_log"])
     assert all(e["reachability"] == {"ok": True, "stage": "fast executor"} and len(e["params"]) for e in res["execution"])
     assert f"execution: {res['executed_steps']} step(s), {res['replans']} replan(s)" in r.stdout
     assert "leaked" not in r.stdout + r.stderr

@@ -44,7 +44,7 @@ def test_closed_loop_plan_with_the_arm(tmp_path):
     res = json.loads(out.read_text())
     assert r.returncode == 0, r.stdout + r.stderr
     assert res["status"] == "solved" and res["success"] is True and res["reachability_checked"] is True
-    assert res["executed_steps"] >= 1 and res["replans"] == len(res["replan_log"]) <= 2  # --max-replans 2 (the default)
+    assert res["executed_steps"] >= 1 and res["replans"] == sum(r["status"] != "kept" for r in res["replan_log"]) <= 2  # --max-replans 2
     assert all(st["reachability"]["ok"] for st in res["plan"])
     assert all(len(e["params"]) == 4 for e in res["execution"])  # every executed step with its parameters (pick_place: x y z yaw)
     assert all("params" in st for r in res["replan_log"] for st in r["plan"])
@@ -206,3 +206,29 @@ def test_the_fast_executors_in_closed_loop_replan_after_a_step_that_went_wrong(m
     assert res["replans"] >= 1 and res["replan_log"][0]["reason"] == "step 1 subgoal not verified"
     assert res["execution"][0]["verified"] is False and res["execution"][0]["reachability"] == {"ok": True, "stage": "fast executor"}
     assert res["executed_steps"] >= 2 and res["success"] is True
+
+
+def test_a_kept_plan_does_not_spend_the_replan_budget(monkeypatch):
+    """A step observed not to hold whose remaining plan still reaches the goal is kept without a search, and with
+    ``max_replans=0`` the loop still runs the rest of the plan."""
+    import tamp.execution.closed_loop as tp
+    from tamp.pddl import read_problem
+    from tamp.perception.observation import perceive
+    from tamp.planner import PlanConfig, Planner
+    from tamp.scenefile import load_scene
+    from tamp.search.cem import CEMConfig
+    from tamp.training.checkpoint import load_checkpoint
+    from tamp.world.sim import World
+
+    problem = read_problem(SHELF / "problems" / "swap2_s0.pddl")
+    planner = Planner(load_checkpoint("erdt-shelf")[0])
+    cfg = PlanConfig(cem=CEMConfig(samples=100))
+    with World(load_scene(problem.scene)) as world:
+        out = planner.plan(problem, perceive(world), cfg, None)
+        assert out.result.solved and len(out.result.steps) == 2
+        monkeypatch.setattr(tp, "observed_probabilities", lambda *a, **k: np.zeros(len(out.goal)))  # nothing verifies
+        monkeypatch.setattr(planner, "rescore", lambda problem, perceived, steps: np.ones((len(steps), len(out.goal))))
+        res = tp.execute_closed_loop(world, planner, problem, out, cfg, max_replans=0)
+    assert res["executed_steps"] == 2 and res["replans"] == 0
+    assert res["replan_log"][0]["status"] == "kept" and res["replan_log"][0]["after_step"] == 1
+    assert len(res["replan_log"]) == 1  # after step 2 nothing is left to keep, and the budget, 0, allows no search
