@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import statistics
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -51,15 +52,18 @@ def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False
     if weight is not None:
         cfg.weight = weight
     with PlanningSession.open(folder / "problems" / f"{inst.name}.pddl", robot=robot, reach=robot, seed=seed) as session:
+        t0 = time.perf_counter()
         out = session.plan(cfg)
         res = out.to_json()
         if out.result.solved:
             res.update(session.execute(out, cfg, closed_loop=closed_loop))
+        elapsed = time.perf_counter() - t0
     return {"instance": inst.name, "family": inst.family, "objects": inst.objects, "min_steps": inst.min_steps,
             "exact": inst.exact, "literals": len(inst.goal), "search": search, "robot": robot,
             "closed_loop": robot or closed_loop, "replans": res.get("replans", 0), "status": res["status"],
             "success": bool(res.get("success", False)), "plan_length": len(res["plan"]), "planning_time_s": res["planning_time_s"],
-            "cem_calls": res["cem_calls"]}
+            "cem_calls": res["cem_calls"], "plan_and_execute_s": round(elapsed, 2),  # the closed loop's replans included
+            "false_after": sorted(g for g, ok in res.get("true_relations", {}).items() if not ok)}  # by ground truth, for diagnosis
 
 
 def _row(rs: list[dict[str, Any]]) -> dict[str, Any]:
