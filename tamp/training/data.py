@@ -89,8 +89,12 @@ def load_sequences(dirs: list[str | Path], skills: dict[str, int] | None = None,
     """Read dataset folders into one SequenceData.
 
     ``skills`` fixes the skill order and encoding widths (a model's); by default
-    they come from the data in the order found. Raises DataError naming what
-    does not fit.
+    they come from the data in the order found. Sequences have the step count
+    of the shortest episodes, T: a longer episode is cut into consecutive
+    windows of T steps (a 6-step episode gives two 3-step sequences, the second
+    starting from its fourth observation; steps left over are not used), and
+    its windows share its episode id, so a validation split keeps them together.
+    Raises DataError naming what does not fit.
     """
     episodes, found_skills = _read_episodes(dirs)
     if skills is None:
@@ -99,7 +103,8 @@ def load_sequences(dirs: list[str | Path], skills: dict[str, int] | None = None,
     if missing:
         raise DataError(f"data uses skill(s) {missing} that the model lacks (model skills: {sorted(skills)})")
     t, n, k = _common_shape(episodes, max_segments)
-    s_count = len(episodes)
+    windows = [(src, ep, start) for src, ep in episodes for start in range(0, ep.n_steps - t + 1, t)]
+    s_count = len(windows)
     arrays = {
         "points": np.zeros((s_count, t + 1, n, k, 3), np.float32), "mask": np.zeros((s_count, n), bool),
         "relations": np.zeros((s_count, t + 1, n, n, len(RELATIONS)), np.uint8), "movable": np.zeros((s_count, n), bool),
@@ -108,9 +113,9 @@ def load_sequences(dirs: list[str | Path], skills: dict[str, int] | None = None,
         "episode": np.zeros(s_count, np.int64),
     }
     skill_objs = {name: get_skill(name) for name in skills}
-    for s, (src, ep) in enumerate(episodes):
-        _fill(arrays, s, ep, skills, skill_objs)
-        arrays["episode"][s] = ep.index + 1_000_000 * src  # unique across folders
+    for s, (src, ep, start) in enumerate(windows):
+        _fill(arrays, s, ep, skills, skill_objs, start, t)
+        arrays["episode"][s] = ep.index + 1_000_000 * src  # unique across folders; an episode's windows share it
     a = {key: torch.from_numpy(v) for key, v in arrays.items()}
     return SequenceData(
         a["points"], a["mask"], a["relations"], a["movable"], a["skill"], a["target"], a["action"], a["pose"],
@@ -135,40 +140,45 @@ def _read_episodes(dirs: list[str | Path]) -> tuple[list[tuple[int, EpisodeRecor
 
 
 def _common_shape(episodes: list[tuple[int, EpisodeRecord]], max_segments: int) -> tuple[int, int, int]:
-    """(steps, segments, points per segment) shared by all episodes, padded to the largest scene."""
-    steps = {ep.n_steps for _, ep in episodes}
-    if len(steps) != 1:
-        raise DataError(f"episodes have different step counts {sorted(steps)}; use datasets generated with one --steps")
+    """(steps of the shortest episodes, segments, points per segment), padded to the largest scene."""
+    steps = min(ep.n_steps for _, ep in episodes)
+    if steps < 1:
+        raise DataError("an episode has no steps")
     n = max(len(ep.names) for _, ep in episodes)
     if n > max_segments:
         raise DataError(f"scenes have up to {n} segments, more than the model's max_segments={max_segments}")
     k = episodes[0][1].points_world.shape[2]
     if any(ep.points_world.shape[2] != k for _, ep in episodes):
         raise DataError("datasets use different points per segment")
-    return steps.pop(), n, k
+    return steps, n, k
 
 
-def _fill(a: dict[str, np.ndarray], s: int, ep: EpisodeRecord, skills: dict[str, int], skill_objs: dict[str, Any]) -> None:
-    """Write episode ``ep`` into row ``s`` of the arrays, in its network frame."""
+def _fill(a: dict[str, np.ndarray], s: int, ep: EpisodeRecord, skills: dict[str, int], skill_objs: dict[str, Any],
+          start: int = 0, steps: int | None = None) -> None:
+    """Write steps ``start .. start + steps`` of episode ``ep`` (all by default) into row ``s`` of the arrays, in its
+    network frame (the episode's, whichever window)."""
+    steps = ep.n_steps - start if steps is None else steps
+    obs = slice(start, start + steps + 1)
     rot, origin = episode_frame(ep)
     m = len(ep.names)
     pts = a["points"]
-    pts[s, :, :m] = (ep.points_world.astype(np.float64) - origin) @ rot.T
-    padded = ep.point_flags == PADDED
-    pts[s, :, :m][padded & (ep.n_visible == 0)] = 0.0
+    pts[s, :, :m] = (ep.points_world[obs].astype(np.float64) - origin) @ rot.T
+    padded = ep.point_flags[obs] == PADDED
+    pts[s, :, :m][padded & (ep.n_visible[obs] == 0)] = 0.0
     a["mask"][s, :m] = True
-    a["relations"][s, :, :m, :m] = ep.relations
+    a["relations"][s, :, :m, :m] = ep.relations[obs]
     a["movable"][s, :m] = ep.movable
-    a["pose"][s, :, :m, :3] = (ep.poses[..., :3].astype(np.float64) - origin) @ rot.T
-    a["pose"][s, :, :m, 3:] = _six_d(ep.poses[..., 3:].astype(np.float64), rot)
+    a["pose"][s, :, :m, :3] = (ep.poses[obs, :, :3].astype(np.float64) - origin) @ rot.T
+    a["pose"][s, :, :m, 3:] = _six_d(ep.poses[obs, :, 3:].astype(np.float64), rot)
     order = {name: i for i, name in enumerate(skills)}
-    for step in range(ep.n_steps):
+    for k in range(steps):
+        step = start + k
         name = ep.action_skill[step]
-        a["skill"][s, step] = order[name]
-        a["target"][s, step] = ep.action_target[step]
+        a["skill"][s, k] = order[name]
+        a["target"][s, k] = ep.action_target[step]
         obj = skill_objs[name]
         theta = ep.action_params[step, : obj.dim].astype(np.float64)
-        a["action"][s, step, : skills[name]] = obj.encode(obj.to_frame(theta, rot, origin))
+        a["action"][s, k, : skills[name]] = obj.encode(obj.to_frame(theta, rot, origin))
 
 
 def split_by_episode(data: SequenceData, val_fraction: float, seed: int) -> tuple[Tensor, Tensor]:
