@@ -50,6 +50,12 @@ def generate_command(manifest: dict[str, Any], out: str) -> str:
         parts.append(f"--min-points {c['min_points']}")
     if not c["carry_out_of_view"]:
         parts.append("--no-carry")
+    if c.get("objects"):
+        parts.append(f"--objects {c['objects'][0]}-{c['objects'][1]}")
+    if c.get("arm_actions"):
+        parts.append("--arm-actions")
+    for skill, options in sorted(c.get("sample_options", {}).items()):
+        parts += [f"--sample-option {skill}.{key}={value:g}" for key, value in sorted(options.items())]
     parts.append(f"--out {out}")
     return " ".join(parts)
 

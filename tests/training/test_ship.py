@@ -29,3 +29,26 @@ def test_ship_writes_checkpoint_and_card(tiny_table, tmp_path):
     assert "second" in (dest / "MODEL_CARD.md").read_text()
     assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == ["erdt-tiny"]  # no temporary folders left
 
+
+
+def test_the_cards_generate_command_recreates_the_datasets_config():
+    """Every option a manifest's config records is in the command line the model card prints: parsed by the CLI, it
+    gives back the same configuration."""
+    import shlex
+
+    from tamp.cli import build_parser
+    from tamp.cli.data import generation_config
+    from tamp.data.episode import GenerationConfig
+    from tamp.training.ship import generate_command
+
+    plain = GenerationConfig(domain="table")
+    odd = GenerationConfig(domain="shelf", steps=6, skills=("pick_place",), viewpoint="novel", shapes="mixed", n_boards=4,
+                           varied_boards=True, objects=(3, 5), image_width=160, image_height=120, points_per_segment=64,
+                           min_points=10, carry_out_of_view=False, arm_actions=True,
+                           sample_options={"pick_place": {"stack": 0.8, "stack_tops": 1.0}})
+    for cfg in (plain, odd):
+        manifest = {"config": cfg.to_dict(), "episodes": 10, "seed": 3, "shard_size": 5}
+        line = generate_command(manifest, "data/x")
+        args = build_parser().parse_args(shlex.split(line)[1:])
+        assert generation_config(args) == cfg, line
+        assert (args.episodes, args.seed, args.shard_size) == (10, 3, 5)
