@@ -22,7 +22,8 @@ from __future__ import annotations
 import numpy as np
 
 from tamp.geometry import heading, quat_multiply, yaw_quat
-from tamp.skills._geometry import inside_convex, riders, z_range
+from tamp.skills._geometry import riders, z_range
+from tamp.skills._sampling import sample_placement
 from tamp.skills._shelf import FRONT_CONE, FRONT_PITCH, TOP_OVERHEAD, board_gaps, front_faces, holdable, pitch_down
 from tamp.skills.base import Param, Skill, SkillOutcome
 from tamp.world.effector import FloatingEffector
@@ -32,7 +33,6 @@ LIFT = 0.02  # m
 GRASP_DEPTH = 0.03  # m: the fingertips reach at most this far past the face they enter by (the palm stays clear)
 EDGE_MARGIN = 0.02  # m: a placement's centre stays this far inside a surface's observed outline
 SPEED = 0.4  # m/s
-SURFACE_KINDS = ("table", "shelf_board")
 MIN_SEEN_SIDE = 0.015  # m: an object whose observed footprint is narrower than this on a side is not grasped
 PRE_GRASP_BACK = (0.08, 0.03)  # m: a front grasp's pre-grasp this far back along the approach; the shorter is the fallback
 TOP_RISE = (0.10, 0.04)  # m: the hand's way into a grasp from above starts this far above it, and it lifts and releases as high; the lower under a board less than TOP_ROOM above
@@ -58,55 +58,7 @@ class PickPlace(Skill):
     }
 
     def sample(self, world: World, target: int, rng: np.random.Generator, stack: float = 0.3, stack_tops: float = 0.0) -> np.ndarray:
-        poses = world.poses()
-        carried = {target} | riders(world, target, poses)
-        b0, t0 = z_range(world, target, poses)
-        half_h = 0.5 * (t0 - b0)
-        r_t = float(np.linalg.norm(world.segments[target].half_extents[:2]))
-        surfaces = [i for i, s in enumerate(world.segments) if s.kind in SURFACE_KINDS]
-        objects = [i for i, s in enumerate(world.segments) if s.movable and i not in carried]
-        boxes = world.segment_boxes(poses=poses)
-        theta = self.uniform(rng)
-        theta[3] = rng.uniform(-np.pi, np.pi)
-        for _ in range(30):
-            mode = rng.random()
-            if objects and mode < stack:  # stack on another object
-                tops = _stack_tops(world, objects, poses) if stack_tops > 0 else []
-                if tops and rng.random() < stack_tops:
-                    j = tops[int(rng.integers(len(tops)))]
-                else:
-                    j = objects[int(rng.integers(len(objects)))]
-                xy = poses[j, :2] + rng.normal(0.0, 0.01, size=2)
-                z = z_range(world, j, poses)[1] + half_h + 0.005
-            else:
-                j = surfaces[int(rng.integers(len(surfaces)))] if surfaces else None
-                if j is None:
-                    break
-                if objects and mode < stack + 0.5 * (1.0 - stack):  # next to an object on some surface (0.65 by default)
-                    k = objects[int(rng.integers(len(objects)))]
-                    a = rng.uniform(-np.pi, np.pi)
-                    rk = float(np.linalg.norm(world.segments[k].half_extents[:2]))
-                    xy = poses[k, :2] + (r_t + rk + rng.uniform(0.0, 0.06)) * np.array([np.cos(a), np.sin(a)])
-                    below = [s for s in surfaces if inside_convex(xy, boxes.footprints[s])]
-                    tops = {s: z_range(world, s, poses)[1] for s in below}
-                    under_k = [s for s in below if tops[s] <= poses[k, 2]]
-                    if not under_k:
-                        continue
-                    j = max(under_k, key=tops.__getitem__)
-                else:
-                    hx, hy = world.segments[j].half_extents[:2] - 0.03
-                    local = rng.uniform(-1.0, 1.0, size=2) * [max(hx, 0.0), max(hy, 0.0)]
-                    yaw = heading(poses[j, 3:])
-                    c, s = np.cos(yaw), np.sin(yaw)
-                    xy = poses[j, :2] + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
-                    if not inside_convex(xy, boxes.footprints[j]):
-                        continue
-                z = z_range(world, j, poses)[1] + half_h + 0.005
-            theta[:3] = [xy[0], xy[1], z]
-            lo, hi = self.bounds()
-            if np.all(theta >= lo) and np.all(theta <= hi):
-                return theta
-        return self.clip(theta)
+        return sample_placement(self, world, target, rng, stack, stack_tops)
 
     def propose(self, geometry, target: int, rng: np.random.Generator, n: int) -> np.ndarray:
         """Place the target on some other segment's top: x, y inside its box, z resting on it."""
@@ -410,8 +362,3 @@ def _top_waypoints(g: np.ndarray, pl: np.ndarray, rise: tuple[float, float]) -> 
         Waypoint("retreat", translated(pl, rp * up), "linear", "target"),
     ]
 
-
-def _stack_tops(world: World, objects: list[int], poses: np.ndarray) -> list[int]:
-    """The objects among ``objects`` that rest on another movable object and carry none: the tops of stacks."""
-    on_movable = {j for k in range(len(world.segments)) if world.segments[k].movable for j in riders(world, k, poses)}
-    return [j for j in objects if j in on_movable and not riders(world, j, poses)]

@@ -63,10 +63,8 @@ def _ngon(r: float, n: int) -> np.ndarray:
     return np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
 
 
-# A headless client costs about 25 ms to connect and disconnect, as much as the rest of building a scene, and data
-# generation builds one per attempt: a closed world's client is reset (pybullet.resetSimulation removes every body
-# and constraint) and handed to the next world of the same process. Each world sets the engine parameters again, and
-# nothing else in the toolkit changes them, so a reused client simulates exactly as a fresh one.
+# Connecting a headless client costs as much as building a scene, so a closed world's client is reset (every body and
+# constraint removed) for the next world of the process; each world sets the engine parameters again (tests/world).
 _SPARE_CLIENTS: list[int] = []
 MAX_SPARE_CLIENTS = 2
 
