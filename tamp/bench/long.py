@@ -6,13 +6,16 @@ carried out, judged by ground truth: with the cost-bounded search (the
 default) and with the exhaustive one (``--search exhaustive``, its depth
 limit the instance's plan length), with the fast executors open loop, the
 cost search also with the fast executors in closed loop (each step observed,
-verified and replanned), and (``arm``) with the Franka Panda in closed loop. The rows give success, the median
-planning time and the mean plan length against the family's minimal plan
-length; arranged scenes (``arrange``) give the goal sizes of up to 20 literals.
+verified and replanned), and (``arm``) with the Franka Panda in closed loop.
+The rows give success, the median planning time and the mean plan length
+against the family's minimal plan length; arranged scenes (``arrange``) give
+the goal sizes of up to 20 literals. Finished trials are kept and reused
+(``TrialStore``).
 """
 
 from __future__ import annotations
 
+import json
 import statistics
 import tempfile
 import time
@@ -100,8 +103,6 @@ class TrialStore:
 
     def run(self, key: dict[str, Any], trial) -> dict[str, Any]:
         """The stored record of ``key``, or ``trial()``'s, stored (written whole or not at all)."""
-        import json
-
         from tamp.version import code_version
 
         key = {**key, "weights": self.weights(key["domain"])}
@@ -133,7 +134,6 @@ class TrialStore:
 def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, samples: int, weight: float | None = None,
               store: TrialStore | None = None, timeout: float = 60.0, closed_loop: bool = False) -> list[dict[str, Any]]:
     from tamp.families import make
-
     from tamp.search.graph import WEIGHT
 
     store = store or TrialStore(None)
