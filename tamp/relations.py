@@ -145,6 +145,48 @@ def compute_relations(
     return out
 
 
+def _directional_margin(lo: np.ndarray, hi: np.ndarray, axis: int, sign: int, tan_theta: float) -> np.ndarray:
+    """(..., N, N) signed slack (m) of ``_directional``'s rule: the smallest of its conditions' slacks, positive where
+    the relation holds; its size is how far the pair is from the rule's decision boundary."""
+    c = 0.5 * (lo + hi)
+    ca = c[..., :, None, :]
+    lob, hib = lo[..., None, :, :], hi[..., None, :, :]
+    if sign < 0:
+        gap = lob[..., axis] - ca[..., axis]
+        clear = c[..., None, :, axis] - hi[..., :, None, axis]
+    else:
+        gap = ca[..., axis] - hib[..., axis]
+        clear = lo[..., :, None, axis] - c[..., None, :, axis]
+    slack = np.minimum(gap, clear)
+    for other in range(3):
+        if other != axis:
+            outside = np.maximum(np.maximum(lob[..., other] - ca[..., other], 0.0), ca[..., other] - hib[..., other])
+            slack = np.minimum(slack, gap * tan_theta - outside)
+    return slack
+
+
+def rule_margins(lo: np.ndarray, hi: np.ndarray, theta: float = DEFAULT_THETA) -> np.ndarray:
+    """(..., N, N, len(RELATIONS)) signed distance (m) of each pair from the ground-truth rule's decision boundary,
+    positive where the relation holds, from view-frame boxes ``lo``, ``hi`` (..., N, 3).
+
+    Exact for the six directional relations (the rules above). ``contact``: ``CONTACT_DISTANCE`` minus the distance
+    between the two axis-aligned boxes, an approximation (the rule measures the bodies; a rotated object's box is
+    larger than it). ``boundary`` needs the footprints and is NaN. The diagonal is NaN.
+    """
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    tan_t = float(np.tan(theta))
+    left = _directional_margin(lo, hi, 0, -1, tan_t)
+    behind = _directional_margin(lo, hi, 1, +1, tan_t)
+    above = _directional_margin(lo, hi, 2, +1, tan_t)
+    sep = np.maximum(np.maximum(lo[..., :, None, :] - hi[..., None, :, :], lo[..., None, :, :] - hi[..., :, None, :]), 0.0)
+    swap = lambda m: np.swapaxes(m, -1, -2)  # noqa: E731  the converse relation
+    out = np.stack([left, swap(left), behind, swap(behind), above, swap(above),
+                    CONTACT_DISTANCE - np.linalg.norm(sep, axis=-1), np.full(left.shape, np.nan)], axis=-1)
+    n = lo.shape[-2]
+    out[..., np.arange(n), np.arange(n), :] = np.nan
+    return out
+
+
 def _near_edge(boxes: SegmentBoxes) -> np.ndarray:
     """(N, N) bool: a's centre within the edge distance of b's footprint, b wide enough."""
     n = boxes.n

@@ -5,7 +5,7 @@ import pytest
 
 from conftest import cuboid, make_world
 from support.relations import boxes
-from tamp.relations import RELATION_INDEX, RELATIONS, compute_relations
+from tamp.relations import RELATION_INDEX, RELATIONS, compute_relations, rule_margins
 
 
 def rel(b, name, i, j, contact=None):
@@ -146,3 +146,30 @@ def test_relations_hold_for_segments_out_of_view():
     finally:
         w.close()
 
+
+
+def test_rule_margins_are_positive_exactly_where_a_directional_relation_holds():
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        c = rng.uniform(-0.4, 0.4, size=(6, 3))
+        s = rng.uniform(0.03, 0.3, size=(6, 3))
+        b = boxes(*zip(c, s))
+        r = compute_relations(b, np.zeros((6, 6), bool))
+        m = rule_margins(b.lo, b.hi)
+        off = ~np.eye(6, dtype=bool)
+        for name in ("left", "right", "behind", "in-front", "above", "below"):
+            k = RELATION_INDEX[name]
+            assert np.array_equal(m[..., k][off] > 0, r[..., k][off]), name
+        assert np.isnan(m[..., RELATION_INDEX["boundary"]]).all() and np.isnan(m[np.arange(6), np.arange(6)]).all()
+
+
+def test_rule_margin_measures_the_distance_to_the_decision_boundary():
+    # two blocks 3 cm apart side by side: left holds by 5.5 cm, the gap from the first one's centre to the second's
+    # face (and from its face to the second's centre); a block resting on the first is in contact by the rule's 2 mm
+    b = boxes(((0.0, 0, 0.05), (0.05, 0.05, 0.1)), ((0.08, 0, 0.05), (0.05, 0.05, 0.1)), ((0.0, 0, 0.125), (0.05, 0.05, 0.05)))
+    m = rule_margins(b.lo, b.hi)
+    assert m[0, 1, RELATION_INDEX["left"]] == pytest.approx(0.055)
+    assert m[1, 0, RELATION_INDEX["right"]] == pytest.approx(0.055)
+    assert m[0, 1, RELATION_INDEX["contact"]] == pytest.approx(0.002 - 0.03)
+    assert m[2, 0, RELATION_INDEX["contact"]] == pytest.approx(0.002)
+    assert m[2, 0, RELATION_INDEX["above"]] > 0 > m[0, 2, RELATION_INDEX["above"]]

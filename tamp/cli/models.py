@@ -42,7 +42,7 @@ def add_parsers(sub) -> None:
     e.add_argument("--data", type=Path, nargs="+", required=True)
     e.add_argument("--json", type=Path, default=None, help="also write the results here")
     e.add_argument("--breakdown", action="store_true",
-                   help="also detection F1 per relation for pairs both seen and pairs with a hidden segment, and per scene size")
+                   help="also detection F1 per relation by group: pairs both seen, with few points or a hidden segment, by distance from the rule's decision boundary, stacked objects against fixtures, and per scene size")
     e.set_defaults(func=cmd_eval)
 
     sp = sub.add_parser("ship", help="copy a run's checkpoint to checkpoints/NAME with a model card from a test evaluation")
@@ -138,10 +138,10 @@ def _print_breakdown(r: dict) -> None:
     groups = r["breakdown"]
     rels = list(next(iter(groups.values()))["per_relation"])
     t = Table(title=f"detection F1 by group: {r['checkpoint']}")
-    for col in ("group", "positive pairs", "F1", *rels):
+    for col in ("group", "positive decisions", "errors", "F1", *rels):
         t.add_column(col, justify="left" if col == "group" else "right")
     for name, g in groups.items():
-        t.add_row(name, str(g["pairs"]), f"{g['f1']:.3f}", *[f"{g['per_relation'][k]:.3f}" for k in rels])
+        t.add_row(name, str(g["pairs"]), f"{100 * g['error_rate']:.1f}%", f"{g['f1']:.3f}", *[f"{g['per_relation'][k]:.3f}" for k in rels])
     console.print(t)
 
 

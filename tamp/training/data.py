@@ -55,6 +55,7 @@ class SequenceData:
     skills: dict[str, int]
     relation_names: tuple[str, ...]
     sources: list[str]
+    boxes: Tensor | None = None  # (S, T+1, N, 2, 3) the ground truth's view-frame boxes (m), for error analysis
 
     def __len__(self) -> int:
         return int(self.points.shape[0])
@@ -67,7 +68,7 @@ class SequenceData:
         return SequenceData(
             self.points[idx], self.mask[idx], self.relations[idx], self.movable[idx], self.skill[idx],
             self.target[idx], self.action[idx], self.pose[idx], self.episode[idx], self.skills,
-            self.relation_names, self.sources,
+            self.relation_names, self.sources, None if self.boxes is None else self.boxes[idx],
         )
 
 
@@ -110,7 +111,7 @@ def load_sequences(dirs: list[str | Path], skills: dict[str, int] | None = None,
         "relations": np.zeros((s_count, t + 1, n, n, len(RELATIONS)), np.uint8), "movable": np.zeros((s_count, n), bool),
         "skill": np.zeros((s_count, t), np.int64), "target": np.zeros((s_count, t), np.int64),
         "action": np.zeros((s_count, t, max(skills.values())), np.float32), "pose": np.zeros((s_count, t + 1, n, 9), np.float32),
-        "episode": np.zeros(s_count, np.int64),
+        "episode": np.zeros(s_count, np.int64), "boxes": np.zeros((s_count, t + 1, n, 2, 3), np.float32),
     }
     skill_objs = {name: get_skill(name) for name in skills}
     for s, (src, ep, start) in enumerate(windows):
@@ -119,7 +120,7 @@ def load_sequences(dirs: list[str | Path], skills: dict[str, int] | None = None,
     a = {key: torch.from_numpy(v) for key, v in arrays.items()}
     return SequenceData(
         a["points"], a["mask"], a["relations"], a["movable"], a["skill"], a["target"], a["action"], a["pose"],
-        a["episode"], dict(skills), RELATIONS, [str(d) for d in dirs],
+        a["episode"], dict(skills), RELATIONS, [str(d) for d in dirs], a["boxes"],
     )
 
 
@@ -168,6 +169,7 @@ def _fill(a: dict[str, np.ndarray], s: int, ep: EpisodeRecord, skills: dict[str,
     a["mask"][s, :m] = True
     a["relations"][s, :, :m, :m] = ep.relations[obs]
     a["movable"][s, :m] = ep.movable
+    a["boxes"][s, :, :m] = ep.boxes[obs]
     a["pose"][s, :, :m, :3] = (ep.poses[obs, :, :3].astype(np.float64) - origin) @ rot.T
     a["pose"][s, :, :m, 3:] = _six_d(ep.poses[obs, :, 3:].astype(np.float64), rot)
     order = {name: i for i, name in enumerate(skills)}

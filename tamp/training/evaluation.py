@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import torch
 
 from tamp.models import LatentModel
@@ -62,11 +63,20 @@ def evaluate(model: LatentModel, data: SequenceData, batch_size: int = 32, devic
     }
 
 
+MARGIN_BANDS = ((0.0, 0.01), (0.01, 0.03), (0.03, 0.10), (0.10, float("inf")))  # m
+MARGIN_NAMES = ("under 1 cm", "1-3 cm", "3-10 cm", "10 cm or more")
+
+
 @torch.no_grad()
 def breakdown(model: LatentModel, data: SequenceData, batch_size: int = 32) -> dict[str, Any]:
     """Where the detection errors are: F1 per relation for pairs whose segments the camera both saw, those of them with a
     segment seen by fewer than K points (occluded, at the image border or small), pairs with a hidden one
-    (``--no-carry`` data: no points), and per scene size (segments in the scene)."""
+    (``--no-carry`` data: no points), per scene size (segments in the scene), per distance of the pair from the
+    ground-truth rule's decision boundary (``tamp.relations.rule_margins``; pairs both seen, every relation but
+    ``boundary``), and for pairs of an object on top of another movable one with a fixture (the top of a stack
+    against the table or the board under the stack)."""
+    from tamp.relations import RELATION_INDEX, rule_margins
+
     model.eval()
     groups: dict[str, F1Accumulator] = {}
 
@@ -88,9 +98,20 @@ def breakdown(model: LatentModel, data: SequenceData, batch_size: int = 32) -> d
         acc("pairs both seen").add(logits, rel, both)
         acc("pairs both seen, one with few points").add(logits, rel, both & (few[:, :, None] | few[:, None, :]))
         acc("pairs with a hidden segment").add(logits, rel, pair_mask(mask) & ~both)
+        if data.boxes is not None:
+            bx = data.boxes[start:start + batch_size].reshape(b * t1, n, 2, 3).numpy()
+            margin = torch.from_numpy(np.abs(rule_margins(bx[:, :, 0], bx[:, :, 1])))  # (B*T1, N, N, R), NaN: no margin
+            for (lo, hi), name in zip(MARGIN_BANDS, MARGIN_NAMES):
+                acc(f"pairs both seen, {name} from the rule's boundary").add(logits, rel, both[..., None] & (margin >= lo) & (margin < hi))
+        above, contact = rel[..., RELATION_INDEX["above"]].bool(), rel[..., RELATION_INDEX["contact"]].bool()
+        movable = batch["movable"][:, None].expand(b, t1, n).reshape(b * t1, n)
+        stacked = (above & contact & movable[:, None, :]).any(-1)  # (B*T1, N): rests on a movable object
+        acc("pairs of a stacked object and a fixture").add(logits, rel, pair_mask(mask) & stacked[:, :, None] & ~movable[:, None, :])
         sizes = mask.sum(1)
         for k in sizes.unique().tolist():
             rows = sizes == k
             acc(f"scenes of {k} segments").add(logits[rows], rel[rows], pair_mask(mask[rows]))
-    return {name: {"pairs": int(a.tp.sum() + a.fn.sum()), "f1": a.micro(), "per_relation": a.per_relation()}
-            for name, a in sorted(groups.items(), key=lambda kv: (not kv[0].startswith("pairs"), kv[0]))}
+    order = sorted(groups, key=lambda g: (g.startswith("scenes"), int(g.split()[2]) if g.startswith("scenes") else 0))
+    return {name: {"pairs": int(groups[name].tp.sum() + groups[name].fn.sum()), "decisions": int(groups[name].decisions.sum()),
+                   "error_rate": groups[name].error_rate(), "f1": groups[name].micro(), "per_relation": groups[name].per_relation()}
+            for name in order}

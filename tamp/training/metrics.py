@@ -30,18 +30,32 @@ class F1Accumulator:
     tp: Tensor = field(init=False)
     fp: Tensor = field(init=False)
     fn: Tensor = field(init=False)
+    decisions: Tensor = field(init=False)  # (R,) every decision counted, true negatives included
 
     def __post_init__(self) -> None:
         r = len(self.relations)
-        self.tp, self.fp, self.fn = (torch.zeros(r, dtype=torch.long) for _ in range(3))
+        self.tp, self.fp, self.fn, self.decisions = (torch.zeros(r, dtype=torch.long) for _ in range(4))
 
     def add(self, logits: Tensor, truth: Tensor, pair_valid: Tensor) -> None:
-        # logits, truth (..., N, N, R); pair_valid (..., N, N)
+        # logits, truth (..., N, N, R); pair_valid (..., N, N), or (..., N, N, R) to choose decisions one by one
+        if pair_valid.dim() == truth.dim():
+            pred, tru = (logits > 0) & pair_valid, truth.bool() & pair_valid
+            self.tp += (pred & tru).flatten(0, -2).sum(0)
+            self.fp += (pred & ~tru).flatten(0, -2).sum(0)
+            self.fn += (~pred & tru).flatten(0, -2).sum(0)
+            self.decisions += pair_valid.flatten(0, -2).sum(0)
+            return
         pred = (logits > 0)[pair_valid]  # (P, R)
         tru = truth.bool()[pair_valid]
+        self.decisions += pred.shape[0]
         self.tp += (pred & tru).sum(0)
         self.fp += (pred & ~tru).sum(0)
         self.fn += (~pred & tru).sum(0)
+
+    def error_rate(self) -> float:
+        """Wrong decisions (false positives and negatives) per decision; NaN when there were none."""
+        n = int(self.decisions.sum())
+        return float("nan") if n == 0 else int(self.fp.sum() + self.fn.sum()) / n
 
     def micro(self) -> float:
         return f1(int(self.tp.sum()), int(self.fp.sum()), int(self.fn.sum()))

@@ -16,3 +16,17 @@ def test_the_breakdown_splits_the_detection_pairs_without_losing_any(tiny_table,
     assert 0 < few["pairs"] < seen["pairs"]  # small blocks are seen by fewer than 128 points, the table by more
     all_pairs = evaluate(model, data)
     assert 0.0 <= seen["f1"] <= 1.0 and set(seen["per_relation"]) == set(all_pairs["per_relation"])
+
+
+def test_the_breakdown_bands_by_rule_margin_partition_the_decisions_of_pairs_both_seen(tiny_table, tiny_checkpoint):
+    model, _ = load_checkpoint(tiny_checkpoint)
+    data = load_sequences([str(tiny_table)], skills=model.config.skills, max_segments=model.config.max_segments)
+    assert data.boxes is not None and data.boxes.shape[:3] == data.points.shape[:3]
+    groups = breakdown(model, data)
+    bands = [g for name, g in groups.items() if "from the rule's boundary" in name]
+    assert len(bands) == 4
+    seen = groups["pairs both seen"]
+    # every decision of a pair both seen falls in one band, except boundary's (no margin): 7 of the 8 relations
+    assert sum(g["decisions"] for g in bands) == seen["decisions"] * 7 // 8
+    assert all(0.0 <= g["error_rate"] <= 1.0 for g in bands if g["decisions"])
+    assert "pairs of a stacked object and a fixture" in groups

@@ -48,3 +48,18 @@ def test_logit_zero_is_not_a_claim():
     truth = torch.zeros(2, 2, 1, dtype=torch.uint8)
     acc.add(torch.zeros(2, 2, 1), truth, _pairs(2))  # p = 0.5 exactly: below the threshold's strict ">"
     assert acc.fp.tolist() == [0] and acc.micro() == 1.0
+
+
+def test_a_mask_per_decision_counts_each_relation_on_its_own_and_the_error_rate_counts_true_negatives():
+    acc = F1Accumulator(("left", "contact"))
+    truth = torch.zeros(2, 2, 2, dtype=torch.uint8)
+    logits = torch.full((2, 2, 2), -1.0)
+    truth[0, 1, 0] = 1
+    logits[0, 1, 0] = logits[0, 1, 1] = logits[1, 0, 1] = 1.0  # left: tp; contact: two fp
+    valid = torch.zeros(2, 2, 2, dtype=torch.bool)
+    valid[0, 1, 0] = valid[0, 1, 1] = valid[1, 0, 0] = True  # (1, 0)'s contact claim is not counted
+    acc.add(logits, truth, valid)
+    assert acc.tp.tolist() == [1, 0] and acc.fp.tolist() == [0, 1] and acc.fn.tolist() == [0, 0]
+    assert acc.decisions.tolist() == [2, 1]
+    assert acc.error_rate() == pytest.approx(1 / 3)
+    assert F1Accumulator(("left",)).error_rate() != F1Accumulator(("left",)).error_rate()  # NaN: nothing decided
