@@ -1,13 +1,16 @@
 """The reduced run of the long-horizon section behind docs/results.md (4 trials per row), rows written as they finish.
 
     python benchmarks/long_reduced.py --out runs/long-reduced.json [--trials 4] [--seed 71000] [--families tower sort ...]
-        [--searches cost exhaustive] [--weight W] [--keep DIR] [--closed-loop]
+        [--searches cost exhaustive] [--weight W] [--keep DIR] [--closed-loop] [--budget N] [--timeout S]
 
 Families and sizes: towers of 2-5 blocks, lineups of 2-5, sorting 1-5 objects,
 swapping 2-5, and arrangements of 4 objects from 2, 4, 6, 8 random steps
 (table) and 2, 4, 6 (shelf); the cost search on every row, the exhaustive one
-where the plan has at most 4 steps. Fast executors, 200 CEM samples, 60 s per
-plan (``tamp.bench.long.run_cases``). ``tamp bench planning --sections long``
+where the plan has at most 4 steps. Fast executors, 200 CEM samples, a budget
+of 200 CEM calls per plan (``--budget``; the same trials on a busy machine as
+on an idle one) beside a wall-clock limit of 600 s (``--timeout``; the runs in
+docs/results.md before the budget had 60 s and no budget: ``--budget 0
+--timeout 60``) (``tamp.bench.long.run_cases``). ``tamp bench planning --sections long``
 is the full benchmark (20 trials per row, the arm's rows too).
 ``--closed-loop`` carries the plans out observing and verifying each step and
 replanning (``tamp plan --closed-loop``) instead of open loop. ``--keep DIR``
@@ -21,7 +24,7 @@ import time
 
 from pathlib import Path
 
-from tamp.bench.long import TrialStore, run_cases
+from tamp.bench.long import BUDGET, TIMEOUT, TrialStore, run_cases
 from tamp.cli.common import Parser, nonneg, positive, real
 from tamp.io import atomic_write_json
 
@@ -41,6 +44,8 @@ def main() -> None:
                     choices=["tower", "lineup", "sort", "swap", "arrange"])
     ap.add_argument("--keep", type=Path, default=None, help="folder of finished trials, reused by a rerun")
     ap.add_argument("--closed-loop", action="store_true", help="the fast executors in closed loop (verify, replan)")
+    ap.add_argument("--budget", type=nonneg("--budget"), default=BUDGET, help="CEM calls per plan (0: none, the wall clock only)")
+    ap.add_argument("--timeout", type=real("--timeout", 1.0, 3600.0), default=TIMEOUT, help="wall-clock limit per plan (s)")
     args = ap.parse_args()
     rows, t0 = [], time.time()
     store = TrialStore(args.keep)
@@ -49,7 +54,7 @@ def main() -> None:
         short = (steps if family == "arrange" else objects) <= 4
         searches = tuple(s for s in args.searches if short or s == "cost")
         rows += run_cases([case], args.trials, args.seed, searches, False, 200, weight=args.weight, store=store,
-                          closed_loop=args.closed_loop) if searches else []
+                          closed_loop=args.closed_loop, budget=args.budget or None, timeout=args.timeout) if searches else []
         atomic_write_json(args.out, {"rows": rows, "elapsed_s": time.time() - t0, "args": {**vars(args), "keep": str(args.keep)},
                                      "reused_trials": store.reused, "code_versions": store.versions})
     print(f"wrote {args.out} ({len(rows)} rows, {(time.time() - t0) / 60:.1f} min)")

@@ -35,12 +35,14 @@ CASES = {
             + [("arrange", d, 4, k) for d in ("table", "shelf") for k in (2, 4, 6, 8)],
 }
 TRIALS = {"quick": 1, "full": 20}
+BUDGET = 200  # CEM calls per plan (about a minute alone on 2 cores at 5 steps): the same trials on a busy machine
+TIMEOUT = 600.0  # s: the wall-clock limit beside the budget, a safety net only
 ARM_CASES = {"quick": [], "full": [("sort", "shelf", k, 0) for k in (4, 5)] + [("swap", "shelf", 4, 0), ("tower", "table", 4, 0)]
              + [("arrange", "table", 4, k) for k in (4, 6)]}
 
 
-def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False, samples: int = 200, timeout: float = 60.0,
-                 weight: float | None = None, closed_loop: bool = False) -> dict[str, Any]:
+def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False, samples: int = 200, timeout: float = TIMEOUT,
+                 weight: float | None = None, closed_loop: bool = False, budget: int | None = BUDGET) -> dict[str, Any]:
     """Write the instance, plan it from its scene file and carry the plan out (the fast executors open loop, or
     ``closed_loop``, or the Panda with ``robot``, closed loop); the trial's record."""
     from tamp.pddl.reader import shipped_domain_file
@@ -51,7 +53,8 @@ def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False
 
     write([inst], folder, shipped_domain_file(inst.domain))
     depth = 8 if search == "cost" else max(1, inst.min_steps)
-    cfg = PlanConfig(seed=seed, timeout=timeout, max_depth=depth, search=search, cem=CEMConfig(samples=samples))
+    cfg = PlanConfig(seed=seed, timeout=timeout, max_depth=depth, search=search, cem=CEMConfig(samples=samples),
+                     max_expansions=budget)
     if weight is not None:
         cfg.weight = weight
     with PlanningSession.open(folder / "problems" / f"{inst.name}.pddl", robot=robot, reach=robot, seed=seed) as session:
@@ -109,6 +112,7 @@ class TrialStore:
         path = None
         if self.folder is not None:
             name = "-".join(str(key[k]) for k in ("instance", "search", "samples", "weight", "timeout", "weights"))
+            name += f"-b{key['budget']}" if "budget" in key else ""
             loop = "-arm" if key["robot"] else "-closed" if key.get("closed_loop") else ""
             path = self.folder / f"{name}{loop}.json"
             if path.exists():
@@ -132,7 +136,8 @@ class TrialStore:
 
 
 def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, samples: int, weight: float | None = None,
-              store: TrialStore | None = None, timeout: float = 60.0, closed_loop: bool = False) -> list[dict[str, Any]]:
+              store: TrialStore | None = None, timeout: float = TIMEOUT, closed_loop: bool = False,
+              budget: int | None = BUDGET) -> list[dict[str, Any]]:
     from tamp.families import make
     from tamp.search.graph import WEIGHT
 
@@ -144,10 +149,11 @@ def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, 
             for search in searches:
                 rs = [store.run({"instance": i.name, "family": family, "domain": domain, "objects": objects, "steps": steps,
                                  "seed": seed + k, "search": search, "robot": robot, "samples": samples, "weight": weight or WEIGHT,
-                                 "timeout": timeout, **({"closed_loop": True} if closed_loop and not robot else {})},
+                                 "timeout": timeout, **({"closed_loop": True} if closed_loop and not robot else {}),
+                                 **({"budget": budget} if budget is not None else {})},
                                 lambda i=i, k=k, search=search: family_trial(i, Path(tmp) / f"{i.name}-{search}", search, seed + k, robot=robot,
                                                               samples=samples, timeout=timeout, weight=weight,
-                                                              closed_loop=closed_loop))
+                                                              closed_loop=closed_loop, budget=budget))
                       for k, i in enumerate(insts)]
                 row = {"family": family, "domain": domain, "objects": objects, "min_steps": insts[0].min_steps,
                        "exact": insts[0].exact, "literals": float(np.mean([len(i.goal) for i in insts])), "search": search,
@@ -176,7 +182,9 @@ def section(b, ax) -> None:
           r["mean_length"]] for r in rows])
         + "\n\nPlan length: the family's minimal number of steps (arrange: the random steps that made the goal, an upper "
           "bound). Success: the goal holds by ground truth after execution. The exhaustive search's depth limit is the "
-          "instance's plan length; the cost search's is 8. Finished trials are kept in `long-trials/` of the output "
+          f"instance's plan length; the cost search's is 8. Each plan has a budget of {BUDGET} CEM calls (the closed "
+          f"loop: each of its searches), so the trials are the same on a busy machine, and a wall-clock limit of "
+          f"{TIMEOUT:.0f} s. Finished trials are kept in `long-trials/` of the output "
           "folder and reused by a rerun with the same weights and settings; this report's trials came from code "
           + ", ".join(f"{v} ({n})" for v, n in sorted(store.versions.items())) + ".")
     for search, style in (("cost", "o-"), ("exhaustive", "s--")):
