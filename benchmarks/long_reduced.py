@@ -2,6 +2,7 @@
 
     python benchmarks/long_reduced.py --out runs/long-reduced.json [--trials 4] [--seed 71000] [--families tower sort ...]
         [--searches cost exhaustive] [--weight W] [--keep DIR] [--closed-loop] [--budget N] [--timeout S]
+        [--cases reduced|full] [--domains table shelf]
 
 Families and sizes: towers of 2-5 blocks, lineups of 2-5, sorting 1-5 objects,
 swapping 2-5, and arrangements of 4 objects from 2, 4, 6, 8 random steps
@@ -15,7 +16,10 @@ is the full benchmark (20 trials per row, the arm's rows too).
 ``--closed-loop`` carries the plans out observing and verifying each step and
 replanning (``tamp plan --closed-loop``) instead of open loop. ``--keep DIR``
 keeps each finished trial there and reuses it in a rerun with the same
-weights and settings (``tamp.bench.long.TrialStore``).
+weights and settings (``tamp.bench.long.TrialStore``). ``--cases full`` runs
+the full benchmark's rows instead (``tamp.bench.long.CASES``; with ``--keep
+OUT/long-trials --trials 20`` its trials are the ones ``tamp bench planning
+--sections long --out OUT`` reuses), ``--domains`` a domain's rows only.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ import time
 
 from pathlib import Path
 
-from tamp.bench.long import BUDGET, TIMEOUT, TrialStore, run_cases
+from tamp.bench.long import BUDGET, CASES as FULL_CASES, TIMEOUT, TrialStore, run_cases
 from tamp.cli.common import Parser, nonneg, positive, real
 from tamp.io import atomic_write_json
 
@@ -46,12 +50,14 @@ def main() -> None:
     ap.add_argument("--closed-loop", action="store_true", help="the fast executors in closed loop (verify, replan)")
     ap.add_argument("--budget", type=nonneg("--budget"), default=BUDGET, help="CEM calls per plan (0: none, the wall clock only)")
     ap.add_argument("--timeout", type=real("--timeout", 1.0, 3600.0), default=TIMEOUT, help="wall-clock limit per plan (s)")
+    ap.add_argument("--cases", choices=["reduced", "full"], default="reduced", help="this script's rows, or the full benchmark's")
+    ap.add_argument("--domains", nargs="+", default=["table", "shelf"], choices=["table", "shelf"])
     args = ap.parse_args()
     rows, t0 = [], time.time()
     store = TrialStore(args.keep)
-    for case in (c for c in CASES if c[0] in args.families):
+    for case in (c for c in (CASES if args.cases == "reduced" else FULL_CASES["full"]) if c[0] in args.families and c[1] in args.domains):
         family, _, objects, steps = case
-        short = (steps if family == "arrange" else objects) <= 4
+        short = args.cases == "full" or (steps if family == "arrange" else objects) <= 4  # the full benchmark: both on every row
         searches = tuple(s for s in args.searches if short or s == "cost")
         rows += run_cases([case], args.trials, args.seed, searches, False, 200, weight=args.weight, store=store,
                           closed_loop=args.closed_loop, budget=args.budget or None, timeout=args.timeout) if searches else []
