@@ -32,6 +32,7 @@ from tamp.world.sim import World
 LIFT = 0.02  # m
 GRASP_DEPTH = 0.03  # m: the fingertips reach at most this far past the face they enter by (the palm stays clear)
 EDGE_MARGIN = 0.02  # m: a placement's centre stays this far inside a surface's observed outline
+CLEARANCE = 0.01  # m: a placement beside a movable object keeps its footprint this far from the object's observed outline
 SPEED = 0.4  # m/s
 MIN_SEEN_SIDE = 0.015  # m: an object whose observed footprint is narrower than this on a side is not grasped
 PRE_GRASP_BACK = (0.08, 0.03)  # m: a front grasp's pre-grasp this far back along the approach; the shorter is the fallback
@@ -85,8 +86,11 @@ class PickPlace(Skill):
         landing surface is the highest top at or below the sample's bottom
         (+3 cm), or else the lowest top; a movable segment standing on that
         surface at (x, y) is landed on instead (stacking). An (x, y) over no
-        surface is pulled into the nearest one. z becomes the landing top plus
-        half the target's height.
+        surface is pulled into the nearest one. A placement whose centre is not
+        over a movable object standing on the landing surface but whose
+        footprint, at any heading, would touch it (within ``CLEARANCE``) moves
+        clear of it, so the object is set down beside it rather than on its
+        edge. z becomes the landing top plus half the target's height.
         """
         from tamp.geometry import inside_depth, pull_inside
 
@@ -102,8 +106,7 @@ class PickPlace(Skill):
         centre = np.array([inside_depth(h.mean(0, keepdims=True), h)[0] if len(h) >= 3 else 0.0 for h in hulls])  # (S,) inradius-like
         margin = np.minimum(EDGE_MARGIN, 0.5 * centre)  # small supports (a block) keep a smaller margin
         inside = ok[None] & (depth >= margin[None])
-        r_t = 0.5 * float(np.min(geometry.hi[target, :2] - geometry.lo[target, :2]))
-        overlap = ok[None] & (depth > -r_t)  # the target's footprint would touch this support's
+        centre_over = ok[None] & (depth >= 0)  # the target's centre over this support's outline
         lo, hi = geometry.lo[sup], geometry.hi[sup]  # (S, 3)
         mov = geometry.movable_mask()[sup]  # (S,)
         half_h = 0.5 * float(geometry.hi[target, 2] - geometry.lo[target, 2])
@@ -114,7 +117,7 @@ class PickPlace(Skill):
         j = np.where(inside.any(1), j, depth.argmax(1))  # outside everything: the surface it is least outside of
         for _ in range(3):  # a movable object standing on the chosen surface under the target's footprint: land on it
             t = hi[j, 2][:, None]  # (n, 1)
-            cover = overlap & mov[None] & (lo[None, :, 2] <= t + 0.01) & (top > t + 0.01)
+            cover = centre_over & mov[None] & (lo[None, :, 2] <= t + 0.01) & (top > t + 0.01)
             if not cover.any():
                 break
             j = np.where(cover.any(1), np.where(cover, top, -np.inf).argmax(1), j)
@@ -123,6 +126,7 @@ class PickPlace(Skill):
             sel = out & (j == s)
             if ok[s]:
                 theta[sel, :2] = pull_inside(theta[sel, :2], hulls[s], float(margin[s]))
+        _clear_neighbours(theta, j, hulls, ok, lo, hi, mov, margin, 0.5 * float(np.hypot(*(geometry.hi[target, :2] - geometry.lo[target, :2]))))
         theta[:, 2] = hi[j, 2] + half_h + 0.005
         return self.clip(theta)
 
@@ -362,3 +366,24 @@ def _top_waypoints(g: np.ndarray, pl: np.ndarray, rise: tuple[float, float]) -> 
         Waypoint("retreat", translated(pl, rp * up), "linear", "target"),
     ]
 
+
+def _clear_neighbours(theta: np.ndarray, j: np.ndarray, hulls, ok, lo, hi, mov, margin, radius: float) -> None:
+    """Move placements (in place) whose footprint of ``radius`` (the target's half-diagonal) would touch a movable
+    support standing on their landing surface ``j`` without the centre over it, ``CLEARANCE`` clear of its outline;
+    one pushed off its landing surface is pulled back onto it."""
+    from tamp.geometry import inside_depth, pull_inside, push_outside
+
+    top = hi[j, 2]  # (n,) the landing surfaces' heights
+    pushed = np.zeros(len(theta), bool)
+    for s in np.flatnonzero(mov & ok):
+        standing = (lo[s, 2] <= top + 0.01) & (hi[s, 2] > top + 0.01) & (j != s)
+        d = inside_depth(theta[:, :2], hulls[s])
+        sel = standing & (d < 0) & (d > -(radius + CLEARANCE))
+        if sel.any():
+            theta[sel, :2] = push_outside(theta[sel, :2], hulls[s], radius + CLEARANCE)
+            pushed |= sel
+    for s in np.unique(j[pushed]):
+        sel = pushed & (j == s)
+        if ok[s]:
+            off = sel & (inside_depth(theta[:, :2], hulls[s]) < margin[s])
+            theta[off, :2] = pull_inside(theta[off, :2], hulls[s], float(margin[s]))

@@ -123,6 +123,22 @@ def inside_depth(points: np.ndarray, hull: np.ndarray) -> np.ndarray:
     return ((points[:, None, :] - a[None]) * n[None]).sum(-1).min(axis=1)  # (P,)
 
 
+def push_outside(points: np.ndarray, hull: np.ndarray, clearance: float) -> np.ndarray:
+    """Move 2D points (P, 2) away from the hull's centroid, along the ray through each, until they are ``clearance``
+    outside it (``inside_depth`` at most -clearance); points already that far out stay."""
+    c = hull.mean(0)
+    a = hull
+    e = np.roll(hull, -1, axis=0) - a
+    n = np.stack([-e[:, 1], e[:, 0]], axis=1) / np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-12)  # inward normals
+    v = points - c  # (P, 2)
+    nv = v @ n.T  # (P, V): along v, each edge line's depth falls where this is negative
+    reach = ((c - a) * n).sum(-1) + clearance  # (V,) how far the depth must fall from the centroid's
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(nv < 0, reach[None] / -nv, np.inf).min(axis=1)  # (P,) along the ray to the first line that far out
+    t = np.where(np.isfinite(t), np.maximum(t, 1.0), 1.0)
+    return c + t[:, None] * v
+
+
 def pull_inside(points: np.ndarray, hull: np.ndarray, margin: float) -> np.ndarray:
     """Move 2D points (P, 2) towards the hull's centroid until they are ``margin`` deep inside (or at the centroid)."""
     c = hull.mean(0)

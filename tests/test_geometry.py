@@ -24,3 +24,14 @@ def test_a_box_seen_on_two_sides_gets_its_own_footprint():
     angle, su, sw, centre = footprint_rect(full)  # a top face seen whole: the minimum-area rectangle
     assert heading_error(angle, yaw) < np.deg2rad(3) and su * sw == pytest.approx(a * b, rel=0.1)
 
+
+
+def test_push_outside_moves_points_out_to_the_clearance_along_the_ray_from_the_centroid():
+    from tamp.geometry import inside_depth, push_outside
+
+    square = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.1], [0.0, 0.1]])
+    pts = np.array([[0.12, 0.05], [0.05, -0.005], [0.4, 0.4]])  # near the right edge, just below the bottom one, far out
+    out = push_outside(pts, square, 0.03)
+    assert out[0] == pytest.approx([0.13, 0.05]) and out[1] == pytest.approx([0.05, -0.03])
+    assert out[2] == pytest.approx([0.4, 0.4])  # already clear: unchanged
+    assert (inside_depth(out, square) <= -0.03 + 1e-12).all()

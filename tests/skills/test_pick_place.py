@@ -260,3 +260,23 @@ def test_placements_stay_on_a_rotated_top_not_its_bounding_box():
     assert inside_depth(out[:, :2], hull)[0] >= EDGE_MARGIN - 1e-9
     assert out[0, 2] == pytest.approx(0.5 + 0.03 + 0.005)
 
+
+
+def test_a_placement_beside_a_block_moves_clear_of_it_and_one_over_it_stacks():
+    from tamp.geometry import inside_depth
+    from tamp.perception.observation import Geometry
+    from tamp.skills.pick_place import CLEARANCE, PickPlace
+
+    # a board (top 0.15) with a 6 cm block on it; the 5 cm target elsewhere
+    geo = Geometry(["board", "block", "target"], np.array([[0.5, -0.4, 0.13], [0.7, 0.0, 0.15], [0.6, 0.3, 0.15]]),
+                   np.array([[0.9, 0.4, 0.15], [0.76, 0.06, 0.21], [0.65, 0.35, 0.20]]), movable=np.array([False, True, True]))
+    theta = np.array([[0.73, 0.075, 0.18, 0.0],   # its centre 1.5 cm off the block's side: the footprint would touch it
+                      [0.73, 0.04, 0.30, 0.0],    # its centre over the block: stacked
+                      [0.73, -0.15, 0.18, 0.0]])  # well clear: as it was
+    out = PickPlace().repair(geo, 2, theta)
+    radius = 0.5 * np.hypot(0.05, 0.05)
+    block = geo.top_outline(1)
+    assert inside_depth(out[:1, :2], block)[0] == pytest.approx(-(radius + CLEARANCE)) and out[0, 0] == pytest.approx(0.73)
+    assert out[0, 2] == pytest.approx(0.15 + 0.025 + 0.005)  # still on the board
+    assert out[1, 2] == pytest.approx(0.21 + 0.025 + 0.005)
+    assert out[2] == pytest.approx([0.73, -0.15, 0.18, 0.0])
