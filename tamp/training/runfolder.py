@@ -29,7 +29,8 @@ def data_stats(dirs: list[str]) -> list[dict[str, Any]]:
 def hardware(device: torch.device) -> str:
     if device.type == "cuda":
         return f"{torch.cuda.get_device_name(device)} (CUDA)"
-    return f"{platform.machine()} CPU, {torch.get_num_threads()} threads"
+    n = torch.get_num_threads()
+    return f"{platform.machine()} CPU, {n} thread{'' if n == 1 else 's'}"
 
 
 METRIC_COLUMNS = ["epoch", "loss", "detection", "prediction", "latent", "env", "pose", "val_prediction_f1",
