@@ -86,7 +86,8 @@ class PickPlace(Skill):
         landing surface is the highest top at or below the sample's bottom
         (+3 cm), or else the lowest top; a movable segment standing on that
         surface at (x, y) is landed on instead (stacking). An (x, y) over no
-        surface is pulled into the nearest one. A placement whose centre is not
+        surface is pulled into the nearest one, and landed on an object there
+        if that puts its centre over one. A placement whose centre is not
         over a movable object standing on the landing surface but whose
         footprint, at any heading, would touch it (within ``CLEARANCE``) moves
         clear of it, so the object is set down beside it rather than on its
@@ -102,30 +103,33 @@ class PickPlace(Skill):
         n = theta.shape[0]
         hulls = [geometry.top_outline(j) for j in sup]
         ok = np.array([len(h) >= 3 for h in hulls])
-        depth = np.stack([inside_depth(theta[:, :2], h) if len(h) >= 3 else np.full(n, -1.0) for h in hulls], axis=1)  # (n, S)
         centre = np.array([inside_depth(h.mean(0, keepdims=True), h)[0] if len(h) >= 3 else 0.0 for h in hulls])  # (S,) inradius-like
         margin = np.minimum(EDGE_MARGIN, 0.5 * centre)  # small supports (a block) keep a smaller margin
-        inside = ok[None] & (depth >= margin[None])
-        centre_over = ok[None] & (depth >= 0)  # the target's centre over this support's outline
         lo, hi = geometry.lo[sup], geometry.hi[sup]  # (S, 3)
         mov = geometry.movable_mask()[sup]  # (S,)
         half_h = 0.5 * float(geometry.hi[target, 2] - geometry.lo[target, 2])
-        bottom = theta[:, 2:3] - half_h  # (n, 1)
         top = np.broadcast_to(hi[None, :, 2], (n, len(sup)))  # (n, S)
-        below = inside & (top <= bottom + 0.03)
-        j = np.where(below.any(1), np.where(below, top, -np.inf).argmax(1), np.where(inside, top, np.inf).argmin(1))  # (n,)
-        j = np.where(inside.any(1), j, depth.argmax(1))  # outside everything: the surface it is least outside of
-        for _ in range(3):  # a movable object standing on the chosen surface under the target's footprint: land on it
-            t = hi[j, 2][:, None]  # (n, 1)
-            cover = centre_over & mov[None] & (lo[None, :, 2] <= t + 0.01) & (top > t + 0.01)
-            if not cover.any():
+        j = None
+        for _ in range(2):  # a second pass for the placements pulled onto a surface: they may now be over an object
+            depth = np.stack([inside_depth(theta[:, :2], h) if len(h) >= 3 else np.full(n, -1.0) for h in hulls], axis=1)  # (n, S)
+            inside = ok[None] & (depth >= margin[None])
+            if j is None:
+                below = inside & (top <= theta[:, 2:3] - half_h + 0.03)
+                j = np.where(below.any(1), np.where(below, top, -np.inf).argmax(1), np.where(inside, top, np.inf).argmin(1))  # (n,)
+                j = np.where(inside.any(1), j, depth.argmax(1))  # outside everything: the surface it is least outside of
+            for _ in range(3):  # the centre over a movable object standing on the chosen surface: land on it
+                t = hi[j, 2][:, None]  # (n, 1)
+                cover = ok[None] & (depth >= 0) & mov[None] & (lo[None, :, 2] <= t + 0.01) & (top > t + 0.01)
+                if not cover.any():
+                    break
+                j = np.where(cover.any(1), np.where(cover, top, -np.inf).argmax(1), j)
+            out = ~inside[np.arange(n), j]
+            if not out.any():
                 break
-            j = np.where(cover.any(1), np.where(cover, top, -np.inf).argmax(1), j)
-        out = ~inside[np.arange(n), j]
-        for s in np.unique(j[out]):
-            sel = out & (j == s)
-            if ok[s]:
-                theta[sel, :2] = pull_inside(theta[sel, :2], hulls[s], float(margin[s]))
+            for s in np.unique(j[out]):
+                sel = out & (j == s)
+                if ok[s]:
+                    theta[sel, :2] = pull_inside(theta[sel, :2], hulls[s], float(margin[s]))
         _clear_neighbours(theta, j, hulls, ok, lo, hi, mov, margin, 0.5 * float(np.hypot(*(geometry.hi[target, :2] - geometry.lo[target, :2]))))
         theta[:, 2] = hi[j, 2] + half_h + 0.005
         return self.clip(theta)

@@ -280,3 +280,16 @@ def test_a_placement_beside_a_block_moves_clear_of_it_and_one_over_it_stacks():
     assert out[0, 2] == pytest.approx(0.15 + 0.025 + 0.005)  # still on the board
     assert out[1, 2] == pytest.approx(0.21 + 0.025 + 0.005)
     assert out[2] == pytest.approx([0.73, -0.15, 0.18, 0.0])
+
+
+def test_a_placement_pulled_back_onto_a_board_where_a_block_stands_lands_on_the_block():
+    from tamp.perception.observation import Geometry
+    from tamp.skills.pick_place import PickPlace
+
+    # a block near the board's front edge; a sample past the edge (nearer the board's outline than the block's) is
+    # pulled back towards the board's centre, onto the spot the block stands on
+    geo = Geometry(["board", "block", "target"], np.array([[0.5, -0.4, 0.13], [0.84, 0.08, 0.15], [0.6, 0.3, 0.15]]),
+                   np.array([[0.9, 0.4, 0.15], [0.89, 0.14, 0.21], [0.65, 0.35, 0.20]]), movable=np.array([False, True, True]))
+    out = PickPlace().repair(geo, 2, np.array([[0.95, 0.15, 0.18, 0.0]]))
+    assert out[0, 2] == pytest.approx(0.21 + 0.025 + 0.005)  # on the block, not at the board's height inside it
+    assert 0.84 <= out[0, 0] <= 0.89 and 0.08 <= out[0, 1] <= 0.14
