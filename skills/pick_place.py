@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tamp.geometry import heading, quat_multiply, yaw_quat
+from tamp.geometry import heading, inside_depth, pull_inside, push_outside, quat_multiply, yaw_quat
 from tamp.skills._geometry import riders, z_range
 from tamp.skills._sampling import sample_placement
 from tamp.skills._shelf import FRONT_CONE, FRONT_PITCH, TOP_OVERHEAD, board_gaps, front_faces, holdable, pitch_down
@@ -93,8 +93,6 @@ class PickPlace(Skill):
         clear of it, so the object is set down beside it rather than on its
         edge. z becomes the landing top plus half the target's height.
         """
-        from tamp.geometry import inside_depth, pull_inside
-
         carried = {target, *geometry.resting_on(target)}
         sup = [j for j in range(len(geometry.names)) if j not in carried]
         if not sup:
@@ -126,10 +124,7 @@ class PickPlace(Skill):
             out = ~inside[np.arange(n), j]
             if not out.any():
                 break
-            for s in np.unique(j[out]):
-                sel = out & (j == s)
-                if ok[s]:
-                    theta[sel, :2] = pull_inside(theta[sel, :2], hulls[s], float(margin[s]))
+            _pull_onto(theta, out, j, hulls, ok, margin)
         _clear_neighbours(theta, j, hulls, ok, lo, hi, mov, margin, 0.5 * float(np.hypot(*(geometry.hi[target, :2] - geometry.lo[target, :2]))))
         theta[:, 2] = hi[j, 2] + half_h + 0.005
         return self.clip(theta)
@@ -375,8 +370,6 @@ def _clear_neighbours(theta: np.ndarray, j: np.ndarray, hulls, ok, lo, hi, mov, 
     """Move placements (in place) whose footprint of ``radius`` (the target's half-diagonal) would touch a movable
     support standing on their landing surface ``j`` without the centre over it, ``CLEARANCE`` clear of its outline;
     one pushed off its landing surface is pulled back onto it."""
-    from tamp.geometry import inside_depth, pull_inside, push_outside
-
     top = hi[j, 2]  # (n,) the landing surfaces' heights
     pushed = np.zeros(len(theta), bool)
     for s in np.flatnonzero(mov & ok):
@@ -386,8 +379,17 @@ def _clear_neighbours(theta: np.ndarray, j: np.ndarray, hulls, ok, lo, hi, mov, 
         if sel.any():
             theta[sel, :2] = push_outside(theta[sel, :2], hulls[s], radius + CLEARANCE)
             pushed |= sel
+    off = np.zeros(len(theta), bool)  # pushed off their landing surface
     for s in np.unique(j[pushed]):
-        sel = pushed & (j == s)
+        on = pushed & (j == s)
         if ok[s]:
-            off = sel & (inside_depth(theta[:, :2], hulls[s]) < margin[s])
-            theta[off, :2] = pull_inside(theta[off, :2], hulls[s], float(margin[s]))
+            off[on] = inside_depth(theta[on, :2], hulls[s]) < margin[s]
+    _pull_onto(theta, off, j, hulls, ok, margin)
+
+
+def _pull_onto(theta: np.ndarray, sel: np.ndarray, j: np.ndarray, hulls, ok, margin) -> None:
+    """Pull the selected placements (in place) ``margin`` deep into the outline of their surface ``j``."""
+    for s in np.unique(j[sel]):
+        on = sel & (j == s)
+        if ok[s]:
+            theta[on, :2] = pull_inside(theta[on, :2], hulls[s], float(margin[s]))
