@@ -19,6 +19,7 @@ Rollouts (same interface, so the same search runs on either):
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -184,6 +185,7 @@ def cem(
     wide: bool = False,
     avoid: dict | None = None,
     deadline: float | None = None,
+    objective: Callable[[torch.Tensor], torch.Tensor] | None = None,
 ) -> list[Candidate]:
     """Best candidate per (operator, target) pair, best first.
 
@@ -195,11 +197,13 @@ def cem(
     prefilter's second try, ``ReachConfig.widen``). Past ``deadline``
     (``time.perf_counter()``), no further iteration starts, the reach walk
     stops and no retry starts: the call returns what it has (the search's
-    time-out then ends the search).
+    time-out then ends the search). ``objective`` maps the (M, L) literal
+    probabilities to the (M,) scores CEM maximises (default: the log-probability
+    that every literal holds, ``LiteralScorer.score``).
     """
     if not pairs:
         return []
-    run = _CEM(rollout, state, goal, pairs, geometry, rng, config, reach, wide, avoid, deadline)
+    run = _CEM(rollout, state, goal, pairs, geometry, rng, config, reach, wide, avoid, deadline, objective)
     out = run.iterate()
     return out if reach is None else run.reachable()
 
@@ -208,9 +212,10 @@ class _CEM:
     """One CEM call: the samples of every pair, the best candidate per pair, and the pool the reach walk takes."""
 
     def __init__(self, rollout, state, goal, pairs, geometry, rng, config: CEMConfig, reach: ReachConfig | None,
-                 wide: bool, avoid: dict | None, deadline: float | None) -> None:
+                 wide: bool, avoid: dict | None, deadline: float | None, objective=None) -> None:
         self.rollout, self.state, self.goal, self.pairs, self.geometry, self.rng = rollout, state, goal, pairs, geometry, rng
         self.config, self.reach, self.wide, self.avoid, self.deadline = config, reach, wide, avoid, deadline
+        self.objective = objective or LiteralScorer.score
         self.n = config.samples
         self.thetas = [op.skill.repair(geometry, t, op.skill.propose(geometry, t, rng, self.n)) for op, t in pairs]  # each (n, P_s)
         self.best: list[Candidate | None] = [None] * len(pairs)
@@ -224,7 +229,7 @@ class _CEM:
             if it > 0 and _past(self.deadline):
                 break  # the best of the iterations done so far; one batched call past the deadline at most
             nxt, probs = self.rollout.rollout(self.state, self.pairs, self.thetas, self.goal)  # probs (M, L)
-            score = LiteralScorer.score(probs).reshape(len(self.pairs), self.n)  # (pairs, n)
+            score = self.objective(probs).reshape(len(self.pairs), self.n)  # (pairs, n)
             if self.reach is not None:
                 score = self._reach_scores(score, probs)
             self._keep(it, nxt, score, probs.reshape(len(self.pairs), self.n, -1))  # probs (pairs, n, L)

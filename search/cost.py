@@ -10,21 +10,26 @@ finish before the search widens): ``g`` the steps taken,
 counts nearly one when the model is sure it does not hold, less when it
 nearly does), divided by the most literals one step has achieved so far in
 the search (a step that puts a block on another achieves ``above`` and
-``contact`` at once). Every iteration is a depth-first search that expands nodes
-whose ``f`` is within the bound, best child first; the next bound is the
-least ``f`` that the last one cut off. The depth limit (``max_depth``) bounds
-``g``.
+``contact`` at once). A satisfied literal of a pair that the goal stacks
+(``above a b`` or ``below b a``: ``b`` bears ``a``) counts as unmet, fully,
+while the bearer still has an unmet literal of its own (is the first
+argument of one): the bearer will move, and what rests on it falls, so a
+tower's top block set down first is no progress. That is the goal's
+reasonable order, read from its arguments; nothing else orders the literals.
+Every iteration is a depth-first search that expands nodes whose ``f`` is
+within the bound, best child first; the next bound is the least ``f`` that
+the last one cut off. The depth limit (``max_depth``) bounds ``g``.
 
-Expanding a node is one batched CEM over every (skill, segment) pair, with
-the whole goal as its objective (the summed log-probability of every goal
-literal, which already scores down a candidate that undoes a literal). Each
-pair's best candidate becomes a child when it satisfies a goal literal the
-node does not and keeps every literal the node satisfies (protection): a
-literal counts as achieved when it exceeds the planning threshold and the
-step raised it by at least ``RAISED``, or when it exceeds the hold threshold
-anyway. Nothing orders the literals by hand: a tower is built bottom-up
-because the model predicts that the lower block, once placed, keeps its
-literal when the next one comes.
+Expanding a node is one batched CEM over every (skill, segment) pair, for
+the whole goal (``progress``): the log-probability of keeping the literals
+the node satisfies plus the expected number of the others achieved. (The
+log-probability that every literal holds would prefer a step that lifts
+every unmet literal a little to one that achieves two.) Each pair's best
+candidate that satisfies a goal literal the node does not and keeps every
+literal the node satisfies (protection) is a candidate child, and the
+``branching`` ones with the least ``h`` become children: a literal counts
+as achieved when it exceeds the planning threshold and the step raised it
+by at least ``RAISED``, or when it exceeds the hold threshold anyway.
 
 A transposition table keys each node's state by the literals it satisfies
 and the imagined boxes rounded to ``CELL``; a state reached again by a path
@@ -45,6 +50,7 @@ import logging
 import time
 
 import numpy as np
+import torch
 
 from tamp.predicates.thresholds import Thresholds
 from tamp.search.cem import Candidate, cem
@@ -54,6 +60,32 @@ log = logging.getLogger(__name__)
 
 RAISED = 0.05  # a literal a step achieves: above the threshold and raised by at least this (else: above the hold threshold)
 CELL = 0.01  # m: imagined boxes equal to this are one state (the transposition table)
+
+
+def _support(goal_atoms: list) -> tuple[list, list]:
+    """Per goal literal: the object bearing its pair in the goal (``above a b`` or ``below b a`` makes ``b`` bear ``a``,
+    for every literal of that pair), or None; and the object it moves (its first argument, for a positive literal)."""
+    bears: dict[frozenset, str] = {}
+    for a in goal_atoms:
+        if not a.negated and len(a.args) == 2 and a.predicate in ("above", "below"):
+            top, base = a.args if a.predicate == "above" else a.args[::-1]
+            bears[frozenset((top, base))] = base
+    bearer = [bears.get(frozenset(a.args)) if len(a.args) == 2 else None for a in goal_atoms]
+    mover = [a.args[0] if a.args and not a.negated else None for a in goal_atoms]
+    return bearer, mover
+
+
+def progress(literals: int, satisfied: frozenset):
+    """The whole goal's CEM objective from a node that satisfies ``satisfied`` (indices of the ``literals`` goal
+    literals): the log-probability of keeping those plus the expected number of the others achieved. Summed
+    log-probabilities over the whole goal would favour a step that lifts every unmet literal a little over one that
+    achieves two of them (a block set beside the tower's next block rather than on it)."""
+    kept = torch.zeros(literals, dtype=torch.bool)
+    kept[sorted(satisfied)] = True
+
+    def score(probs: torch.Tensor) -> torch.Tensor:
+        return probs[:, kept].clamp_min(1e-6).log().sum(-1) + probs[:, ~kept].sum(-1)
+    return score
 
 
 class _Stop(Exception):
@@ -77,6 +109,7 @@ class _Run(SearchRun):
         self.seen: dict[tuple, int] = {}  # state key -> fewest steps it was reached in
         self.bound = 0.0
         self.per_step = 1  # the most goal literals one step has achieved so far (h's divisor)
+        self.bearer, self.mover = _support(goal_atoms)
 
     # ------------------------------------------------------------------ the search
     def search(self) -> SearchResult:
@@ -122,8 +155,17 @@ class _Run(SearchRun):
         """Steps taken plus the steps still needed as the predicates estimate them: the unmet literals, each weighted by
         how surely it does not hold yet (1 - p), over the most literals one step has achieved in this search."""
         data = self.g.nodes[node]
-        unmet = sorted(self.everything - data["satisfied"])
-        return data["depth"] + self.cfg.weight * float(np.sum(1.0 - data["probs"][unmet])) / self.per_step
+        return data["depth"] + self.cfg.weight * self.h(data["satisfied"], data["probs"]) / self.per_step
+
+    def h(self, satisfied: frozenset, probs: np.ndarray) -> float:
+        """The literals still to achieve, undivided: 1 - p for each unmet one, 1 for each unsettled one."""
+        unmet = sorted(self.everything - satisfied)
+        return float(np.sum(1.0 - probs[unmet])) + len(self.unsettled(satisfied))
+
+    def unsettled(self, satisfied: frozenset) -> list[int]:
+        """Satisfied literals whose pair rests on a bearer that an unmet literal will still move."""
+        moving = {self.mover[i] for i in self.everything - satisfied if self.mover[i] is not None}
+        return [i for i in satisfied if self.bearer[i] is not None and self.bearer[i] in moving]
 
     def state_key(self, node: int) -> tuple:
         data = self.g.nodes[node]
@@ -155,7 +197,7 @@ class _Run(SearchRun):
         if node in self.children:
             return self.children[node]
         data = self.g.nodes[node]
-        kids = self._children(node, self._cem(node, self.goal))
+        kids = self._children(node, self._cem(node, self.goal, objective=progress(len(self.goal_atoms), data["satisfied"])))
         if not kids:
             unmet = sorted(self.everything - data["satisfied"], key=lambda i: -float(data["probs"][i]))
             for i in unmet[: self.cfg.focus]:
@@ -167,31 +209,31 @@ class _Run(SearchRun):
         self._report(node, kids)
         return self.children[node]
 
-    def _cem(self, node: int, goal, focus: list[int] | None = None) -> list[Candidate]:
+    def _cem(self, node: int, goal, focus: list[int] | None = None, objective=None) -> list[Candidate]:
         """One CEM from the node for ``goal`` (compiled); with ``focus`` (its literals' indices), the candidates'
         probabilities of every goal literal, so that progress is judged on the whole goal."""
         self.check_budget()
         data = self.g.nodes[node]
         self.owner.cem_calls += 1
         cands = cem(self.rollout, data["latent"], goal, self.owner.pairs, data["geometry"], self.owner.rng, self.cfg.cem,
-                    self.cfg.reach, deadline=self.deadline)
+                    self.cfg.reach, deadline=self.deadline, objective=objective)
         if focus is not None:
             for c in cands:
                 c.probs = self.rollout.probabilities(c.latent, self.goal)[0].numpy()
         return cands
 
     def _children(self, node: int, cands: list[Candidate]) -> list[int]:
+        """The ``branching`` candidates that make progress with the least estimated steps left (``h``; the score breaks
+        ties), as children: the score alone favours a step toward many literals, e.g. a tower's top block first."""
         data = self.g.nodes[node]
-        kids = []
+        progress = []
         for c in cands:
             satisfied = self.achieved(data, c.probs)
             if satisfied is None or len(satisfied) <= len(data["satisfied"]):
                 continue  # undoes a literal it should keep, or achieves nothing new
-            kids.append(self.add_child(node, c, satisfied))
+            progress.append((self.h(satisfied, c.probs), -float(c.score), len(progress), c, satisfied))
             self.per_step = max(self.per_step, len(satisfied) - len(data["satisfied"]))
-            if len(kids) >= self.cfg.branching:
-                break
-        return kids
+        return [self.add_child(node, c, satisfied) for *_, c, satisfied in sorted(progress)[: self.cfg.branching]]
 
     def add_child(self, node: int, c: Candidate, satisfied: frozenset) -> int:
         sk = self.owner._skills[c.skill]

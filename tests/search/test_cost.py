@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from support.planning import LineModel, Slide, atom, line_scene
+from support.planning import LineModel, Slide, StackModel, atom, line_scene
 from tamp.predicates.grounding import LiteralScorer
 from tamp.search.cem import CEMConfig, LatentRollout, Operator
-from tamp.search.cost import CostSearch
+from tamp.search.cost import CostSearch, progress
 from tamp.search.graph import SearchConfig
 
 
@@ -78,3 +78,33 @@ def test_a_heavier_heuristic_weight_still_finds_the_shortest_lineups_with_no_mor
         heavy, x = _run(n, SearchConfig(max_depth=8, cem=CEMConfig(samples=100), weight=3.0))
         assert plain.solved and heavy.solved and len(heavy.steps) == len(plain.steps) == n - 1
         assert heavy.cem_calls <= plain.cem_calls
+
+
+def _tower(n, config=SearchConfig(max_depth=8, cem=CEMConfig(samples=60))):
+    """n blocks on the table (segments 1..n); the goal: block k on block k - 1 for k = 2..n (a tower on block 1)."""
+    model = StackModel(n + 1)
+    per, _ = line_scene([0.0] * (n + 1))
+    goal = [atom(rel, f"s{k}", f"s{k - 1}") for k in range(2, n + 1) for rel in ("above", "contact")]
+    op = Operator(Slide(), 0, 1)
+    pairs = [(op, i) for i in range(n, 0, -1)]  # the top block's pair first: ties go the wrong way round
+    search = CostSearch(LatentRollout(model, LiteralScorer(model, per.names), (np.eye(3), np.zeros(3))), pairs, config, seed=0)
+    lat = model.encode(torch.from_numpy(per.network_points())[None], None, None)
+    return search.plan(lat, goal, per.geometry()), model
+
+
+def test_a_tower_is_built_from_its_base_first_with_one_cem_call_per_step():
+    for n in (3, 4, 5):
+        res, model = _tower(n)
+        assert res.solved and len(res.steps) == n - 1, (n, res.status, len(res.steps))
+        onto = [int(model.onto(torch.tensor([s.theta[0]]))) for s in res.steps]
+        assert [s.target for s in res.steps] == list(range(2, n + 1)) and onto == list(range(1, n)), (n, res.steps)
+        assert res.cem_calls == n - 1  # a top block set down first would drop off when its bearer moves: no detour
+
+
+def test_the_whole_goal_objective_prefers_achieving_literals_to_raising_all_of_them_a_little():
+    probs = torch.tensor([[0.95, 0.95, 0.01, 0.01], [0.3, 0.3, 0.3, 0.3]])
+    assert LiteralScorer.score(probs).argmax() == 1  # the log-probability that every literal holds: the spread
+    score = progress(4, frozenset())(probs)
+    assert score.argmax() == 0, score  # expected literals achieved: the step that achieves two
+    kept = progress(4, frozenset({0}))(torch.tensor([[0.9, 0.9, 0.9, 0.9], [0.2, 0.99, 0.99, 0.99]]))
+    assert kept.argmax() == 0  # a satisfied literal is kept by its log-probability, not traded for progress

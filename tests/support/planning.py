@@ -85,3 +85,45 @@ def searcher(model, names, config=SearchConfig(), prune=True):
 def atom(rel, a, b, neg=False):
     return GroundAtom(rel, (a, b), neg)
 
+
+
+class StackModel(LatentModel):
+    """Latent = each segment's support (0: the table, segment 0); ``slide``'s x picks the segment to set the target
+    on (x in [-1, 1] spread over the segments). A block can go onto a clear top only, and whatever rested on a moved
+    block drops to the table (an arm cannot carry a stack). above(a, b) and contact(a, b) iff a rests on b."""
+
+    def __init__(self, n: int) -> None:
+        super().__init__()
+        self.config = ModelConfig(model="stack", skills={"slide": 1})
+        self.n, self.immobile = n, {0}
+
+    def encode(self, points, mask, ids):
+        return {"s": torch.zeros(points.shape[0], self.n)}  # everything on the table
+
+    def onto(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.round((x.clamp(-1, 1) + 1) / 2 * (self.n - 1)).long()
+
+    def _dynamics(self, skill, latent, target, action):
+        s = latent["s"].clone()
+        rows = torch.arange(s.shape[0])
+        j = self.onto(action[:, 0])
+        ok = (j != target) & ((j == 0) | ~(s == j[:, None].float()).any(1))  # onto the table or a clear top
+        s[(s == target[:, None].float()) & ok[:, None]] = 0.0  # what rested on the moved block drops
+        s[rows[ok], target[ok]] = j[ok].float()
+        return {"s": s}
+
+    def relation_logits(self, latent, pairs=None):
+        s = latent["s"]
+        b, n = s.shape
+        full = pairs is None
+        if full:
+            pairs = torch.cartesian_prod(torch.arange(n), torch.arange(n))
+        on = s[:, pairs[:, 0]] == pairs[:, 1].float()  # (B, P)
+        out = torch.full((b, len(pairs), len(RELATIONS)), -20.0)
+        for rel in ("above", "contact"):
+            out[..., RELATIONS.index(rel)] = torch.where(on, 20.0, -20.0)
+        return out.reshape(b, n, n, -1) if full else out
+
+    def movable_logits(self, latent):
+        n = latent["s"].shape[1]
+        return torch.tensor([-10.0] + [10.0] * (n - 1)).expand(latent["s"].shape[0], n)
