@@ -10,6 +10,8 @@ from tamp.world.sim import World
 
 SURFACE_KINDS = ("table", "shelf_board")
 
+RELEASE_GAP = 0.005  # m: a placement's release height over the surface it lands on
+
 
 def sample_placement(skill, world: World, target: int, rng: np.random.Generator, stack: float = 0.3,
                      stack_tops: float = 0.0) -> np.ndarray:
@@ -34,7 +36,7 @@ def sample_placement(skill, world: World, target: int, rng: np.random.Generator,
             else:
                 j = objects[int(rng.integers(len(objects)))]
             xy = poses[j, :2] + rng.normal(0.0, 0.01, size=2)
-            z = z_range(world, j, poses)[1] + half_h + 0.005
+            z = z_range(world, j, poses)[1] + half_h + RELEASE_GAP
         else:
             j = surfaces[int(rng.integers(len(surfaces)))] if surfaces else None
             if j is None:
@@ -58,7 +60,7 @@ def sample_placement(skill, world: World, target: int, rng: np.random.Generator,
                 xy = poses[j, :2] + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
                 if not inside_convex(xy, boxes.footprints[j]):
                     continue
-            z = z_range(world, j, poses)[1] + half_h + 0.005
+            z = z_range(world, j, poses)[1] + half_h + RELEASE_GAP
         theta[:3] = [xy[0], xy[1], z]
         lo, hi = skill.bounds()
         if np.all(theta >= lo) and np.all(theta <= hi):

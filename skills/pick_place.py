@@ -11,10 +11,15 @@ yaw    rad   [-pi, pi]       goal heading of the object's x axis
 
 The floating gripper holds the object rigidly at its box centre. Path: lift
 2 cm, then either over the top (``approach: top``: up to a safe height, across,
-down) or through the shelf's open side (``approach: front``: out past the front
-plane, up or down, in). The final descent stops at first contact with anything
-but the objects riding on the carried one; then the gripper lets go. Objects
-resting on the carried one ride along (several objects lifted at once).
+down) or through the shelf's open side (``approach: front``: lifted over the
+objects on its board, as the board above allows, out past the front plane, up
+or down, in over the objects on the goal's board). The final descent goes on
+past the release height, by up to ``TOUCH_DOWN``, and stops at first contact
+with anything but the objects riding on the carried one (a guarded move: a
+surface perceived a little high or low neither drops the object from a height
+nor presses it in); then the gripper lets go. Objects resting on the carried
+one ride along (several objects lifted at once). ``imagine`` sets the object
+down ``RELEASE_GAP`` below its release height, where it comes to rest.
 """
 
 from __future__ import annotations
@@ -23,13 +28,15 @@ import numpy as np
 
 from tamp.geometry import heading, inside_depth, pull_inside, push_outside, quat_multiply, yaw_quat
 from tamp.skills._geometry import riders, z_range
-from tamp.skills._sampling import sample_placement
+from tamp.skills._sampling import RELEASE_GAP, sample_placement
 from tamp.skills._shelf import FRONT_CONE, FRONT_PITCH, TOP_OVERHEAD, board_gaps, front_faces, holdable, pitch_down
+from tamp.skills._waypoints import front_waypoints, top_waypoints
 from tamp.skills.base import Param, Skill, SkillOutcome
 from tamp.world.effector import FloatingEffector
 from tamp.world.sim import World
 
 LIFT = 0.02  # m
+TOUCH_DOWN = 0.03  # m: the hand lowers the object past its release height, until it touches down, by at most this
 GRASP_DEPTH = 0.03  # m: the fingertips reach at most this far past the face they enter by (the palm stays clear)
 EDGE_MARGIN = 0.02  # m: a placement's centre stays this far inside a surface's observed outline
 CLEARANCE = 0.01  # m: a placement beside a movable object keeps its footprint this far from the object's observed outline
@@ -74,7 +81,7 @@ class PickPlace(Skill):
         inset = np.minimum(0.03, 0.25 * (b[:, :2] - a[:, :2]))  # (n, 2)
         theta = np.empty((n, self.dim))
         theta[:, :2] = rng.uniform(a[:, :2] + inset, b[:, :2] - inset)
-        theta[:, 2] = b[:, 2] + half_h + 0.005
+        theta[:, 2] = b[:, 2] + half_h + RELEASE_GAP
         theta[:, 3] = rng.uniform(-np.pi, np.pi, size=n)
         return np.clip(theta, lo, hi)
 
@@ -126,14 +133,15 @@ class PickPlace(Skill):
                 break
             _pull_onto(theta, out, j, hulls, ok, margin)
         _clear_neighbours(theta, j, hulls, ok, lo, hi, mov, margin, 0.5 * float(np.hypot(*(geometry.hi[target, :2] - geometry.lo[target, :2]))))
-        theta[:, 2] = hi[j, 2] + half_h + 0.005
+        theta[:, 2] = hi[j, 2] + half_h + RELEASE_GAP
         return self.clip(theta)
 
     def imagine(self, geometry, target: int, theta: np.ndarray):
-        """The target's box (and what rests on it) moves to the placement."""
+        """The target's box (and what rests on it) moves to the placement, at rest ``RELEASE_GAP`` below its release
+        height (a stack imagined at release heights would grow by the gap at every level)."""
         g = geometry.copy()
         c = geometry.centre(target)
-        d = np.asarray(theta[:3], dtype=np.float64) - c
+        d = np.asarray(theta[:3], dtype=np.float64) - c - [0.0, 0.0, RELEASE_GAP]
         for k in [target, *geometry.resting_on(target)]:
             g.shift(k, d)
         return g
@@ -167,19 +175,26 @@ class PickPlace(Skill):
             f = np.array([*spec.front, 0.0])
             plane = np.array([*spec.front_origin, 0.0]) + spec.front_offset * f
             margin = float(np.linalg.norm(seg.half_extents[:2])) + 0.05
-            p1 = waypoints[0][0]
+            corners = world.corners(poses)
+            height = stack_top - b0
+            lift_out = _over_neighbours(corners, carried, start, b0, height)  # out over what stands in front of it
+            lift_in = _over_neighbours(corners, carried, goal, z - (start[2] - b0), height)
+            p1 = start + [0, 0, lift_out]
             out = p1 + max(0.0, margin - float((p1 - plane) @ f)) * f
-            goal_out = goal + [0, 0, LIFT]
+            goal_out = goal + [0, 0, lift_in]
             goal_out = goal_out + max(0.0, margin - float((goal_out - plane) @ f)) * f
             waypoints += [
+                (p1, None),
                 (out, None),
-                (np.array([out[0], out[1], goal[2] + LIFT]), None),
-                (np.array([goal_out[0], goal_out[1], goal[2] + LIFT]), goal_q),
-                (goal + [0, 0, LIFT], None),
+                (np.array([out[0], out[1], goal[2] + lift_in]), None),
+                (np.array([goal_out[0], goal_out[1], goal[2] + lift_in]), goal_q),
+                (goal + [0, 0, lift_in], None),
             ]
         for wp, q in waypoints:
             eff.move_to(wp, q, speed=SPEED)
-        touched = eff.move_to(goal, None, speed=0.5 * SPEED, stop_on_contact=carried_ids)
+        # a guarded descent: on past the release height until the object touches down (a stack perceived a little
+        # low or high neither drops it from a height nor presses it in)
+        touched = eff.move_to(goal - [0, 0, TOUCH_DOWN], None, speed=0.5 * SPEED, stop_on_contact=carried_ids)
         eff.hold(5)
         eff.remove()
         return SkillOutcome(True, info={"touched_down": bool(touched), "carried": sorted(int(k) for k in carried)})
@@ -283,9 +298,9 @@ class PickPlace(Skill):
                 pl = np.eye(4)
                 pl[:3, :3], pl[:3, 3] = rz @ g[:3, :3], place_p
                 if mode == "front":
-                    out.append(_front_waypoints(g, pl, a, place_p, depth, pre, rz, context))
+                    out.append(front_waypoints(g, pl, a, place_p, depth, pre, rz, context))
                 else:
-                    out.append(_top_waypoints(g, pl, rise))
+                    out.append(top_waypoints(g, pl, rise))
         return out
 
     def _grasps(self, geometry, target: int, theta: np.ndarray, context) -> list[tuple] | str:
@@ -326,44 +341,18 @@ class PickPlace(Skill):
         return [(*gr, PRE_GRASP_BACK[0]) for gr in grasps] + [(*gr, PRE_GRASP_BACK[1]) for gr in grasps if gr[0] == "front"]
 
 
-def _front_waypoints(g: np.ndarray, pl: np.ndarray, a: np.ndarray, place_p: np.ndarray, depth: float, pre: float,
-                     rz: np.ndarray, context) -> list:
-    """A front grasp's key poses: in level through the open side, grasp, lift, out past the front, in again, release, back."""
-    from tamp.motion.panda import translated
-    from tamp.motion.reach import Waypoint
-
-    up = np.array([0.0, 0.0, 1.0])
-    f = np.array([*context.front, 0.0])
-    back = np.array([a[0], a[1], 0.0]) / max(1e-9, float(np.hypot(a[0], a[1])))  # in and out level, tilted or not
-    fd = lambda p, m: f * max(0.05, context.outside(p, m))  # noqa: E731
-    lift = translated(g, 0.015 * up)
-    return [
-        Waypoint("pre_grasp", translated(g, -pre * back)),
-        Waypoint("grasp", g, "linear", "target", touch="fingers", gripper="close"),
-        Waypoint("lift", lift, "linear", carrying=True),
-        Waypoint("withdraw", translated(lift, fd(lift[:3, 3], 0.02 + 0.5 * depth)), "linear", carrying=True),
-        Waypoint("pre_place", translated(pl, 0.015 * up + fd(place_p, 0.02 + 0.5 * depth)), "free", carrying=True),
-        Waypoint("place_above", translated(pl, 0.015 * up), "linear", carrying=True),
-        Waypoint("place", pl, "linear", carrying=True, gripper="open"),
-        Waypoint("retreat", translated(pl, -0.08 * rz @ back), "linear", "target"),
-    ]
-
-
-def _top_waypoints(g: np.ndarray, pl: np.ndarray, rise: tuple[float, float]) -> list:
-    """A grasp from above: down onto it, grasp, lift, carry, lower, release, up."""
-    from tamp.motion.panda import translated
-    from tamp.motion.reach import Waypoint
-
-    up = np.array([0.0, 0.0, 1.0])
-    rg, rp = rise
-    return [
-        Waypoint("pre_grasp", translated(g, rg * up)),
-        Waypoint("grasp", g, "linear", "target", touch="fingers", gripper="close"),
-        Waypoint("lift", translated(g, rg * up), "linear", carrying=True),
-        Waypoint("pre_place", translated(pl, rp * up), "free", carrying=True),
-        Waypoint("place", pl, "linear", carrying=True, gripper="open"),
-        Waypoint("retreat", translated(pl, rp * up), "linear", "target"),
-    ]
+def _over_neighbours(corners: np.ndarray, carried: set[int], at: np.ndarray, bottom: float, height: float) -> float:
+    """How far a front approach lifts an object (and what it carries, ``height`` tall) standing at ``at`` with its
+    bottom at ``bottom``: over every other object standing on the same surface (its bottom within 2 cm), 1 cm
+    clear, so that none is swept off on the way out or in; at least ``LIFT``, at most what the surface above allows
+    (1 cm under the lowest segment over ``at`` whose bottom is above the object's top)."""
+    lo, hi = corners.min(1), corners.max(1)  # (N, 3)
+    others = np.array([k not in carried for k in range(len(corners))])
+    beside = others & (np.abs(lo[:, 2] - bottom) < 0.02) & (hi[:, 2] > bottom + 0.01)
+    need = max(LIFT, float(hi[beside, 2].max() - bottom + 0.01)) if beside.any() else LIFT
+    over = others & (lo[:, 2] > bottom + height) & np.all((lo[:, :2] <= at[:2]) & (hi[:, :2] >= at[:2]), axis=1)
+    room = float(lo[over, 2].min() - bottom - height - 0.01) if over.any() else np.inf
+    return float(min(need, max(LIFT, room)))
 
 
 def _clear_neighbours(theta: np.ndarray, j: np.ndarray, hulls, ok, lo, hi, mov, margin, radius: float) -> None:

@@ -293,3 +293,46 @@ def test_a_placement_pulled_back_onto_a_board_where_a_block_stands_lands_on_the_
     out = PickPlace().repair(geo, 2, np.array([[0.95, 0.15, 0.18, 0.0]]))
     assert out[0, 2] == pytest.approx(0.21 + 0.025 + 0.005)  # on the block, not at the board's height inside it
     assert 0.84 <= out[0, 0] <= 0.89 and 0.08 <= out[0, 1] <= 0.14
+
+
+def test_a_placement_released_high_is_lowered_until_it_touches_down():
+    """The guarded descent: a release height 2.5 cm over the block it lands on ends in contact, not in a drop."""
+    w = table_world([cuboid("base", (0.5, 0.0, 0.63), (0.06, 0.06, 0.06)), cuboid("block", (0.7, 0.2, 0.63), (0.05, 0.05, 0.05))])
+    try:
+        pp, base, block = get_skill("pick_place"), w.index("base"), w.index("block")
+        top = w.poses()[base, 2] + 0.03
+        out = pp.execute(w, block, np.array([0.5, 0.0, top + 0.025 + 0.025, 0.0]))
+        w.settle()
+        assert out.ok and out.info["touched_down"]
+        assert abs(w.poses()[block, 2] - (top + 0.025)) < 0.005 and np.linalg.norm(w.poses()[base, :2] - [0.5, 0.0]) < 0.005
+    finally:
+        w.close()
+
+
+def test_an_imagined_placement_rests_on_its_surface_not_at_its_release_height():
+    geo = Geometry(["table", "block"], np.array([[0.2, -0.4, 0.0], [0.5, 0.0, 0.6]]), np.array([[1.0, 0.4, 0.6], [0.55, 0.05, 0.65]]),
+                   movable=np.array([False, True]))
+    pp = get_skill("pick_place")
+    theta = pp.repair(geo, 1, np.array([[0.7, 0.1, 0.9, 0.0]]))[0]
+    assert theta[2] > 0.625  # released over the table
+    assert abs(pp.imagine(geo, 1, theta).lo[1, 2] - 0.6) < 1e-6  # and imagined on it: a stack imagined so grows no gaps
+
+
+def test_a_front_pick_lifts_the_object_over_what_stands_in_front_of_it():
+    """A block set in front of another on a shelf board stays there when the one behind it is taken out."""
+    from tamp.families import make
+    from tamp.scenefile import spec_from_document
+
+    with World(spec_from_document(make("swap", "shelf", 3, 70002).scene)) as w:
+        w.settle()
+        pp, front, back = get_skill("pick_place"), w.index("block_0"), w.index("block_2")
+        poses = w.poses()
+        ahead = poses[back, :3] + [0.08 * w.spec.front[0], 0.08 * w.spec.front[1], 0.0]  # 8 cm toward the opening
+        assert pp.execute(w, front, np.array([*ahead[:2], ahead[2] + 0.005, 0.0])).ok
+        w.settle()
+        lower = w.poses()[w.index("shelf_board_0")]
+        assert pp.execute(w, back, np.array([lower[0] - 0.05, 0.2, poses[w.index("block_1"), 2] + 0.005, 0.0])).ok
+        w.settle()
+        after = w.poses()
+        assert np.linalg.norm(after[front, :2] - ahead[:2]) < 0.01 and abs(after[front, 2] - ahead[2]) < 0.01  # still on its board
+        assert after[back, 2] < lower[2] + 0.1  # the other went down to the lower board
