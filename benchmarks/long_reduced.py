@@ -2,7 +2,7 @@
 
     python benchmarks/long_reduced.py --out runs/long-reduced.json [--trials 4] [--seed 71000] [--families tower sort ...]
         [--searches cost exhaustive] [--weight W] [--keep DIR] [--closed-loop] [--budget N] [--timeout S]
-        [--cases reduced|full] [--domains table shelf]
+        [--cases reduced|full] [--domains table shelf] [--arm]
 
 Families and sizes: towers of 2-5 blocks, lineups of 2-5, sorting 1-5 objects,
 swapping 2-5, and arrangements of 4 objects from 2, 4, 6, 8 random steps
@@ -20,6 +20,9 @@ weights and settings (``tamp.bench.long.TrialStore``). ``--cases full`` runs
 the full benchmark's rows instead (``tamp.bench.long.CASES``; with ``--keep
 OUT/long-trials --trials 20`` its trials are the ones ``tamp bench planning
 --sections long --out OUT`` reuses), ``--domains`` a domain's rows only.
+``--arm``: the arm's rows instead (``tamp.bench.long.ARM_CASES["full"]``, the
+cost search, the Franka Panda in closed loop, reachability checked in
+planning).
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ import time
 
 from pathlib import Path
 
-from tamp.bench.long import BUDGET, CASES as FULL_CASES, TIMEOUT, TrialStore, run_cases
+from tamp.bench.long import ARM_CASES, BUDGET, CASES as FULL_CASES, TIMEOUT, TrialStore, run_cases
 from tamp.cli.common import Parser, nonneg, positive, real
 from tamp.io import atomic_write_json
 
@@ -52,14 +55,16 @@ def main() -> None:
     ap.add_argument("--timeout", type=real("--timeout", 1.0, 3600.0), default=TIMEOUT, help="wall-clock limit per plan (s)")
     ap.add_argument("--cases", choices=["reduced", "full"], default="reduced", help="this script's rows, or the full benchmark's")
     ap.add_argument("--domains", nargs="+", default=["table", "shelf"], choices=["table", "shelf"])
+    ap.add_argument("--arm", action="store_true", help="the arm's rows (the Panda in closed loop), the cost search")
     args = ap.parse_args()
     rows, t0 = [], time.time()
     store = TrialStore(args.keep)
-    for case in (c for c in (CASES if args.cases == "reduced" else FULL_CASES["full"]) if c[0] in args.families and c[1] in args.domains):
+    cases = ARM_CASES["full"] if args.arm else CASES if args.cases == "reduced" else FULL_CASES["full"]
+    for case in (c for c in cases if c[0] in args.families and c[1] in args.domains):
         family, _, objects, steps = case
         short = args.cases == "full" or (steps if family == "arrange" else objects) <= 4  # the full benchmark: both on every row
-        searches = tuple(s for s in args.searches if short or s == "cost")
-        rows += run_cases([case], args.trials, args.seed, searches, False, 200, weight=args.weight, store=store,
+        searches = ("cost",) if args.arm else tuple(s for s in args.searches if short or s == "cost")
+        rows += run_cases([case], args.trials, args.seed, searches, args.arm, 200, weight=args.weight, store=store,
                           closed_loop=args.closed_loop, budget=args.budget or None, timeout=args.timeout) if searches else []
         atomic_write_json(args.out, {"rows": rows, "elapsed_s": time.time() - t0, "args": {**vars(args), "keep": str(args.keep)},
                                      "reused_trials": store.reused, "code_versions": store.versions})
