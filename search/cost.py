@@ -21,13 +21,13 @@ within the bound, best child first; the next bound is the least ``f`` that
 the last one cut off. The depth limit (``max_depth``) bounds ``g``.
 
 Expanding a node is one batched CEM over every (skill, segment) pair, for
-the whole goal (``progress``): the log-probability of keeping the literals
-the node satisfies plus the expected number of the others achieved. (The
-log-probability that every literal holds would prefer a step that lifts
-every unmet literal a little to one that achieves two.) Each pair's best
-candidate that satisfies a goal literal the node does not and keeps every
-literal the node satisfies (protection) is a candidate child, and the
-``branching`` ones with the least ``h`` become children: a literal counts
+the whole goal (``progress``): the summed log-probability of its literals,
+each one the node does not satisfy counted at no less than ``UNMET_FLOOR``
+(the plain sum would prefer a step that lifts every unmet literal a little
+to one that achieves two; docs/results.md, "The search's objective"). Each
+pair's best candidate that satisfies a goal literal the node does not and
+keeps every literal the node satisfies (protection) is a candidate child,
+and the ``branching`` ones with the least ``h`` become children: a literal counts
 as achieved when it exceeds the planning threshold and the step raised it
 by at least ``RAISED``, or when it exceeds the hold threshold anyway.
 
@@ -59,6 +59,7 @@ from tamp.search.graph import SearchResult, SearchRun, Step, SubgoalSearch
 log = logging.getLogger(__name__)
 
 RAISED = 0.05  # a literal a step achieves: above the threshold and raised by at least this (else: above the hold threshold)
+UNMET_FLOOR = 0.1  # the least probability the whole goal's CEM counts for a literal the node does not satisfy (progress)
 CELL = 0.01  # m: imagined boxes equal to this are one state (the transposition table)
 
 
@@ -77,14 +78,16 @@ def _support(goal_atoms: list) -> tuple[list, list]:
 
 def progress(literals: int, satisfied: frozenset):
     """The whole goal's CEM objective from a node that satisfies ``satisfied`` (indices of the ``literals`` goal
-    literals): the log-probability of keeping those plus the expected number of the others achieved. Summed
-    log-probabilities over the whole goal would favour a step that lifts every unmet literal a little over one that
-    achieves two of them (a block set beside the tower's next block rather than on it)."""
+    literals): the summed log-probability of the goal literals, each one the node does not satisfy counted at no
+    less than ``UNMET_FLOOR``. A literal a step leaves unmet costs at most log(UNMET_FLOOR), since a later step can
+    still achieve it, so a step that achieves two literals outscores one that lifts every unmet literal a little
+    (which the plain sum prefers: a block set beside the tower's next block rather than on it); a literal the node
+    satisfies keeps its full log-probability (protection), and the confidence of the literals achieved still counts."""
     kept = torch.zeros(literals, dtype=torch.bool)
     kept[sorted(satisfied)] = True
 
     def score(probs: torch.Tensor) -> torch.Tensor:
-        return probs[:, kept].clamp_min(1e-6).log().sum(-1) + probs[:, ~kept].sum(-1)
+        return probs[:, kept].clamp_min(1e-6).log().sum(-1) + probs[:, ~kept].clamp_min(UNMET_FLOOR).log().sum(-1)
     return score
 
 

@@ -102,9 +102,10 @@ def test_a_tower_is_built_from_its_base_first_with_one_cem_call_per_step():
 
 
 def test_the_whole_goal_objective_prefers_achieving_literals_to_raising_all_of_them_a_little():
-    probs = torch.tensor([[0.95, 0.95, 0.01, 0.01], [0.3, 0.3, 0.3, 0.3]])
+    probs = torch.tensor([[0.95, 0.97, 0.01, 0.0, 0.0, 0.0], [0.33, 0.22, 0.06, 0.01, 0.02, 0.98]])  # a tower's next block on, beside
     assert LiteralScorer.score(probs).argmax() == 1  # the log-probability that every literal holds: the spread
-    score = progress(4, frozenset())(probs)
-    assert score.argmax() == 0, score  # expected literals achieved: the step that achieves two
-    kept = progress(4, frozenset({0}))(torch.tensor([[0.9, 0.9, 0.9, 0.9], [0.2, 0.99, 0.99, 0.99]]))
-    assert kept.argmax() == 0  # a satisfied literal is kept by its log-probability, not traded for progress
+    assert progress(6, frozenset())(probs).argmax() == 0  # unmet literals counted at no less than UNMET_FLOOR: on it
+    confident = progress(6, frozenset())(torch.tensor([[0.95, 0.97, 0.0, 0.0, 0.0, 0.0], [0.6, 0.6, 0.0, 0.0, 0.0, 0.0]]))
+    assert confident.argmax() == 0  # the confidence of what it achieves still counts
+    kept = progress(2, frozenset({0}))(torch.tensor([[0.01, 0.5], [0.1, 0.5], [0.9, 0.5]]))
+    assert kept[0] < kept[1] < kept[2]  # a satisfied literal counts at its full log-probability, never floored
