@@ -2,7 +2,7 @@
 
     python benchmarks/long_reduced.py --out runs/long-reduced.json [--trials 4] [--seed 71000] [--families tower sort ...]
         [--searches cost exhaustive] [--weight W] [--keep DIR] [--closed-loop] [--budget N] [--timeout S]
-        [--cases reduced|full] [--domains table shelf] [--arm]
+        [--cases reduced|full] [--domains table shelf] [--arm] [--unmet-floor F]
 
 Families and sizes: towers of 2-5 blocks, lineups of 2-5, sorting 1-5 objects,
 swapping 2-5, and arrangements of 4 objects from 2, 4, 6, 8 random steps
@@ -20,7 +20,9 @@ weights and settings (``tamp.bench.long.TrialStore``). ``--cases full`` runs
 the full benchmark's rows instead (``tamp.bench.long.CASES``; with ``--keep
 OUT/long-trials --trials 20`` its trials are the ones ``tamp bench planning
 --sections long --out OUT`` reuses), ``--domains`` a domain's rows only.
-``--arm``: the arm's rows instead (``tamp.bench.long.ARM_CASES["full"]``, the
+``--unmet-floor F``: the cost search's CEM objective counts an unmet goal
+literal at no less than F (default 0.1; 0: the plain summed log-probability;
+docs/results.md, "The search's objective"). ``--arm``: the arm's rows instead (``tamp.bench.long.ARM_CASES["full"]``, the
 cost search, the Franka Panda in closed loop, reachability checked in
 planning).
 """
@@ -55,6 +57,8 @@ def main() -> None:
     ap.add_argument("--timeout", type=real("--timeout", 1.0, 3600.0), default=TIMEOUT, help="wall-clock limit per plan (s)")
     ap.add_argument("--cases", choices=["reduced", "full"], default="reduced", help="this script's rows, or the full benchmark's")
     ap.add_argument("--domains", nargs="+", default=["table", "shelf"], choices=["table", "shelf"])
+    ap.add_argument("--unmet-floor", type=real("--unmet-floor", 0.0, 0.9), default=None,
+                    help="least probability the cost search's CEM counts for an unmet literal (default: the planner's, 0.1)")
     ap.add_argument("--arm", action="store_true", help="the arm's rows (the Panda in closed loop), the cost search")
     args = ap.parse_args()
     rows, t0 = [], time.time()
@@ -65,7 +69,8 @@ def main() -> None:
         short = args.cases == "full" or (steps if family == "arrange" else objects) <= 4  # the full benchmark: both on every row
         searches = ("cost",) if args.arm else tuple(s for s in args.searches if short or s == "cost")
         rows += run_cases([case], args.trials, args.seed, searches, args.arm, 200, weight=args.weight, store=store,
-                          closed_loop=args.closed_loop, budget=args.budget or None, timeout=args.timeout) if searches else []
+                          closed_loop=args.closed_loop, budget=args.budget or None, timeout=args.timeout,
+                          unmet_floor=args.unmet_floor) if searches else []
         atomic_write_json(args.out, {"rows": rows, "elapsed_s": time.time() - t0, "args": {**vars(args), "keep": str(args.keep)},
                                      "reused_trials": store.reused, "code_versions": store.versions})
     print(f"wrote {args.out} ({len(rows)} rows, {(time.time() - t0) / 60:.1f} min)")

@@ -22,8 +22,8 @@ the last one cut off. The depth limit (``max_depth``) bounds ``g``.
 
 Expanding a node is one batched CEM over every (skill, segment) pair, for
 the whole goal (``progress``): the summed log-probability of its literals,
-each one the node does not satisfy counted at no less than ``UNMET_FLOOR``
-(the plain sum would prefer a step that lifts every unmet literal a little
+each one the node does not satisfy counted at no less than the config's
+``unmet_floor`` (0.1; 0 is the plain sum, which would prefer a step that lifts every unmet literal a little
 to one that achieves two; docs/results.md, "The search's objective"). Each
 pair's best candidate that satisfies a goal literal the node does not and
 keeps every literal the node satisfies (protection) is a candidate child,
@@ -54,12 +54,11 @@ import torch
 
 from tamp.predicates.thresholds import Thresholds
 from tamp.search.cem import Candidate, cem
-from tamp.search.graph import SearchResult, SearchRun, Step, SubgoalSearch
+from tamp.search.graph import UNMET_FLOOR, SearchResult, SearchRun, Step, SubgoalSearch
 
 log = logging.getLogger(__name__)
 
 RAISED = 0.05  # a literal a step achieves: above the threshold and raised by at least this (else: above the hold threshold)
-UNMET_FLOOR = 0.1  # the least probability the whole goal's CEM counts for a literal the node does not satisfy (progress)
 CELL = 0.01  # m: imagined boxes equal to this are one state (the transposition table)
 
 
@@ -76,10 +75,10 @@ def _support(goal_atoms: list) -> tuple[list, list]:
     return bearer, mover
 
 
-def progress(literals: int, satisfied: frozenset):
+def progress(literals: int, satisfied: frozenset, floor: float = UNMET_FLOOR):
     """The whole goal's CEM objective from a node that satisfies ``satisfied`` (indices of the ``literals`` goal
     literals): the summed log-probability of the goal literals, each one the node does not satisfy counted at no
-    less than ``UNMET_FLOOR``. A literal a step leaves unmet costs at most log(UNMET_FLOOR), since a later step can
+    less than ``floor`` (``UNMET_FLOOR``). A literal a step leaves unmet costs at most log(floor), since a later step can
     still achieve it, so a step that achieves two literals outscores one that lifts every unmet literal a little
     (which the plain sum prefers: a block set beside the tower's next block rather than on it); a literal the node
     satisfies keeps its full log-probability (protection), and the confidence of the literals achieved still counts."""
@@ -87,7 +86,7 @@ def progress(literals: int, satisfied: frozenset):
     kept[sorted(satisfied)] = True
 
     def score(probs: torch.Tensor) -> torch.Tensor:
-        return probs[:, kept].clamp_min(1e-6).log().sum(-1) + probs[:, ~kept].clamp_min(UNMET_FLOOR).log().sum(-1)
+        return probs[:, kept].clamp_min(1e-6).log().sum(-1) + probs[:, ~kept].clamp_min(max(floor, 1e-6)).log().sum(-1)
     return score
 
 
@@ -200,7 +199,7 @@ class _Run(SearchRun):
         if node in self.children:
             return self.children[node]
         data = self.g.nodes[node]
-        kids = self._children(node, self._cem(node, self.goal, objective=progress(len(self.goal_atoms), data["satisfied"])))
+        kids = self._children(node, self._cem(node, self.goal, objective=progress(len(self.goal_atoms), data["satisfied"], self.cfg.unmet_floor)))
         if not kids:
             unmet = sorted(self.everything - data["satisfied"], key=lambda i: -float(data["probs"][i]))
             for i in unmet[: self.cfg.focus]:

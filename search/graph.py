@@ -43,6 +43,7 @@ from tamp.search.cem import Candidate, CEMConfig, Operator, ReachConfig, cem
 
 
 WEIGHT = 3.0  # the cost search's default heuristic weight (tamp.search.cost; docs/results.md, "Long plans")
+UNMET_FLOOR = 0.1  # the cost search's CEM counts an unmet goal literal at no less than this probability (tamp.search.cost.progress)
 
 
 @dataclass
@@ -59,6 +60,7 @@ class SearchConfig:
     focus: int = 4  # cost search: unmet literals tried one at a time where the whole goal's CEM makes no progress
     max_expansions: int | None = None  # a budget of CEM calls, as deterministic as the seed on any machine load
     weight: float = WEIGHT  # cost search: f = g + weight * h (1: IDA*'s shortest plans; more: deeper dives, fewer CEM calls)
+    unmet_floor: float = UNMET_FLOOR  # cost search: least probability its CEM counts for an unmet literal (0: the plain sum)
     progress: Callable[[dict], None] | None = None  # called after each expansion of the cost search (depth, bound, expansions, ...)
 
 

@@ -26,7 +26,7 @@ from tamp.pddl import FIXTURE_TYPE, Problem, ProblemError
 from tamp.relations import RELATIONS
 from tamp.search.cem import CEMConfig, LatentRollout, operators
 from tamp.search.cost import CostSearch
-from tamp.search.graph import WEIGHT, SearchConfig, SearchResult, SubgoalSearch
+from tamp.search.graph import UNMET_FLOOR, WEIGHT, SearchConfig, SearchResult, SubgoalSearch
 
 log = logging.getLogger(__name__)
 
@@ -48,6 +48,7 @@ class PlanConfig:
     search: str = "cost"  # "cost": cost-bounded deepening (search.cost); "exhaustive": every subgoal subset per depth (search.graph)
     max_expansions: int | None = None  # a budget of CEM calls (the same plan for a seed on any machine load)
     weight: float = WEIGHT  # the cost search's heuristic weight: f = g + weight * h
+    unmet_floor: float = UNMET_FLOOR  # the cost search's CEM: least probability it counts for an unmet literal (0: plain sum)
     progress: Callable[[dict], None] | None = field(default=None, repr=False, compare=False)  # after each expansion of the cost search
 
     def __post_init__(self) -> None:
@@ -250,7 +251,7 @@ def _search(rollout, pairs, config: PlanConfig, reach_config, root, goal, geomet
     def settings(timeout: float, max_depth: int, budget: int | None) -> SearchConfig:
         return SearchConfig(max_depth=max_depth, threshold=config.threshold, hold_threshold=config.hold_threshold, timeout=timeout,
                             cem=config.cem, reach=reach_config, enable=config.enabling, max_expansions=budget, progress=config.progress,
-                            weight=config.weight)
+                            weight=config.weight, unmet_floor=config.unmet_floor)
 
     state = root() if callable(root) else root
     if config.search == "exhaustive":

@@ -42,7 +42,8 @@ ARM_CASES = {"quick": [], "full": [("sort", "shelf", k, 0) for k in (4, 5)] + [(
 
 
 def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False, samples: int = 200, timeout: float = TIMEOUT,
-                 weight: float | None = None, closed_loop: bool = False, budget: int | None = BUDGET) -> dict[str, Any]:
+                 weight: float | None = None, closed_loop: bool = False, budget: int | None = BUDGET,
+                 unmet_floor: float | None = None) -> dict[str, Any]:
     """Write the instance, plan it from its scene file and carry the plan out (the fast executors open loop, or
     ``closed_loop``, or the Panda with ``robot``, closed loop); the trial's record."""
     from tamp.pddl.reader import shipped_domain_file
@@ -57,6 +58,8 @@ def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False
                      max_expansions=budget)
     if weight is not None:
         cfg.weight = weight
+    if unmet_floor is not None:
+        cfg.unmet_floor = unmet_floor
     with PlanningSession.open(folder / "problems" / f"{inst.name}.pddl", robot=robot, reach=robot, seed=seed) as session:
         t0 = time.perf_counter()
         out = session.plan(cfg)
@@ -113,6 +116,7 @@ class TrialStore:
         if self.folder is not None:
             name = "-".join(str(key[k]) for k in ("instance", "search", "samples", "weight", "timeout", "weights"))
             name += f"-b{key['budget']}" if "budget" in key else ""
+            name += f"-f{key['unmet_floor']}" if "unmet_floor" in key else ""
             loop = "-arm" if key["robot"] else "-closed" if key.get("closed_loop") else ""
             path = self.folder / f"{name}{loop}.json"
             if path.exists():
@@ -137,7 +141,7 @@ class TrialStore:
 
 def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, samples: int, weight: float | None = None,
               store: TrialStore | None = None, timeout: float = TIMEOUT, closed_loop: bool = False,
-              budget: int | None = BUDGET) -> list[dict[str, Any]]:
+              budget: int | None = BUDGET, unmet_floor: float | None = None) -> list[dict[str, Any]]:
     from tamp.families import make
     from tamp.search.graph import WEIGHT
 
@@ -150,10 +154,11 @@ def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, 
                 rs = [store.run({"instance": i.name, "family": family, "domain": domain, "objects": objects, "steps": steps,
                                  "seed": seed + k, "search": search, "robot": robot, "samples": samples, "weight": weight or WEIGHT,
                                  "timeout": timeout, **({"closed_loop": True} if closed_loop and not robot else {}),
-                                 **({"budget": budget} if budget is not None else {})},
+                                 **({"budget": budget} if budget is not None else {}),
+                                 **({"unmet_floor": unmet_floor} if unmet_floor is not None else {})},
                                 lambda i=i, k=k, search=search: family_trial(i, Path(tmp) / f"{i.name}-{search}", search, seed + k, robot=robot,
                                                               samples=samples, timeout=timeout, weight=weight,
-                                                              closed_loop=closed_loop, budget=budget))
+                                                              closed_loop=closed_loop, budget=budget, unmet_floor=unmet_floor))
                       for k, i in enumerate(insts)]
                 row = {"family": family, "domain": domain, "objects": objects, "min_steps": insts[0].min_steps,
                        "exact": insts[0].exact, "literals": float(np.mean([len(i.goal) for i in insts])), "search": search,

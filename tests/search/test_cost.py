@@ -9,7 +9,7 @@ from support.planning import LineModel, Slide, StackModel, atom, line_scene
 from tamp.predicates.grounding import LiteralScorer
 from tamp.search.cem import CEMConfig, LatentRollout, Operator
 from tamp.search.cost import CostSearch, progress
-from tamp.search.graph import SearchConfig
+from tamp.search.graph import UNMET_FLOOR, SearchConfig
 
 
 def _search(model, per, config=SearchConfig()):
@@ -109,3 +109,9 @@ def test_the_whole_goal_objective_prefers_achieving_literals_to_raising_all_of_t
     assert confident.argmax() == 0  # the confidence of what it achieves still counts
     kept = progress(2, frozenset({0}))(torch.tensor([[0.01, 0.5], [0.1, 0.5], [0.9, 0.5]]))
     assert kept[0] < kept[1] < kept[2]  # a satisfied literal counts at its full log-probability, never floored
+
+
+def test_an_unmet_floor_of_zero_is_the_plain_summed_log_probability():
+    probs = torch.rand(5, 7)
+    assert torch.allclose(progress(7, frozenset({1, 4}), 0.0)(probs), LiteralScorer.score(probs))
+    assert SearchConfig().unmet_floor == UNMET_FLOOR == 0.1
