@@ -17,6 +17,11 @@ from tamp.skills.base import Param, Skill, SkillOutcome
 LEFT, RIGHT = RELATIONS.index("left"), RELATIONS.index("right")
 
 
+def _pairs(n: int, pairs):
+    """The ordered pairs a stub's relation_logits scores, and whether they are all of them (logits then (B, N, N, R))."""
+    return (torch.cartesian_prod(torch.arange(n), torch.arange(n)), True) if pairs is None else (pairs, False)
+
+
 class Slide(Skill):
     """Put the target at position x on a line (stub skill; never executed here)."""
 
@@ -51,9 +56,7 @@ class LineModel(LatentModel):
     def relation_logits(self, latent, pairs=None):
         x = latent["x"]
         b, n = x.shape
-        full = pairs is None
-        if full:
-            pairs = torch.cartesian_prod(torch.arange(n), torch.arange(n))
+        pairs, full = _pairs(n, pairs)
         xi, xj = x[:, pairs[:, 0]], x[:, pairs[:, 1]]  # (B, P)
         out = torch.full((b, len(pairs), len(RELATIONS)), -20.0)
         out[..., LEFT] = 60.0 * (xj - xi - 0.1)
@@ -115,9 +118,7 @@ class StackModel(LatentModel):
     def relation_logits(self, latent, pairs=None):
         s = latent["s"]
         b, n = s.shape
-        full = pairs is None
-        if full:
-            pairs = torch.cartesian_prod(torch.arange(n), torch.arange(n))
+        pairs, full = _pairs(n, pairs)
         on = s[:, pairs[:, 0]] == pairs[:, 1].float()  # (B, P)
         out = torch.full((b, len(pairs), len(RELATIONS)), -20.0)
         for rel in ("above", "contact"):
