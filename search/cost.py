@@ -23,12 +23,13 @@ the last one cut off. The depth limit (``max_depth``) bounds ``g``.
 Expanding a node is one batched CEM over every (skill, segment) pair, for
 the whole goal (``progress``): the summed log-probability of its literals,
 each one the node does not satisfy counted at no less than the config's
-``unmet_floor`` (0.1; 0 is the plain sum, which would prefer a step that lifts every unmet literal a little
-to one that achieves two; docs/results.md, "The search's objective"). Each
+``unmet_floor`` (0.1; 0 is the plain sum, which would prefer a step that
+lifts every unmet literal a little to one that achieves two; docs/results.md,
+"The search's objective"). Each
 pair's best candidate that satisfies a goal literal the node does not and
 keeps every literal the node satisfies (protection) is a candidate child,
-and the ``branching`` ones with the least ``h`` become children: a literal counts
-as achieved when it exceeds the planning threshold and the step raised it
+and the ``branching`` ones with the least ``h`` become children: a literal
+counts as achieved when it exceeds the planning threshold and the step raised it
 by at least ``RAISED``, or when it exceeds the hold threshold anyway.
 
 A transposition table keys each node's state by the literals it satisfies
@@ -78,8 +79,8 @@ def _support(goal_atoms: list) -> tuple[list, list]:
 def progress(literals: int, satisfied: frozenset, floor: float = UNMET_FLOOR):
     """The whole goal's CEM objective from a node that satisfies ``satisfied`` (indices of the ``literals`` goal
     literals): the summed log-probability of the goal literals, each one the node does not satisfy counted at no
-    less than ``floor`` (``UNMET_FLOOR``). A literal a step leaves unmet costs at most log(floor), since a later step can
-    still achieve it, so a step that achieves two literals outscores one that lifts every unmet literal a little
+    less than ``floor`` (``UNMET_FLOOR``). A literal a step leaves unmet costs at most log(floor), since a later
+    step can still achieve it, so a step that achieves two literals outscores one that lifts every unmet literal a little
     (which the plain sum prefers: a block set beside the tower's next block rather than on it); a literal the node
     satisfies keeps its full log-probability (protection), and the confidence of the literals achieved still counts."""
     kept = torch.zeros(literals, dtype=torch.bool)
@@ -154,8 +155,8 @@ class _Run(SearchRun):
 
     # ------------------------------------------------------------------ costs and states
     def f(self, node: int) -> float:
-        """Steps taken plus the steps still needed as the predicates estimate them: the unmet literals, each weighted by
-        how surely it does not hold yet (1 - p), over the most literals one step has achieved in this search."""
+        """Steps taken plus the steps still needed as the predicates estimate them (``h``), over the most literals one
+        step has achieved in this search."""
         data = self.g.nodes[node]
         return data["depth"] + self.cfg.weight * self.h(data["satisfied"], data["probs"]) / self.per_step
 
@@ -228,14 +229,14 @@ class _Run(SearchRun):
         """The ``branching`` candidates that make progress with the least estimated steps left (``h``; the score breaks
         ties), as children: the score alone favours a step toward many literals, e.g. a tower's top block first."""
         data = self.g.nodes[node]
-        progress = []
+        ahead = []  # (h, -score, order, candidate, satisfied) of the candidates that make progress
         for c in cands:
             satisfied = self.achieved(data, c.probs)
             if satisfied is None or len(satisfied) <= len(data["satisfied"]):
                 continue  # undoes a literal it should keep, or achieves nothing new
-            progress.append((self.h(satisfied, c.probs), -float(c.score), len(progress), c, satisfied))
+            ahead.append((self.h(satisfied, c.probs), -float(c.score), len(ahead), c, satisfied))
             self.per_step = max(self.per_step, len(satisfied) - len(data["satisfied"]))
-        return [self.add_child(node, c, satisfied) for *_, c, satisfied in sorted(progress)[: self.cfg.branching]]
+        return [self.add_child(node, c, satisfied) for *_, c, satisfied in sorted(ahead)[: self.cfg.branching]]
 
     def add_child(self, node: int, c: Candidate, satisfied: frozenset) -> int:
         sk = self.owner._skills[c.skill]
