@@ -18,7 +18,6 @@ Rollouts (same interface, so the same search runs on either):
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -28,6 +27,7 @@ import torch
 from tamp.geometry import wrap_angle
 from tamp.models.common import Latent, LatentModel, latent_cat, latent_index
 from tamp.predicates.grounding import CompiledGoal, LiteralScorer
+from tamp.search.walk import Order, by_score, past, reachable_first, taboo
 
 
 @dataclass
@@ -186,14 +186,17 @@ def cem(
     avoid: dict | None = None,
     deadline: float | None = None,
     objective: Callable[[torch.Tensor], torch.Tensor] | None = None,
+    order: Order | None = None,
+    want: int = 1,
 ) -> list[Candidate]:
     """Best candidate per (operator, target) pair, best first.
 
     ``rollout`` is a ``LatentRollout`` (or any object with its interface),
     ``state`` one state of it (for the latent: a batch of one), ``goal`` the
-    subgoal compiled by ``rollout.compile``. With ``reach``, the first
-    candidate is the best-scored one found reachable (see ``ReachConfig``);
-    the list is empty when none is, in "reject" mode (after the wide
+    subgoal compiled by ``rollout.compile``. With ``reach``, the list is the
+    first ``want`` candidates found reachable in the walk's ``order`` (default
+    best-scored first; ``tamp.search.walk``, ``ReachConfig``);
+    it is empty when none is, in "reject" mode (after the wide
     prefilter's second try, ``ReachConfig.widen``). Past ``deadline``
     (``time.perf_counter()``), no further iteration starts, the reach walk
     stops and no retry starts: the call returns what it has (the search's
@@ -203,7 +206,7 @@ def cem(
     """
     if not pairs:
         return []
-    run = _CEM(rollout, state, goal, pairs, geometry, rng, config, reach, wide, avoid, deadline, objective)
+    run = _CEM(rollout, state, goal, pairs, geometry, rng, config, reach, wide, avoid, deadline, objective, order, want)
     out = run.iterate()
     return out if reach is None else run.reachable()
 
@@ -212,9 +215,11 @@ class _CEM:
     """One CEM call: the samples of every pair, the best candidate per pair, and the pool the reach walk takes."""
 
     def __init__(self, rollout, state, goal, pairs, geometry, rng, config: CEMConfig, reach: ReachConfig | None,
-                 wide: bool, avoid: dict | None, deadline: float | None, objective=None) -> None:
+                 wide: bool, avoid: dict | None, deadline: float | None, objective=None, order: Order | None = None,
+                 want: int = 1) -> None:
         self.rollout, self.state, self.goal, self.pairs, self.geometry, self.rng = rollout, state, goal, pairs, geometry, rng
         self.config, self.reach, self.wide, self.avoid, self.deadline = config, reach, wide, avoid, deadline
+        self.order, self.want = order or by_score, want
         self.objective = objective or LiteralScorer.score
         self.n = config.samples
         self.thetas = [op.skill.repair(geometry, t, op.skill.propose(geometry, t, rng, self.n)) for op, t in pairs]  # each (n, P_s)
@@ -226,7 +231,7 @@ class _CEM:
     def iterate(self) -> list[Candidate]:
         """The iterations (one batched rollout each); the best candidate per pair, best first."""
         for it in range(self.config.iterations):
-            if it > 0 and _past(self.deadline):
+            if it > 0 and past(self.deadline):
                 break  # the best of the iterations done so far; one batched call past the deadline at most
             nxt, probs = self.rollout.rollout(self.state, self.pairs, self.thetas, self.goal)  # probs (M, L)
             score = self.objective(probs).reshape(len(self.pairs), self.n)  # (pairs, n)
@@ -244,7 +249,7 @@ class _CEM:
                 self.outside_best = Candidate(op.skill.name, t, self.thetas[p][top].copy(), float(score[p, top]), probs[p * n + top].numpy().copy())
             ok = torch.from_numpy(reach.checker.prefilter(op.skill, self.geometry, t, self.thetas[p], wide=self.wide))
             if self.avoid and (op.skill.name, t) in self.avoid:  # the retry: away from candidates that failed IK
-                ok &= torch.from_numpy(~_taboo(op.skill, self.thetas[p], self.avoid[(op.skill.name, t)], reach.taboo))
+                ok &= torch.from_numpy(~taboo(op.skill, self.thetas[p], self.avoid[(op.skill.name, t)], reach.taboo))
             if reach.widen and not self.wide and not self.wide_hit:  # a sample only the wide test lets through reaches the subgoal
                 band = torch.from_numpy(reach.checker.prefilter(op.skill, self.geometry, t, self.thetas[p], wide=True)) & ~ok
                 if band.any():
@@ -275,28 +280,26 @@ class _CEM:
         """The reach walk over the pool, the explanation of a total rejection, and the two retries (``cem``'s docstring)."""
         reach = self.reach
         reach.last_failed_ik = {}
-        found = _reachable_first(self.pool, self.pairs, self.geometry, reach, self.deadline) if self.pool else []
+        found = reachable_first(self.pool, self.pairs, self.geometry, reach, self.deadline, self.order, self.want) if self.pool else []
         self._explain_outside(found)
         failed_ik = reach.last_failed_ik
-        if self._weak(found) and self.avoid is None and reach.taboo > 0 and failed_ik and not _past(self.deadline):
+        if self._weak(found) and self.avoid is None and reach.taboo > 0 and failed_ik and not past(self.deadline):
             # CEM converged where the arm cannot go: once more, with the neighbourhoods of the failed candidates barred
             again = cem(self.rollout, self.state, self.goal, self.pairs, self.geometry, self.rng, self.config, reach, wide=self.wide,
-                        avoid=failed_ik, deadline=self.deadline)
-            if again and (not found or again[0].score > found[0].score):
-                found = again
-        if self._weak(found) and self.wide_hit and not _past(self.deadline):
+                        avoid=failed_ik, deadline=self.deadline, objective=self.objective, order=self.order, want=self.want)
+            found = self.order(found + again)[: self.want]
+        if self._weak(found) and self.wide_hit and not past(self.deadline):
             # nothing it let through both reaches the subgoal and is reachable, and a sample only the wide test lets
             # through does reach it (as the model predicts)
             again = cem(self.rollout, self.state, self.goal, self.pairs, self.geometry, self.rng, self.config, reach, wide=True,
-                        deadline=self.deadline)
-            if again and (not found or again[0].score > found[0].score):
-                return again
+                        deadline=self.deadline, objective=self.objective, order=self.order, want=self.want)
+            found = self.order(found + again)[: self.want]
         return found
 
     def _explain_outside(self, found: list[Candidate]) -> None:
         """The best sample before the reach checks, when it beats what was found: why the arm cannot do it."""
         c, reach = self.outside_best, self.reach
-        if c is None or (found and found[0].score >= c.score - 1e-6):
+        if c is None or (found and max(f.score for f in found) >= c.score - 1e-6):
             return
         skill = next(op.skill for op, _ in self.pairs if op.skill.name == c.skill)
         if not reach.checker.prefilter(skill, self.geometry, c.target, c.theta[None], wide=self.wide)[0]:
@@ -308,93 +311,4 @@ class _CEM:
 
     def _weak(self, found: list[Candidate]) -> bool:
         """Nothing reachable that gives every literal more than ``widen_below``."""
-        return not found or float(np.min(found[0].probs, initial=1.0)) <= self.reach.widen_below
-
-
-def _past(deadline: float | None) -> bool:
-    return deadline is not None and time.perf_counter() > deadline
-
-
-def _left(deadline: float | None, budget_s: float | None) -> float | None:
-    """The path planner's wall-clock budget: its own, cut to what is left before the search's deadline."""
-    if deadline is None:
-        return budget_s
-    left = max(0.0, deadline - time.perf_counter())
-    return left if budget_s is None else min(budget_s, left)
-
-
-def _scaled_diff(skill, thetas: np.ndarray, b: np.ndarray) -> np.ndarray | None:
-    """(n, P) differences of ``thetas`` (n, P) from ``b`` (P,) as fractions of each parameter's range (angles the
-    short way round); None for a skill without bounds."""
-    if not hasattr(skill, "bounds"):
-        return None
-    lo, hi = skill.bounds()
-    d = np.atleast_2d(np.asarray(thetas, float)) - np.asarray(b, float)
-    for k, q in enumerate(skill.params):
-        if q.angle:
-            d[:, k] = wrap_angle(d[:, k])
-    return d / (hi - lo)
-
-
-def _near(skill, a: np.ndarray, b: np.ndarray, frac: float) -> bool:
-    """Every parameter of ``a`` within ``frac`` of its range of ``b``."""
-    d = _scaled_diff(skill, a, b) if frac > 0 else None
-    return d is not None and bool(np.all(np.abs(d) <= frac))
-
-
-def _taboo(skill, thetas: np.ndarray, bad: list[np.ndarray], radius: float) -> np.ndarray:
-    """(n,) bool: each of ``thetas`` (n, P) within ``radius`` (Euclidean, over the parameters' ranges) of one of ``bad``."""
-    out = np.zeros(len(thetas), bool)
-    for b in bad:
-        d = _scaled_diff(skill, thetas, b)
-        if d is not None:
-            out |= np.linalg.norm(d, axis=1) < radius
-    return out
-
-
-def _reachable_first(pool: list[Candidate], pairs, geometry, reach: ReachConfig, deadline: float | None = None) -> list[Candidate]:
-    """Walk the pool best-first: IK, then paths; the first fully reachable candidate leads.
-
-    A (skill, target) pair whose candidate failed at a pose its parameters do
-    not move (the skill's ``fixed_poses``, e.g. the grasp of a pick) is not
-    tried again: its other candidates would fail there too, nor is a
-    candidate within ``reach.near`` of one of its pair that failed IK. The best-scored
-    failure of each pair walked before the result (all of them when none is
-    reachable) goes to ``reach.failures``: what an enabling step may make
-    reachable (``SubgoalSearch``), and what an ``unreachable`` report names.
-    """
-    skills = {op.skill.name: op.skill for op, _ in pairs}
-    pool = sorted(pool, key=lambda c: -c.score)
-    n_ik = n_path = 0
-    seen = set()
-    dead: set[tuple[str, int]] = set()
-    fails: dict[tuple[str, int], Candidate] = {}  # the best-scored failure of each (skill, target) pair, in walk order
-    failed_ik: dict[tuple[str, int], list[np.ndarray]] = {}
-    for c in pool:
-        key = (c.skill, c.target, tuple(np.round(c.theta, 3)))
-        if key in seen or (c.skill, c.target) in dead:
-            continue
-        seen.add(key)
-        sk = skills[c.skill]
-        if any(_near(sk, c.theta, f, reach.near) for f in failed_ik.get((c.skill, c.target), ())):
-            continue  # a near-copy of a candidate that failed IK
-        if n_ik >= reach.max_ik or n_path >= reach.max_paths or _past(deadline):
-            break
-        n_ik += 1
-        v = reach.checker.check(sk, geometry, c.target, c.theta, paths=False, deadline=deadline)
-        if v.ok and v.stage != "unchecked":
-            n_path += 1
-            v = reach.checker.check(sk, geometry, c.target, c.theta, paths=True, budget_s=_left(deadline, getattr(reach.checker, "path_budget_s", None)))
-        c.reach = v
-        if v.ok:
-            reach.failures.extend(fails.values())  # better-scored pairs the arm could not carry out: enabling cues
-            reach.last_failed_ik = failed_ik
-            return [c]
-        if v.failed_pose in getattr(sk, "fixed_poses", ()):
-            dead.add((c.skill, c.target))
-        if v.stage == "ik":
-            failed_ik.setdefault((c.skill, c.target), []).append(c.theta)
-        fails.setdefault((c.skill, c.target), c)
-    reach.failures.extend(fails.values())
-    reach.last_failed_ik = failed_ik
-    return []
+        return not any(float(np.min(c.probs, initial=1.0)) > self.reach.widen_below for c in found)

@@ -39,10 +39,12 @@ deeper bound repeats no CEM. Work is counted in CEM calls: ``max_expansions``
 stops the search after that many, whatever the machine's load, beside the
 wall-clock ``timeout``.
 
-With reachability checked, CEM returns only its best reachable candidate per
-call, so a node has one child at most; where that leads nowhere, the planner
-falls back to the exhaustive subgoal search (``tamp.search.graph``), which
-also knows enabling steps.
+With reachability checked, CEM's reach walk checks the candidates in the
+order the children are kept (those that make progress, the least ``h``
+first) and returns the first ``branching`` the arm can carry out, so the arm
+keeps the search's order and its alternatives; where the search ends without
+a plan, the planner falls back to the exhaustive subgoal search
+(``tamp.search.graph``), which also knows enabling steps.
 """
 
 from __future__ import annotations
@@ -214,16 +216,40 @@ class _Run(SearchRun):
 
     def _cem(self, node: int, goal, focus: list[int] | None = None, objective=None) -> list[Candidate]:
         """One CEM from the node for ``goal`` (compiled); with ``focus`` (its literals' indices), the candidates'
-        probabilities of every goal literal, so that progress is judged on the whole goal."""
+        probabilities of every goal literal, so that progress is judged on the whole goal. With reachability, the
+        walk checks the candidates in the order ``_children`` keeps them (``walk_order``) and returns ``branching``."""
         self.check_budget()
         data = self.g.nodes[node]
         self.owner.cem_calls += 1
         cands = cem(self.rollout, data["latent"], goal, self.owner.pairs, data["geometry"], self.owner.rng, self.cfg.cem,
-                    self.cfg.reach, deadline=self.deadline, objective=objective)
+                    self.cfg.reach, deadline=self.deadline, objective=objective, order=self.walk_order(node, focus is not None),
+                    want=self.cfg.branching)
         if focus is not None:
             for c in cands:
-                c.probs = self.rollout.probabilities(c.latent, self.goal)[0].numpy()
+                c.probs = self.whole(c)
         return cands
+
+    def whole(self, c: Candidate) -> np.ndarray:
+        """(L,) every goal literal's probability after the candidate's step."""
+        return self.rollout.probabilities(c.latent, self.goal)[0].numpy()
+
+    def walk_order(self, node: int, focused: bool):
+        """The reach walk's order (``tamp.search.walk``): the candidates that make progress on the whole goal, the
+        least ``h`` first, as ``_children`` keeps them, so that the arm's check does not narrow the search to the
+        best-scored step (e.g. a tower's top block first)."""
+        if self.cfg.reach is None:
+            return None
+        data = self.g.nodes[node]
+
+        def order(pool: list[Candidate]) -> list[Candidate]:
+            ahead = []
+            for k, c in enumerate(pool):
+                probs = self.whole(c) if focused else c.probs
+                satisfied = self.achieved(data, probs)
+                if satisfied is not None and len(satisfied) > len(data["satisfied"]):
+                    ahead.append((self.h(satisfied, probs), -float(c.score), k, c))
+            return [c for *_, c in sorted(ahead)]
+        return order
 
     def _children(self, node: int, cands: list[Candidate]) -> list[int]:
         """The ``branching`` candidates that make progress with the least estimated steps left (``h``; the score breaks

@@ -49,7 +49,8 @@ class _ReachBelow:
 def test_cem_rejects_unreachable_candidates():
     """With a model that rewards moving the block far away, CEM with reachability returns only reachable steps."""
     from tamp.motion.reach import Verdict
-    from tamp.search.cem import Candidate, ReachConfig, _reachable_first
+    from tamp.search.cem import Candidate, ReachConfig
+    from tamp.search.walk import reachable_first
 
     class FakeChecker:
         def check(self, skill, geometry, target, theta, paths=True, **_):
@@ -64,17 +65,51 @@ def test_cem_rejects_unreachable_candidates():
 
     pool = [Candidate("pick_place", 1, np.array([x, 0.0, 0.4, 0.0]), x * 0.1, np.array([0.9])) for x in (1.4, 1.2, 0.6, 0.3)]
     cfg = ReachConfig(FakeChecker())
-    out = _reachable_first(pool, [(Op, 1)], None, cfg)
+    out = reachable_first(pool, [(Op, 1)], None, cfg)
     assert len(out) == 1 and out[0].theta[0] == pytest.approx(0.6) and out[0].reach.ok
     cfg = ReachConfig(FakeChecker())
-    out = _reachable_first(pool[:2], [(Op, 1)], None, cfg)
+    out = reachable_first(pool[:2], [(Op, 1)], None, cfg)
     assert out == [] and cfg.failures and cfg.failures[0].theta[0] == pytest.approx(1.4)  # the best-scored one
+
+
+def test_the_reach_walk_takes_the_callers_order_and_returns_up_to_want_reachable_candidates():
+    """With an order, the walk checks only what it keeps, in its order; with ``want``, it returns that many
+    reachable candidates, none a near-copy of one found already."""
+    from tamp.motion.reach import Verdict
+    from tamp.search.cem import Candidate, ReachConfig
+    from tamp.search.walk import reachable_first
+    from tamp.skills.registry import get_skill
+
+    push = get_skill("push")
+    checked = []
+
+    class Checker:
+        def check(self, skill, geometry, target, theta, paths=True, **_):
+            checked.append((target, float(theta[2])))
+            return Verdict(True, "ok", "", "", [0.0, 0.0, 0.0])
+
+    class Op:
+        skill = push
+
+    def c(target, angle, score):
+        return Candidate("push", target, np.array([0.5, 0.0, angle, 0.1]), score, np.array([0.9]))
+
+    pool = [c(1, 2.0, -0.1), c(1, 2.005, -0.2), c(2, 1.0, -0.5), c(3, -1.0, -0.9), c(4, 0.0, -0.05)]
+    least_score_first = lambda cands: sorted([x for x in cands if x.target != 4], key=lambda x: x.score)  # noqa: E731
+    out = reachable_first(pool, [(Op, t) for t in (1, 2, 3, 4)], None, ReachConfig(Checker()), order=least_score_first, want=3)
+    assert [x.target for x in out] == [3, 2, 1] and all(x.reach.ok for x in out)  # target 4 is not in the order: never checked
+    assert all(t != 4 for t, _ in checked)
+    checked.clear()
+    out = reachable_first(pool, [(Op, t) for t in (1, 2, 3, 4)], None, ReachConfig(Checker()), want=3)
+    assert [(x.target, x.theta[2]) for x in out] == [(4, 0.0), (1, 2.0), (2, 1.0)]  # best-scored first; 2.005 is a copy of 2.0
+    assert len(checked) == 6  # an IK and a path check for each of the three
 
 
 def test_the_reach_walk_skips_near_copies_of_a_candidate_that_failed_ik():
     """CEM's converged elites are near-copies: after one fails IK the walk spends its checks on the others."""
     from tamp.motion.reach import Verdict
-    from tamp.search.cem import Candidate, ReachConfig, _reachable_first
+    from tamp.search.cem import Candidate, ReachConfig
+    from tamp.search.walk import reachable_first
     from tamp.skills.registry import get_skill
 
     push = get_skill("push")
@@ -92,11 +127,11 @@ def test_the_reach_walk_skips_near_copies_of_a_candidate_that_failed_ik():
     # five near-copies pushing at +2.0 rad (0.5 to 2 degrees apart), then a different push at -1.0 rad
     pool = [Candidate("push", 1, np.array([0.5, 0.0, 2.0 + 0.01 * k, 0.1]), -0.01 * k, np.array([0.9])) for k in range(5)]
     pool.append(Candidate("push", 1, np.array([0.5, 0.0, -1.0, 0.1]), -1.0, np.array([0.9])))
-    out = _reachable_first(pool, [(Op, 1)], None, ReachConfig(Checker(), max_ik=2))
+    out = reachable_first(pool, [(Op, 1)], None, ReachConfig(Checker(), max_ik=2))
     assert len(out) == 1 and out[0].theta[2] == pytest.approx(-1.0)  # found with two IK checks
     assert checked[0] == pytest.approx(2.0) and checked.count(2.0) == 1 and len([x for x in checked if x > 0]) == 1
     checked.clear()
-    assert _reachable_first(pool, [(Op, 1)], None, ReachConfig(Checker(), max_ik=2, near=0.0)) == []  # without it: spent on copies
+    assert reachable_first(pool, [(Op, 1)], None, ReachConfig(Checker(), max_ik=2, near=0.0)) == []  # without it: spent on copies
     assert len(checked) == 2 and all(x > 0 for x in checked)
 
 
@@ -176,7 +211,8 @@ def test_cem_retries_away_from_a_mode_the_arm_cannot_reach():
     """The model's best mode (x = 0.9) fails IK and the walk finds nothing there; the retry bars the neighbourhood of
     the failed candidates and CEM settles on the second mode (x = 0.2), which the arm reaches. Without it (the walk's
     pool keeps one candidate per iteration here, all in the first mode): no step."""
-    from tamp.search.cem import ReachConfig, _taboo, cem
+    from tamp.search.cem import ReachConfig, cem
+    from tamp.search.walk import taboo as barred
 
     pairs = [(Operator(Slide(), 0, 1), 1)]
     per, _ = line_scene([0.0, -0.5])
@@ -189,7 +225,7 @@ def test_cem_retries_away_from_a_mode_the_arm_cannot_reach():
     out = run(0.15)
     assert len(out) == 1 and out[0].reach.ok and abs(out[0].theta[0] - 0.2) < 0.1 and out[0].probs[0] > 0.5
     # the bar itself: within 0.15 of the range (2 m here: 0.3 m) of a failed candidate
-    assert _taboo(Slide(), np.array([[0.85], [0.55], [0.2]]), [np.array([0.9])], 0.15).tolist() == [True, False, False]
+    assert barred(Slide(), np.array([[0.85], [0.55], [0.2]]), [np.array([0.9])], 0.15).tolist() == [True, False, False]
 
 
 def test_cem_stops_its_reach_walk_and_retries_at_the_deadline():

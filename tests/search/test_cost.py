@@ -115,3 +115,41 @@ def test_an_unmet_floor_of_zero_is_the_plain_summed_log_probability():
     probs = torch.rand(5, 7)
     assert torch.allclose(progress(7, frozenset({1, 4}), 0.0)(probs), LiteralScorer.score(probs))
     assert SearchConfig().unmet_floor == UNMET_FLOOR == 0.1
+
+
+class _ArmReachesAll:
+    """A reachability checker under which every step is reachable: what the arm changes is only the walk."""
+
+    def __init__(self) -> None:
+        self.checked = 0
+
+    def prefilter(self, skill, geometry, target, thetas, wide=False):
+        return np.ones(len(thetas), bool)
+
+    def check(self, skill, geometry, target, theta, paths=True, **_):
+        from tamp.motion.reach import Verdict
+
+        self.checked += 1
+        return Verdict(True, "ok", "", "", [0.0, 0.0, 0.0])
+
+
+def test_with_the_arm_checked_a_tower_is_still_built_from_its_base_with_alternatives_kept():
+    """The reach walk checks the candidates in the order the search keeps them (least h first) and returns up to
+    ``branching``: with reachability on, the tower is the same as without, one CEM call per step, and a node keeps
+    its alternatives. (Walked best-scored first, one per node, the top block went down first.)"""
+    from tamp.search.cem import ReachConfig
+
+    for n in (3, 4):
+        checker = _ArmReachesAll()
+        config = SearchConfig(max_depth=8, cem=CEMConfig(samples=60), reach=ReachConfig(checker))
+        res, model = _tower(n, config)
+        assert res.solved and len(res.steps) == n - 1, (n, res.status, len(res.steps))
+        onto = [int(model.onto(torch.tensor([s.theta[0]]))) for s in res.steps]
+        assert [s.target for s in res.steps] == list(range(2, n + 1)) and onto == list(range(1, n)), (n, res.steps)
+        assert res.cem_calls == n - 1 and all(s.reach is not None and s.reach.ok for s in res.steps)
+        assert checked_per_call(checker, res) > 1  # more than the one best-scored candidate per node
+
+
+def checked_per_call(checker: _ArmReachesAll, res) -> float:
+    """Path checks per CEM call (each reachable candidate costs an IK and a path check)."""
+    return checker.checked / 2 / res.cem_calls
