@@ -2,7 +2,7 @@
 
     python benchmarks/long_reduced.py --out runs/long-reduced.json [--trials 4] [--seed 71000] [--families tower sort ...]
         [--searches cost exhaustive] [--weight W] [--keep DIR] [--closed-loop] [--budget N] [--timeout S]
-        [--cases reduced|full] [--domains table shelf] [--arm] [--unmet-floor F]
+        [--cases reduced|full] [--domains table shelf] [--arm] [--unmet-floor F] [--threshold T]
 
 Families and sizes: towers of 2-5 blocks, lineups of 2-5, sorting 1-5 objects,
 swapping 2-5, and arrangements of 4 objects from 2, 4, 6, 8 random steps
@@ -22,7 +22,8 @@ OUT/long-trials --trials 20`` its trials are the ones ``tamp bench planning
 --sections long --out OUT`` reuses), ``--domains`` a domain's rows only.
 ``--unmet-floor F``: the cost search's CEM objective counts an unmet goal
 literal at no less than F (default 0.1; 0: the plain summed log-probability;
-docs/results.md, "The search's objective"). ``--arm``: the arm's rows instead (``tamp.bench.long.ARM_CASES["full"]``, the
+docs/results.md, "The search's objective"). ``--threshold T``: a planned literal
+holds above probability T (default 0.5; ``tamp plan --threshold``). ``--arm``: the arm's rows instead (``tamp.bench.long.ARM_CASES["full"]``, the
 cost search, the Franka Panda in closed loop, reachability checked in
 planning).
 """
@@ -60,7 +61,10 @@ def main() -> None:
     ap.add_argument("--unmet-floor", type=real("--unmet-floor", 0.0, 0.9), default=None,
                     help="least probability the cost search's CEM counts for an unmet literal (default: the planner's, 0.1)")
     ap.add_argument("--arm", action="store_true", help="the arm's rows (the Panda in closed loop), the cost search")
+    ap.add_argument("--threshold", type=real("--threshold", 0.05, 0.95), default=None,
+                    help="probability above which a planned literal holds (default: the planner's, 0.5)")
     args = ap.parse_args()
+    settings = {k: v for k, v in (("unmet_floor", args.unmet_floor), ("threshold", args.threshold)) if v is not None}
     rows, t0 = [], time.time()
     store = TrialStore(args.keep)
     cases = ARM_CASES["full"] if args.arm else CASES if args.cases == "reduced" else FULL_CASES["full"]
@@ -70,7 +74,7 @@ def main() -> None:
         searches = ("cost",) if args.arm else tuple(s for s in args.searches if short or s == "cost")
         rows += run_cases([case], args.trials, args.seed, searches, args.arm, 200, weight=args.weight, store=store,
                           closed_loop=args.closed_loop, budget=args.budget or None, timeout=args.timeout,
-                          unmet_floor=args.unmet_floor) if searches else []
+                          settings=settings) if searches else []
         atomic_write_json(args.out, {"rows": rows, "elapsed_s": time.time() - t0, "args": {**vars(args), "keep": str(args.keep)},
                                      "reused_trials": store.reused, "code_versions": store.versions})
     print(f"wrote {args.out} ({len(rows)} rows, {(time.time() - t0) / 60:.1f} min)")

@@ -37,29 +37,35 @@ CASES = {
 TRIALS = {"quick": 1, "full": 20}
 BUDGET = 200  # CEM calls per plan (about a minute alone on 2 cores at 5 steps): the same trials on a busy machine
 TIMEOUT = 600.0  # s: the wall-clock limit beside the budget, a safety net only
+# planner settings a run may change from the defaults, each keyed into its trials (and their file names by the tag)
+PLAN_SETTINGS = {"unmet_floor": "f", "threshold": "t"}
 ARM_CASES = {"quick": [], "full": [("sort", "shelf", k, 0) for k in (4, 5)] + [("swap", "shelf", 4, 0), ("tower", "table", 4, 0)]
              + [("arrange", "table", 4, k) for k in (4, 6)]}
 
 
 def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False, samples: int = 200, timeout: float = TIMEOUT,
                  weight: float | None = None, closed_loop: bool = False, budget: int | None = BUDGET,
-                 unmet_floor: float | None = None) -> dict[str, Any]:
+                 settings: dict[str, float] | None = None) -> dict[str, Any]:
     """Write the instance, plan it from its scene file and carry the plan out (the fast executors open loop, or
-    ``closed_loop``, or the Panda with ``robot``, closed loop); the trial's record."""
+    ``closed_loop``, or the Panda with ``robot``, closed loop); the trial's record. ``settings``: planner settings
+    other than the defaults (``PLAN_SETTINGS``: ``PlanConfig`` fields)."""
     from tamp.pddl.reader import shipped_domain_file
     from tamp.families import write
     from tamp.planner import PlanConfig
     from tamp.search.cem import CEMConfig
     from tamp.session import PlanningSession
 
+    unknown = sorted(set(settings or {}) - set(PLAN_SETTINGS))
+    if unknown:
+        raise ValueError(f"planner setting {unknown[0]!r} is not one of {', '.join(PLAN_SETTINGS)}")
     write([inst], folder, shipped_domain_file(inst.domain))
     depth = 8 if search == "cost" else max(1, inst.min_steps)
     cfg = PlanConfig(seed=seed, timeout=timeout, max_depth=depth, search=search, cem=CEMConfig(samples=samples),
                      max_expansions=budget)
     if weight is not None:
         cfg.weight = weight
-    if unmet_floor is not None:
-        cfg.unmet_floor = unmet_floor
+    for name, value in (settings or {}).items():
+        setattr(cfg, name, value)
     with PlanningSession.open(folder / "problems" / f"{inst.name}.pddl", robot=robot, reach=robot, seed=seed) as session:
         t0 = time.perf_counter()
         out = session.plan(cfg)
@@ -116,7 +122,7 @@ class TrialStore:
         if self.folder is not None:
             name = "-".join(str(key[k]) for k in ("instance", "search", "samples", "weight", "timeout", "weights"))
             name += f"-b{key['budget']}" if "budget" in key else ""
-            name += f"-f{key['unmet_floor']}" if "unmet_floor" in key else ""
+            name += "".join(f"-{tag}{key[k]}" for k, tag in PLAN_SETTINGS.items() if k in key)
             loop = "-arm" if key["robot"] else "-closed" if key.get("closed_loop") else ""
             path = self.folder / f"{name}{loop}.json"
             if path.exists():
@@ -141,7 +147,7 @@ class TrialStore:
 
 def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, samples: int, weight: float | None = None,
               store: TrialStore | None = None, timeout: float = TIMEOUT, closed_loop: bool = False,
-              budget: int | None = BUDGET, unmet_floor: float | None = None) -> list[dict[str, Any]]:
+              budget: int | None = BUDGET, settings: dict[str, float] | None = None) -> list[dict[str, Any]]:
     from tamp.families import make
     from tamp.search.graph import WEIGHT
 
@@ -155,10 +161,10 @@ def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, 
                                  "seed": seed + k, "search": search, "robot": robot, "samples": samples, "weight": weight or WEIGHT,
                                  "timeout": timeout, **({"closed_loop": True} if closed_loop and not robot else {}),
                                  **({"budget": budget} if budget is not None else {}),
-                                 **({"unmet_floor": unmet_floor} if unmet_floor is not None else {})},
+                                 **(settings or {})},
                                 lambda i=i, k=k, search=search: family_trial(i, Path(tmp) / f"{i.name}-{search}", search, seed + k, robot=robot,
                                                               samples=samples, timeout=timeout, weight=weight,
-                                                              closed_loop=closed_loop, budget=budget, unmet_floor=unmet_floor))
+                                                              closed_loop=closed_loop, budget=budget, settings=settings))
                       for k, i in enumerate(insts)]
                 row = {"family": family, "domain": domain, "objects": objects, "min_steps": insts[0].min_steps,
                        "exact": insts[0].exact, "literals": float(np.mean([len(i.goal) for i in insts])), "search": search,

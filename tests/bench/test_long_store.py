@@ -44,3 +44,22 @@ def test_a_damaged_or_foreign_record_is_run_again(tmp_path):
     path.write_text(json.dumps(record))
     assert TrialStore(tmp_path).run(_key(), lambda: {"n": 3}) == {"n": 3}
     assert TrialStore(None).run(_key(), lambda: {"n": 4}) == {"n": 4} and not list(tmp_path.glob("*.tmp"))
+
+
+def test_planner_settings_are_keyed_into_the_trial_and_its_file_name(tmp_path):
+    store = TrialStore(tmp_path)
+    store.run(_key(), lambda: {"n": 1})
+    assert store.run(_key(threshold=0.7), lambda: {"n": 2}) == {"n": 2}  # another threshold: run, not reused
+    assert store.run(_key(threshold=0.7, unmet_floor=0.2), lambda: {"n": 3}) == {"n": 3}
+    names = sorted(p.name for p in tmp_path.glob("*.json"))
+    assert len(names) == 3 and any(n.endswith("-t0.7.json") for n in names) and any(n.endswith("-f0.2-t0.7.json") for n in names)
+    assert TrialStore(tmp_path).run(_key(threshold=0.7), lambda: {"n": 4}) == {"n": 2}
+
+
+def test_an_unknown_planner_setting_is_refused_before_anything_runs(tmp_path):
+    import pytest
+
+    from tamp.bench.long import family_trial
+
+    with pytest.raises(ValueError, match="planner setting 'thresold'"):
+        family_trial(None, tmp_path, "cost", 0, settings={"thresold": 0.7})
