@@ -2,7 +2,7 @@
 
     python benchmarks/long_reduced.py --out runs/long-reduced.json [--trials 4] [--seed 71000] [--families tower sort ...]
         [--searches cost exhaustive] [--weight W] [--keep DIR] [--closed-loop] [--budget N] [--timeout S]
-        [--cases reduced|full] [--domains table shelf] [--arm] [--unmet-floor F] [--threshold T]
+        [--cases reduced|full] [--domains table shelf] [--arm] [--unmet-floor F] [--threshold T] [--confident C]
 
 Families and sizes: towers of 2-5 blocks, lineups of 2-5, sorting 1-5 objects,
 swapping 2-5, and arrangements of 4 objects from 2, 4, 6, 8 random steps
@@ -23,7 +23,9 @@ OUT/long-trials --trials 20`` its trials are the ones ``tamp bench planning
 ``--unmet-floor F``: the cost search's CEM objective counts an unmet goal
 literal at no less than F (default 0.1; 0: the plain summed log-probability;
 docs/results.md, "The search's objective"). ``--threshold T``: a planned literal
-holds above probability T (default 0.5; ``tamp plan --threshold``). ``--arm``: the arm's rows instead (``tamp.bench.long.ARM_CASES["full"]``, the
+holds above probability T (default 0.5; ``tamp plan --threshold``). ``--confident C``: a plan
+ending with a goal literal at or below C is searched again at that threshold (default 0.7; 0: off;
+``tamp plan --confident``). ``--arm``: the arm's rows instead (``tamp.bench.long.ARM_CASES["full"]``, the
 cost search, the Franka Panda in closed loop, reachability checked in
 planning).
 """
@@ -63,8 +65,11 @@ def main() -> None:
     ap.add_argument("--arm", action="store_true", help="the arm's rows (the Panda in closed loop), the cost search")
     ap.add_argument("--threshold", type=real("--threshold", 0.05, 0.95), default=None,
                     help="probability above which a planned literal holds (default: the planner's, 0.5)")
+    ap.add_argument("--confident", type=real("--confident", 0.0, 0.99), default=None,
+                    help="the refinement's threshold (default: the planner's, 0.7; 0: off; tamp plan --confident)")
     args = ap.parse_args()
-    settings = {k: v for k, v in (("unmet_floor", args.unmet_floor), ("threshold", args.threshold)) if v is not None}
+    settings = {k: v for k, v in (("unmet_floor", args.unmet_floor), ("threshold", args.threshold), ("confident", args.confident))
+                if v is not None}
     rows, t0 = [], time.time()
     store = TrialStore(args.keep)
     cases = ARM_CASES["full"] if args.arm else CASES if args.cases == "reduced" else FULL_CASES["full"]

@@ -32,6 +32,8 @@ log = logging.getLogger(__name__)
 
 SEARCHES = ("cost", "exhaustive")
 FALLBACK_DEPTH = 3  # the exhaustive search's depth limit when it backs up the cost search
+CONFIDENT = 0.7  # a cost-search plan ending with a goal literal at or below this is searched again with it as the threshold
+REFINE_FACTOR, REFINE_MIN = 3, 12  # that search's budget: this many times the first plan's CEM calls, at least REFINE_MIN
 
 
 @dataclass
@@ -49,6 +51,7 @@ class PlanConfig:
     max_expansions: int | None = None  # a budget of CEM calls (the same plan for a seed on any machine load)
     weight: float = WEIGHT  # the cost search's heuristic weight: f = g + weight * h
     unmet_floor: float = UNMET_FLOOR  # the cost search's CEM: least probability it counts for an unmet literal (0: plain sum)
+    confident: float = CONFIDENT  # a plan ending with a goal literal at or below this is refined (_refined); <= threshold: off
     progress: Callable[[dict], None] | None = field(default=None, repr=False, compare=False)  # after each expansion of the cost search
 
     def __post_init__(self) -> None:
@@ -248,8 +251,8 @@ def _search(rollout, pairs, config: PlanConfig, reach_config, root, goal, geomet
     exhaustive subgoal search (with enabling steps, to ``FALLBACK_DEPTH`` steps) when it ends without a plan."""
     t0 = time.perf_counter()
 
-    def settings(timeout: float, max_depth: int, budget: int | None) -> SearchConfig:
-        return SearchConfig(max_depth=max_depth, threshold=config.threshold, hold_threshold=config.hold_threshold, timeout=timeout,
+    def settings(timeout: float, max_depth: int, budget: int | None, threshold: float = config.threshold) -> SearchConfig:
+        return SearchConfig(max_depth=max_depth, threshold=threshold, hold_threshold=config.hold_threshold, timeout=timeout,
                             cem=config.cem, reach=reach_config, enable=config.enabling, max_expansions=budget, progress=config.progress,
                             weight=config.weight, unmet_floor=config.unmet_floor)
 
@@ -259,6 +262,10 @@ def _search(rollout, pairs, config: PlanConfig, reach_config, root, goal, geomet
             state, goal, geometry)
     result = CostSearch(rollout, pairs, settings(config.timeout, config.max_depth, config.max_expansions), seed=config.seed).plan(
         state, goal, geometry)
+    if result.solved:
+        return _refined(result, lambda budget, left: CostSearch(
+            rollout, pairs, settings(left, config.max_depth, budget, threshold=config.confident), seed=config.seed).plan(
+                root() if callable(root) else root, goal, geometry), config, t0)
     left = config.timeout - (time.perf_counter() - t0)
     budget = None if config.max_expansions is None else config.max_expansions - result.cem_calls
     if result.status != "no_plan" or left <= 0 or (budget is not None and budget <= 0):
@@ -269,6 +276,28 @@ def _search(rollout, pairs, config: PlanConfig, reach_config, root, goal, geomet
     backup.cem_calls += result.cem_calls
     backup.time_s = time.perf_counter() - t0
     return backup if backup.solved or len(backup.steps) > len(result.steps) else _merged(result, backup)
+
+
+def _refined(result: SearchResult, search, config: PlanConfig, t0: float) -> SearchResult:
+    """A solved plan that ends with a goal literal at or below ``config.confident``: the cost search once more with that
+    as its threshold (``search(budget, seconds left)``), within ``REFINE_FACTOR`` times the CEM calls the plan took (at
+    least ``REFINE_MIN``; the budget and timeout left bound it too). Its plan if it finds one, else the first. A literal
+    barely over the threshold is a guess near the rule's boundary (a lineup's ``left``); the stricter search finds steps
+    the predicates are sure of where there are some, and where there are none (the top of a tall tower) it costs a
+    bounded amount of work."""
+    if not result.steps or config.confident <= config.threshold or float(np.min(result.steps[-1].probs)) > config.confident:
+        return result
+    budget = max(REFINE_MIN, REFINE_FACTOR * result.cem_calls)
+    if config.max_expansions is not None:
+        budget = min(budget, config.max_expansions - result.cem_calls)
+    left = config.timeout - (time.perf_counter() - t0)
+    if budget <= 0 or left <= 0:
+        return result
+    strict = search(budget, left)
+    calls, took = result.cem_calls + strict.cem_calls, time.perf_counter() - t0
+    out = strict if strict.solved else result
+    out.cem_calls, out.time_s = calls, took
+    return out
 
 
 def _merged(result: SearchResult, backup: SearchResult) -> SearchResult:

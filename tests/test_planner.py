@@ -100,3 +100,43 @@ def test_the_search_flags_choose_the_search_and_its_budget(slide_registered, tmp
     assert out.result.status == "budget" and out.result.cem_calls == 1
     with pytest.raises(ValueError, match="search 'greedy'"):
         PlanConfig(search="greedy")
+
+
+def _result(status: str, last: list[float] | None, calls: int):
+    import numpy as np
+
+    from tamp.search.graph import SearchResult, Step
+
+    steps = [] if last is None else [Step("slide", 1, np.zeros(1), np.asarray(last))]
+    return SearchResult(status, steps, np.zeros(2), None, calls, 0.1)
+
+
+def test_a_plan_ending_with_a_doubtful_literal_is_searched_again_at_the_confident_threshold():
+    """``_refined``: a stricter search within a budget bounded by the first plan's work; its plan when it finds one,
+    else the first; a plan sure of every literal, or a refinement turned off, is left alone."""
+    import time
+
+    from tamp.planner import REFINE_FACTOR, REFINE_MIN, PlanConfig, _refined
+
+    asked = []
+
+    def search(found):
+        def run(budget, left):
+            asked.append(budget)
+            return _result("solved" if found else "budget", [0.95, 0.9] if found else [0.2, 0.1], 5)
+        return run
+
+    t0 = time.perf_counter()
+    doubtful = _result("solved", [0.95, 0.6], 6)
+    out = _refined(doubtful, search(True), PlanConfig(), t0)
+    assert out.solved and min(out.steps[-1].probs) > 0.7 and out.cem_calls == 11 and asked == [max(REFINE_MIN, REFINE_FACTOR * 6)]
+    out = _refined(_result("solved", [0.95, 0.6], 6), search(False), PlanConfig(), t0)
+    assert out.solved and list(out.steps[-1].probs) == [0.95, 0.6] and out.cem_calls == 11  # the first plan, the work counted
+    asked.clear()
+    out = _refined(_result("solved", [0.95, 0.6], 6), search(True), PlanConfig(max_expansions=10), t0)
+    assert asked == [4]  # what the budget leaves
+    asked.clear()
+    for first, cfg in ((_result("solved", [0.95, 0.8], 6), PlanConfig()), (_result("solved", [0.95, 0.6], 6), PlanConfig(confident=0.5)),
+                       (_result("solved", [0.95, 0.6], 6), PlanConfig(max_expansions=6))):
+        assert _refined(first, search(True), cfg, t0) is first
+    assert asked == []

@@ -163,6 +163,7 @@ def one_line(msg: str) -> str:
 
 def add_search_arguments(p: argparse.ArgumentParser, timeout: float = 60.0) -> None:
     """The search's flags, with their validators: ``tamp plan`` and the planning benchmarks share them."""
+    from tamp.planner import CONFIDENT
     from tamp.search.graph import WEIGHT
 
     p.add_argument("--timeout", type=real("--timeout", 0.0, MAX_TIMEOUT_S, lo_open=True), default=timeout,
@@ -184,6 +185,10 @@ def add_search_arguments(p: argparse.ArgumentParser, timeout: float = 60.0) -> N
                    help="a literal holds when its probability exceeds this")
     p.add_argument("--hold-threshold", type=real("--hold-threshold", 0.0, 1.0, True, True), default=0.8,
                    help="a literal no step aimed at (e.g. one the scene is believed to satisfy already) holds only above this")
+    p.add_argument("--confident", type=real("--confident", 0.0, 1.0, False, True), default=CONFIDENT,
+                   help="the cost search: a plan ending with a goal literal at or below this is searched again with it as the "
+                        "threshold, within 3 times its CEM calls, and the surer plan kept if found; at most --threshold turns "
+                        "it off (default: %(default)s)")
     p.add_argument("--no-prune", action="store_true", help="keep segments the movable head calls immobile (ablation)")
     p.add_argument("--no-enabling", action="store_true",
                    help="no enabling steps: never move an obstacle, or reposition a target, first to make a step reachable (ablation)")
@@ -197,5 +202,6 @@ def plan_config(args: argparse.Namespace, **override):
     fields = dict(seed=getattr(args, "seed", 0), timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
                   hold_threshold=args.hold_threshold, prune=not args.no_prune,
                   cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites), enabling=not args.no_enabling,
-                  search=args.search, max_expansions=args.max_expansions, weight=args.weight)
+                  search=args.search, max_expansions=args.max_expansions, weight=args.weight,
+                  confident=args.confident)
     return PlanConfig(**{**fields, **override})
