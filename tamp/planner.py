@@ -247,8 +247,9 @@ def scene_for(problem: Problem, override: str | Path | None):
 
 
 def _search(rollout, pairs, config: PlanConfig, reach_config, root, goal, geometry) -> SearchResult:
-    """Run the configured search from ``root`` (a state, or a function making one); the cost search falls back to the
-    exhaustive subgoal search (with enabling steps, to ``FALLBACK_DEPTH`` steps) when it ends without a plan."""
+    """Run the configured search from ``root`` (a state, or a function making one); a cost-search plan that ends
+    doubtful is refined (``_refined``), and the cost search falls back to the exhaustive subgoal search (with enabling
+    steps, to ``FALLBACK_DEPTH`` steps) when it ends without a plan."""
     t0 = time.perf_counter()
 
     def settings(timeout: float, max_depth: int, budget: int | None, threshold: float = config.threshold) -> SearchConfig:
