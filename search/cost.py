@@ -221,22 +221,25 @@ class _Run(SearchRun):
         self.check_budget()
         data = self.g.nodes[node]
         self.owner.cem_calls += 1
+        seen: dict[int, np.ndarray] = {}  # id(candidate) -> its whole-goal probabilities, each decoded once per call
+
+        def whole(c: Candidate) -> np.ndarray:
+            if focus is None:
+                return c.probs
+            if id(c) not in seen:
+                seen[id(c)] = self.rollout.probabilities(c.latent, self.goal)[0].numpy()
+            return seen[id(c)]
         cands = cem(self.rollout, data["latent"], goal, self.owner.pairs, data["geometry"], self.owner.rng, self.cfg.cem,
-                    self.cfg.reach, deadline=self.deadline, objective=objective, order=self.walk_order(node, focus is not None),
+                    self.cfg.reach, deadline=self.deadline, objective=objective, order=self.walk_order(node, whole),
                     want=self.cfg.branching)
-        if focus is not None:
-            for c in cands:
-                c.probs = self.whole(c)
+        for c in cands:
+            c.probs = whole(c)
         return cands
 
-    def whole(self, c: Candidate) -> np.ndarray:
-        """(L,) every goal literal's probability after the candidate's step."""
-        return self.rollout.probabilities(c.latent, self.goal)[0].numpy()
-
-    def walk_order(self, node: int, focused: bool):
+    def walk_order(self, node: int, whole):
         """The reach walk's order (``tamp.search.walk``): the candidates that make progress on the whole goal, the
         least ``h`` first, as ``_children`` keeps them, so that the arm's check does not narrow the search to the
-        best-scored step (e.g. a tower's top block first)."""
+        best-scored step (e.g. a tower's top block first). ``whole``: a candidate's whole-goal probabilities."""
         if self.cfg.reach is None:
             return None
         data = self.g.nodes[node]
@@ -244,7 +247,7 @@ class _Run(SearchRun):
         def order(pool: list[Candidate]) -> list[Candidate]:
             ahead = []
             for k, c in enumerate(pool):
-                probs = self.whole(c) if focused else c.probs
+                probs = whole(c)
                 satisfied = self.achieved(data, probs)
                 if satisfied is not None and len(satisfied) > len(data["satisfied"]):
                     ahead.append((self.h(satisfied, probs), -float(c.score), k, c))
