@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from tamp.geometry import heading, inside_depth, pull_inside, push_outside, quat_multiply, yaw_quat
+from tamp.perception.observation import THIN_SIDE
 from tamp.skills._geometry import riders, z_range
 from tamp.skills._sampling import RELEASE_GAP, sample_placement
 from tamp.skills._shelf import FRONT_CONE, FRONT_PITCH, TOP_OVERHEAD, board_gaps, front_faces, holdable, pitch_down
@@ -41,7 +42,8 @@ GRASP_DEPTH = 0.03  # m: the fingertips reach at most this far past the face the
 EDGE_MARGIN = 0.02  # m: a placement's centre stays this far inside a surface's observed outline
 CLEARANCE = 0.01  # m: a placement beside a movable object keeps its footprint this far from the object's observed outline
 SPEED = 0.4  # m/s
-MIN_SEEN_SIDE = 0.015  # m: an object whose observed footprint is narrower than this on a side is not grasped
+MIN_SEEN_SIDE = THIN_SIDE  # m: an object whose observed footprint is narrower than this on a side is not grasped
+# (one seen only face-on has been given a depth: tamp.perception.observation.face_on_rect)
 PRE_GRASP_BACK = (0.08, 0.03)  # m: a front grasp's pre-grasp this far back along the approach; the shorter is the fallback
 TOP_RISE = (0.10, 0.04)  # m: the hand's way into a grasp from above starts this far above it, and it lifts and releases as high; the lower under a board less than TOP_ROOM above
 TOP_ROOM = 0.45  # m over the object's top (or its goal's) to a board above

@@ -208,6 +208,9 @@ def footprint_rect(points: np.ndarray, hull: np.ndarray | None = None) -> tuple[
     """
     pts = np.asarray(points, float)
     hull = convex_hull_2d(pts) if hull is None else np.asarray(hull, float)
+    if len(hull) == 2:  # points on a line (a face seen edge-on from above, or face-on from level): the line's own
+        d = hull[1] - hull[0]
+        return (*_quarter_turned(float(np.arctan2(d[1], d[0])), float(np.linalg.norm(d)), 0.0), hull.mean(0))
     if len(hull) < 3:
         a, su, sw = min_area_rect(hull)
         return a, su, sw, (0.5 * (pts.max(0) + pts.min(0)) if len(pts) else np.zeros(2))

@@ -54,16 +54,25 @@ class Observation:
         return pts.astype(np.float32)
 
     def geometry(self) -> "Geometry":
+        """Boxes, top outlines and footprint rectangles of the observed points; an object seen only face-on gets the
+        depth it must at least have (``face_on_rect``)."""
         from tamp.geometry import convex_hull_2d, footprint_rect
 
         pts = self.points_world.astype(np.float64)
         lo, hi = pts.min(1), pts.max(1)
+        away = np.asarray(self.view_rotation, float)[1, :2]  # the view's y axis: horizontal, away from the camera
         tops, rects = [], []
         for i in range(len(self.names)):
             hull = convex_hull_2d(pts[i, :, :2])  # the footprint as seen (a side view may show no top face)
-            rects.append(footprint_rect(pts[i, :, :2], hull) if len(hull) >= 3 else None)
-            if len(hull) < 3:  # a sliver: fall back on the box outline
+            rect = footprint_rect(pts[i, :, :2], hull) if len(hull) >= 2 else None
+            done = face_on_rect(rect, float(hi[i, 2] - lo[i, 2]), away) if rect is not None else None
+            if done is not None:
+                rect, hull = done, rect_corners(*done)
+                lo[i, :2], hi[i, :2] = np.minimum(lo[i, :2], hull.min(0)), np.maximum(hi[i, :2], hull.max(0))
+            elif len(hull) < 3:  # a sliver: fall back on the box outline
+                rect = None
                 hull = np.array([[lo[i, 0], lo[i, 1]], [hi[i, 0], lo[i, 1]], [hi[i, 0], hi[i, 1]], [lo[i, 0], hi[i, 1]]])
+            rects.append(rect)
             tops.append(hull)
         return Geometry(list(self.names), lo, hi, tops=tops, rects=rects)
 
@@ -73,6 +82,43 @@ class Observation:
         buf = io.BytesIO()
         np.savez(buf, points=self.points_world, names=np.array(self.names), flags=self.flags, view_rotation=self.view_rotation)
         atomic_write_bytes(path, buf.getvalue())
+
+
+THIN_SIDE = 0.015  # m: a footprint side narrower than this was not seen (``skills.pick_place`` grasps nothing thinner)
+FACE_ON_DEPTH = 0.04  # m: the depth given to an object seen only face-on, the smallest side a scene's block has
+FACE_ON_SIDES = (0.03, 0.15)  # m: the seen face's width and least height for an object, and the most it may be wide
+FACE_ON_CONE = np.deg2rad(30.0)  # the unseen side's axis within this of the viewing direction
+
+
+def face_on_rect(rect: tuple[float, float, float, np.ndarray], height: float, away: np.ndarray) -> tuple | None:
+    """The footprint rectangle (angle, side along, side across, centre) of an object the camera saw only face-on,
+    completed; None when ``rect`` is not one.
+
+    A block on a shelf's top board, seen from below the board, shows its front face alone: its points lie on a
+    vertical plane, the fitted footprint is a line, and no grasp closes on a side it never saw. When the footprint
+    has a side under ``THIN_SIDE`` whose axis lies within ``FACE_ON_CONE`` of the viewing direction ``away`` (2,)
+    (horizontal, away from the camera), and the face is object-sized (``FACE_ON_SIDES``: at least 3 cm wide and
+    high, at most 15 cm wide; fixtures are larger), that side is given ``FACE_ON_DEPTH`` behind the seen face: the
+    least any block has, so that a grasp planned on it stays inside the object. A sliver seen beside something
+    (its thin side across the view) is left alone.
+    """
+    a, su, sw, centre = rect
+    thin, wide = (su, sw) if su <= sw else (sw, su)
+    lo_side, hi_side = FACE_ON_SIDES
+    if thin >= THIN_SIDE or not (lo_side <= wide <= hi_side) or height < lo_side:
+        return None
+    axis = np.array([np.cos(a), np.sin(a)]) if su <= sw else np.array([-np.sin(a), np.cos(a)])
+    toward = float(axis @ away) / max(float(np.linalg.norm(away)), 1e-9)
+    if abs(toward) < np.cos(FACE_ON_CONE):
+        return None
+    shifted = np.asarray(centre, float) + np.sign(toward) * axis * 0.5 * (FACE_ON_DEPTH - thin)
+    return (a, FACE_ON_DEPTH, sw, shifted) if su <= sw else (a, su, FACE_ON_DEPTH, shifted)
+
+
+def rect_corners(a: float, su: float, sw: float, centre: np.ndarray) -> np.ndarray:
+    """(4, 2) counter-clockwise corners of the rectangle of angle ``a``, sides ``su`` along it and ``sw`` across."""
+    e1, e2 = np.array([np.cos(a), np.sin(a)]) * 0.5 * su, np.array([-np.sin(a), np.cos(a)]) * 0.5 * sw
+    return np.asarray(centre, float) + np.array([-e1 - e2, e1 - e2, e1 + e2, -e1 + e2])
 
 
 @dataclass
