@@ -5,6 +5,10 @@
     X_{t+1}  = X_t + Dyn_l([X_t ; Emb(id_target) ++ MLP(theta)])[:N]
     relation = MLP(x_i ++ x_j) -> R logits;  movable = MLP(x_i) -> 1 logit
 
+``outline=True`` (needs ``pose_head``) also keeps each segment's observed ground-plane outline in the latent and
+adds to the ``boundary`` logit a small MLP of the signed distance of i's predicted centre (the pose head) from j's
+outline, j's width, and the pair's ``above`` and ``boundary`` logits (``tamp/models/outline.py`` says why).
+
 ``erdt-trans-dec`` adds a transformer before the readout; ``erdt-mlp-dyn``
 replaces the dynamics transformer by a per-token MLP (no interaction).
 """
@@ -17,6 +21,7 @@ import torch
 from torch import Tensor, nn
 
 from tamp.models.common import Latent, LatentModel, ModelConfig, PointEncoder, mlp
+from tamp.models.outline import outline_polygon, polygon_width, signed_edge_distance
 
 
 @dataclass
@@ -35,6 +40,7 @@ class ERDTConfig(ModelConfig):
     decoder_hidden: int = 128
     dynamics: str = "transformer"  # or "mlp"
     decoder_layers: int = 0  # transformer layers before the readout (erdt-trans-dec)
+    outline: bool = False  # decode boundary with the observed outline and the pose head's centre (needs pose_head)
 
     @property
     def width(self) -> int:
@@ -67,6 +73,7 @@ class ERDTransformer(LatentModel):
         self.relation_head = mlp([2 * d, c.decoder_hidden, c.decoder_hidden // 2, len(c.relations)])
         self.movable_head = mlp([d, c.decoder_hidden // 2, 1]) if c.movable_head else None
         self.pose_head = mlp([d, c.decoder_hidden // 2, 9]) if c.pose_head else None
+        self.outline_head = self._outline_head(c)
         for s in c.skills:  # dynamics start as the identity map: X_{t+1} = X_t
             if c.dynamics == "transformer":
                 nn.init.zeros_(self.dyn_out[s].weight)
@@ -75,12 +82,29 @@ class ERDTransformer(LatentModel):
                 nn.init.zeros_(self.dyn[s][-1].weight)
                 nn.init.zeros_(self.dyn[s][-1].bias)
 
+    @staticmethod
+    def _outline_head(c: ERDTConfig) -> nn.Module | None:
+        """The boundary correction of ``outline``; its last layer starts at zero, so that weights of a model without
+        it, loaded with ``tamp train --init``, decode as before until trained."""
+        if not c.outline:
+            return None
+        if not c.pose_head or "boundary" not in c.relations:
+            raise ValueError("outline=True needs pose_head=True (the centres) and the relation 'boundary'")
+        head = mlp([4, 32, 32, 1])
+        nn.init.zeros_(head[-1].weight)
+        nn.init.zeros_(head[-1].bias)
+        return head
+
     def encode(self, points: Tensor, mask: Tensor, ids: Tensor) -> Latent:
         feat = self.point_encoder(points, mask)  # (B, N, F)
         tokens = torch.cat([feat, self.id_embedding(ids)], dim=-1)  # (B, N, D)
         x = self.encoder(tokens, src_key_padding_mask=~mask)  # (B, N, D)
         x = x * mask[..., None]
-        return {"x": x, "ids": ids, "mask": mask}
+        out = {"x": x, "ids": ids, "mask": mask}
+        if self.outline_head is not None:
+            poly = outline_polygon(points) * mask[..., None, None]  # (B, N, V, 2)
+            out["outline"], out["width"] = poly, polygon_width(poly)
+        return out
 
     def _action_token(self, skill: str, latent: Latent, target: Tensor, action: Tensor) -> Tensor:
         tid = latent["ids"].gather(1, target[:, None])[:, 0]  # (B,)
@@ -99,7 +123,7 @@ class ERDTransformer(LatentModel):
             is_target[torch.arange(x.shape[0]), target] = 1.0
             inp = torch.cat([x, a[:, None].expand(-1, n, -1), is_target[..., None]], dim=-1)  # (B, N, 2D+1)
             delta = self.dyn[skill](inp)  # (B, N, D)
-        return {"x": (x + delta) * mask[..., None], "ids": latent["ids"], "mask": mask}
+        return {**latent, "x": (x + delta) * mask[..., None]}  # an outline is carried unchanged
 
     def _readout(self, latent: Latent) -> Tensor:
         x = latent["x"]
@@ -110,10 +134,28 @@ class ERDTransformer(LatentModel):
     def relation_logits(self, latent: Latent, pairs: Tensor | None = None) -> Tensor:
         x = self._readout(latent)
         if pairs is not None:  # only the asked (i, j): (B, P, R)
-            return self.relation_head(torch.cat([x[:, pairs[:, 0]], x[:, pairs[:, 1]]], dim=-1))
+            logits = self.relation_head(torch.cat([x[:, pairs[:, 0]], x[:, pairs[:, 1]]], dim=-1))
+            return logits if self.outline_head is None else self._with_outline(logits, x, latent, pairs[:, 0], pairs[:, 1])
         n = x.shape[1]
         both = torch.cat([x[:, :, None].expand(-1, -1, n, -1), x[:, None].expand(-1, n, -1, -1)], dim=-1)  # (B, N, N, 2D)
-        return self.relation_head(both)  # (B, N, N, R)
+        logits = self.relation_head(both)  # (B, N, N, R)
+        if self.outline_head is None:
+            return logits
+        i = torch.arange(n, device=x.device).repeat_interleave(n)
+        j = torch.arange(n, device=x.device).repeat(n)
+        flat = self._with_outline(logits.reshape(x.shape[0], n * n, -1), x, latent, i, j)
+        return flat.reshape(logits.shape)
+
+    def _with_outline(self, logits: Tensor, x: Tensor, latent: Latent, i: Tensor, j: Tensor) -> Tensor:
+        """logits (B, P, R) of the pairs (i[p], j[p]) with the outline's correction added to ``boundary``."""
+        rel = self.config.relations
+        k_above, k_edge = rel.index("above"), rel.index("boundary")
+        assert self.pose_head is not None  # outline=True builds it
+        centre = self.pose_head(x)[..., :2]  # (B, N, 2) network-frame ground-plane position
+        gap = signed_edge_distance(centre[:, i], latent["outline"][:, j])  # (B, P) m, positive inside j's outline
+        feats = torch.stack([(10.0 * gap).clamp(-5.0, 5.0), 10.0 * latent["width"][:, j], logits[..., k_above], logits[..., k_edge]], dim=-1)
+        bump = self.outline_head(feats)  # (B, P, 1)
+        return torch.cat([logits[..., :k_edge], logits[..., k_edge:k_edge + 1] + bump, logits[..., k_edge + 1:]], dim=-1)
 
     def movable_logits(self, latent: Latent) -> Tensor | None:
         if self.movable_head is None:

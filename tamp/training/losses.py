@@ -11,7 +11,9 @@ Losses for a batch of sequences Z_0..Z_T with actions A_0..A_{T-1}, summed:
   encoding says only that it is hidden, so it is no target for the rollout);
 * prediction: relation and movable BCE decoded from every rolled-out latent;
 * pose (``pose_loss``): squared error of the pose head (view-frame position
-  and 6D rotation) on observed and rolled-out latents.
+  and 6D rotation) on observed and rolled-out latents; for a model with ``outline``, whose ``boundary`` reads the
+  pose head's centres, also their smooth-L1 error in centimetres (weight ``CENTRE_WEIGHT``), since a squared
+  error in metres barely pulls at the centimetres that decide ``boundary``.
 """
 
 from __future__ import annotations
@@ -25,6 +27,10 @@ from torch import Tensor, nn
 from tamp.models import LatentModel
 from tamp.models.common import latent_index, pair_mask
 from tamp.training.data import SequenceData
+
+
+CENTRE_WEIGHT = 0.1
+CENTIMETRE = 0.01  # m
 
 
 def _bce(logits: Tensor, target: Tensor) -> Tensor:
@@ -64,6 +70,8 @@ def compute_losses(model: LatentModel, batch: dict[str, Tensor], ids: Tensor, la
         e = _bce(mv[m], movable[idx][m]) if mv is not None else r * 0.0
         ph = model.pose(latent)
         p = ((ph - pose[idx]) ** 2).mean(-1)[m].mean() if ph is not None else r * 0.0
+        if ph is not None and getattr(model.config, "outline", False):
+            p = p + CENTRE_WEIGHT * F.smooth_l1_loss(ph[..., :3][m] / CENTIMETRE, pose[idx][..., :3][m] / CENTIMETRE)
         return r, e, p
 
     all_idx = torch.arange(b * t1, device=mask.device)

@@ -74,6 +74,8 @@ class TrainConfig:
         if fixed:
             raise ValueError(f"--set {', '.join(fixed)}: taken from the data (pose_head: --pose-loss), not set by hand")
         model_config(self.model, **self.model_overrides)  # an unknown --set key or model name fails before the data are read
+        if self.model_overrides.get("outline") and not self.pose_loss:
+            raise ValueError("--set outline=true needs --pose-loss: its boundary reads the pose head's centres")
         if self.add_skill and not self.init:
             raise ValueError(f"--add-skill {self.add_skill} needs --init CHECKPOINT: the model the skill is added to")
         if self.add_skill and self.model_overrides:
@@ -272,12 +274,23 @@ def _load_init(cfg: TrainConfig, model: LatentModel, device: torch.device) -> di
         raise TrainingError(f"--init: {exc}") from None
     want, have = model.config.to_dict(), loaded.config.to_dict()
     diff = sorted(k for k in set(want) | set(have) if want.get(k) != have.get(k))
+    added = [k for k in diff if k in ADDED_HEADS and want.get(k) is True and not have.get(k)]
+    diff = [k for k in diff if k not in added]
     if diff:
         shown = ", ".join(f"{k}={have.get(k)!r} there, {want.get(k)!r} here" for k in diff[:4])
         raise TrainingError(f"--init {cfg.init}: the model differs from the one these flags build ({shown}); pass the checkpoint's --set values")
-    model.load_state_dict(loaded.state_dict())
+    missing, unexpected = model.load_state_dict(loaded.state_dict(), strict=not added)
+    new = tuple(ADDED_HEADS[k] for k in added)
+    if unexpected or any(not key.startswith(new) for key in missing):
+        raise TrainingError(f"--init {cfg.init}: weights do not fit the model ({(unexpected or missing)[:3]})")
     keep = ("code_version", "data", "train", "epoch", "training_time_s", "hardware", "init")
-    return {"checkpoint": str(resolve_checkpoint(cfg.init)), **{k: meta[k] for k in keep if k in meta}}
+    out = {"checkpoint": str(resolve_checkpoint(cfg.init)), **{k: meta[k] for k in keep if k in meta}}
+    return {**out, "added_heads": added} if added else out
+
+
+# heads that ``--set NAME=true`` may add to an ``--init`` checkpoint built without them: they start untrained (the
+# outline's correction at zero, so the loaded model decodes as before) and train with the rest
+ADDED_HEADS = {"pose_head": "pose_head.", "outline": "outline_head."}
 
 
 def _data_skills(dirs: list[str]) -> dict[str, int]:

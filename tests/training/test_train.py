@@ -107,6 +107,25 @@ def test_cosine_learning_rate_schedule():
         TrainConfig(data=["x"], lr_schedule="step").validate()
 
 
+def test_fine_tuning_may_add_the_outline_and_pose_heads_to_a_checkpoint_built_without_them(tiny_table, tmp_path):
+    train(cfg(tiny_table, epochs=1), tmp_path / "base")
+    base = load_checkpoint(tmp_path / "base" / "last")[0].state_dict()
+    outline = dict(SMALL_ERDT, outline=True)
+    with pytest.raises(ValueError, match="--pose-loss"):
+        cfg(tiny_table, model_overrides=outline).validate()
+    train(cfg(tiny_table, epochs=1, lr=1e-12, lr_schedule="constant", pose_loss=True, model_overrides=outline,
+              init=str(tmp_path / "base" / "last")), tmp_path / "ft")
+    model, meta = load_checkpoint(tmp_path / "ft" / "last")
+    assert model.config.outline and model.config.pose_head
+    assert sorted(meta["init"]["added_heads"]) == ["outline", "pose_head"]
+    ft = model.state_dict()
+    assert all(torch.allclose(base[k], ft[k], atol=1e-6) for k in base)  # the shared weights are the checkpoint's
+    assert any(k.startswith("outline_head.") for k in ft) and not any(k.startswith("outline_head.") for k in base)
+    # the other way round (a head the checkpoint has, dropped) is still a different model
+    with pytest.raises(TrainingError, match="outline"):
+        train(cfg(tiny_table, epochs=1, init=str(tmp_path / "ft" / "last")), tmp_path / "bad")
+
+
 def test_fine_tuning_starts_from_the_given_weights_and_the_card_says_so(tiny_table, tmp_path):
     from tamp.training.ship import ship
 
