@@ -151,8 +151,10 @@ class ERDTransformer(LatentModel):
         rel = self.config.relations
         k_above, k_edge = rel.index("above"), rel.index("boundary")
         assert self.pose_head is not None  # outline=True builds it
-        centre = self.pose_head(x)[..., :2]  # (B, N, 2) network-frame ground-plane position
-        gap = signed_edge_distance(centre[:, i], latent["outline"][:, j])  # (B, P) m, positive inside j's outline
+        # (B, P, 2) network-frame ground-plane positions of the pairs' subjects: the asked ones (the planner's goal
+        # pairs) or, for every pair, each segment's once
+        centre = (self.pose_head(x[:, i]) if len(i) < x.shape[1] else self.pose_head(x)[:, i])[..., :2]
+        gap = signed_edge_distance(centre, latent["outline"][:, j])  # (B, P) m, positive inside j's outline
         feats = torch.stack([(10.0 * gap).clamp(-5.0, 5.0), 10.0 * latent["width"][:, j], logits[..., k_above], logits[..., k_edge]], dim=-1)
         bump = self.outline_head(feats)  # (B, P, 1)
         return torch.cat([logits[..., :k_edge], logits[..., k_edge:k_edge + 1] + bump, logits[..., k_edge + 1:]], dim=-1)

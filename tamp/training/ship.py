@@ -60,8 +60,23 @@ def generate_command(manifest: dict[str, Any], out: str) -> str:
     return " ".join(parts)
 
 
+def shown_path(path: str) -> str:
+    """A path recorded in a run as a model card shows it: a dataset under ``data/`` (also where ``data`` is a link to
+    another disk) as ``data/NAME``, anything else under the working folder relative to it, other paths as recorded.
+    The runs record the paths they were given, and an absolute one names one machine's disks."""
+    p = Path(path)
+    if not p.is_absolute():
+        return path
+    for root, prefix in ((Path("data").resolve(), Path("data")), (Path.cwd().resolve(), Path("."))):
+        try:
+            return str(prefix / p.resolve().relative_to(root))
+        except ValueError:
+            continue
+    return path
+
+
 def train_command(cfg: TrainConfig, out: str, init: str | None = None) -> str:
-    parts = ["tamp train", "--data " + " ".join(cfg.data), f"--model {cfg.model}", f"--epochs {cfg.epochs}",
+    parts = ["tamp train", "--data " + " ".join(shown_path(d) for d in cfg.data), f"--model {cfg.model}", f"--epochs {cfg.epochs}",
              f"--batch-size {cfg.batch_size}", f"--lr {cfg.lr:g}", f"--lr-schedule {cfg.lr_schedule}", f"--seed {cfg.seed}"]
     if cfg.val_fraction != 0.1:
         parts.append(f"--val-fraction {cfg.val_fraction:g}")
@@ -145,7 +160,7 @@ def _config(saved: dict[str, Any]) -> TrainConfig:
 def model_card(name: str, run: Path, meta: dict[str, Any], cfg: TrainConfig, metrics: dict[str, Any], test: list[str], size_mb: float,
                notes: str = "") -> str:
     """The MODEL_CARD.md text: results on the test data, how it was trained, and the commands that reproduce it."""
-    lines = _card_results(name, meta["model"], metrics, test, size_mb) + _card_training(meta, cfg) + _card_reproduce(name, run, meta, cfg, test)
+    lines = _card_results(name, meta["model"], metrics, test, size_mb) + _card_training(name, meta, cfg) + _card_reproduce(name, run, meta, cfg, test)
     if notes:
         lines += ["## Notes", "", notes.strip(), ""]
     return "\n".join(lines)
@@ -184,16 +199,21 @@ def _card_results(name: str, m: dict[str, Any], metrics: dict[str, Any], test: l
     ]
 
 
-def _card_training(meta: dict[str, Any], cfg: TrainConfig) -> list[str]:
+def _card_training(name: str, meta: dict[str, Any], cfg: TrainConfig) -> list[str]:
     m = meta["model"]
+
+    def source(path: str) -> str:  # the checkpoint this one replaces is named so, not by the folder it now holds
+        shown = shown_path(path)
+        return f"the previous `{name}`" if shown == f"checkpoints/{name}" else f"`{shown}`"
+
     return [
         "## Training",
         "",
-        "- data: " + "; ".join(f"`{d['path']}` ({d['domain']}, {d['episodes']} episodes, {d['transitions']} transitions, seed {d['seed']})" for d in meta["data"]),
+        "- data: " + "; ".join(f"`{shown_path(d['path'])}` ({d['domain']}, {d['episodes']} episodes, {d['transitions']} transitions, seed {d['seed']})" for d in meta["data"]),
         f"- epochs: {meta['epoch']} of {cfg.epochs} (the checkpoint with the best validation score), batch size {cfg.batch_size}, Adam lr {cfg.lr:g}, seed {cfg.seed}, validation split {cfg.val_fraction:g} of episodes",
         f"- training time: {meta['training_time_s'] / 60:.1f} min on {meta['hardware']} (world size {meta.get('world_size', 1)})",
-        *[f"- fine-tuned from `{i['checkpoint']}` (code version {i.get('code_version', '?')}), itself trained {i.get('epoch', '?')} epochs on "
-          + ", ".join(f"`{d['path']}`" for d in i.get("data", [])) + f" in {i.get('training_time_s', 0) / 60:.1f} min"
+        *[f"- fine-tuned from {source(i['checkpoint'])} (code version {i.get('code_version', '?')}), itself trained {i.get('epoch', '?')} epochs on "
+          + ", ".join(f"`{shown_path(d['path'])}`" for d in i.get("data", [])) + f" in {i.get('training_time_s', 0) / 60:.1f} min"
           for i in reversed(init_chain(meta))],
         "- hyperparameters: " + ", ".join(f"{k}={v}" for k, v in sorted(m.items()) if k not in ("relations", "skills", "model")),
         f"- code version: {meta['code_version']}",
@@ -206,15 +226,16 @@ def _card_reproduce(name: str, run: Path, meta: dict[str, Any], cfg: TrainConfig
     chain = init_chain(meta)
     seen: set[str] = set()
     for d in [d for i in chain for d in i.get("data", [])] + meta["data"]:
-        if d["path"] in seen:
+        path = shown_path(d["path"])
+        if path in seen:
             continue
-        seen.add(d["path"])
+        seen.add(path)
         if (Path(d["path"]) / MANIFEST).exists() or d in meta["data"]:
-            lines.append(generate_command(load_manifest(Path(d["path"])), d["path"]))
+            lines.append(generate_command(load_manifest(Path(d["path"])), path))
         else:  # the initial weights' data need not be on the machine that ships the fine-tuned model
-            lines.append(f"# {d['path']}: {d['domain']}, {d['episodes']} episodes, seed {d['seed']} (its manifest is not on this machine)")
+            lines.append(f"# {path}: {d['domain']}, {d['episodes']} episodes, seed {d['seed']} (its manifest is not on this machine)")
     for t in test:
-        lines.append(generate_command(load_manifest(Path(t)), t))
+        lines.append(generate_command(load_manifest(Path(t)), shown_path(t)))
     prev = None
     for k, i in enumerate(chain):
         init_run = f"runs/{name}-init{k + 1}" if len(chain) > 1 else f"runs/{name}-init"

@@ -52,3 +52,18 @@ def test_the_cards_generate_command_recreates_the_datasets_config():
         args = build_parser().parse_args(shlex.split(line)[1:])
         assert generation_config(args) == cfg, line
         assert (args.episodes, args.seed, args.shard_size) == (10, 3, 5)
+
+
+def test_a_card_shows_recorded_paths_without_the_machine_they_were_made_on(tmp_path, monkeypatch):
+    from tamp.training.ship import shown_path
+
+    disk = tmp_path / "disk"
+    (disk / "table-train").mkdir(parents=True)
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "data").symlink_to(disk)
+    monkeypatch.chdir(work)
+    assert shown_path(str(disk / "table-train")) == "data/table-train"  # reached through the data link
+    assert shown_path(str(disk / "gone")) == "data/gone"  # a dataset no longer there
+    assert shown_path(str(work / "checkpoints" / "erdt-table")) == "checkpoints/erdt-table"
+    assert shown_path("/elsewhere/runs/x") == "/elsewhere/runs/x" and shown_path("data/x") == "data/x"
