@@ -22,11 +22,12 @@ import numpy as np
 import torch
 
 from tamp.data.dataset import iter_episodes
+from tamp.data.generate import DatasetError
 from tamp.geometry import point_polygon_edge_distance, quat_to_matrix
 from tamp.models.outline import outline_polygon
 from tamp.relations import BOUNDARY_EDGE_DISTANCE, RELATION_INDEX
-from tamp.training.checkpoint import load_checkpoint
-from tamp.training.data import load_sequences
+from tamp.training.checkpoint import CheckpointError, load_checkpoint
+from tamp.training.data import DataError, load_sequences
 from tamp.training.losses import batch_of, flatten_steps
 
 LINE_BANDS = ((0.0, 0.01), (0.01, 0.03), (0.03, 0.06), (0.06, float("inf")))  # m from the 10 cm line
@@ -47,7 +48,7 @@ def pair_rows(checkpoint: str, data_dir: str) -> np.ndarray:
     data = load_sequences([data_dir], skills=model.config.skills)
     k_above, k_edge = RELATION_INDEX["above"], RELATION_INDEX["boundary"]
     rows = []
-    episodes = [ep for ep in iter_episodes(data_dir)]
+    episodes = list(iter_episodes(data_dir))
     if any(ep.n_steps != data.steps for ep in episodes):
         raise SystemExit(f"{data_dir}: episodes of different lengths; this diagnostic reads one window per episode")
     with torch.no_grad():
@@ -98,7 +99,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, help="write the figures here as JSON")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
-    res = {"checkpoint": args.checkpoint, "data": args.data, **summary(pair_rows(args.checkpoint, args.data))}
+    try:
+        rows = pair_rows(args.checkpoint, args.data)
+    except (CheckpointError, DataError, DatasetError, OSError) as exc:  # a wrong name or folder: one line, no traceback
+        print(f"boundary_errors.py: error: {exc}", file=sys.stderr)
+        return 1
+    res = {"checkpoint": args.checkpoint, "data": args.data, **summary(rows)}
     print(f"{args.checkpoint} on {args.data}: {res['pairs']} pairs of an object above a fixture, {res['positives']} boundary, "
           f"{res['errors']} detection errors, F1 {res['f1']:.3f}")
     for title, key in (("from the 10 cm line", "by_distance_from_line"), ("seen outline's edge minus true", "by_outline_offset")):
