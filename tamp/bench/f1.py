@@ -46,10 +46,11 @@ PAPER: dict[str, tuple[float | None, float | None, float | None, str]] = {
     "erdt-no-latent": (0.693, 0.977, None, "inter-object table, RD-GNN w/o latent loss"),
 }
 
-RECIPES = {  # mode -> (train episodes, test episodes, epochs)
+RECIPES = {  # mode -> (train episodes, test episodes, epochs); full: the shipped checkpoint's data size and epochs
     "quick": (12, 4, 1),
-    "full": (700, 200, 15),
+    "full": (2000, 200, 30),
 }
+PLATEAU_GAIN = 0.005  # validation prediction F1 the last fifth of the epochs may still add for a row to count as plateaued
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -115,9 +116,22 @@ def _row(row: str, out: Path, train_dir: Path, test_dir: Path, epochs: int, reci
     m = evaluate(model, data)
     say(f"f1: {row}: prediction {m['prediction_f1']:.3f}, detection {m['detection_f1']:.3f}")
     return {"row": row, "model": model_name, "train": {k: v for k, v in cfg.__dict__.items() if k != "data"},
-            "train_time_s": float(state.get("elapsed_s", time.perf_counter() - t0)),
+            "train_time_s": float(state.get("elapsed_s", time.perf_counter() - t0)), **plateau(run_dir / "metrics.csv"),
             "checkpoint": str(run_dir / which), **{k: m[k] for k in ("prediction_f1", "detection_f1", "env_f1", "per_relation")},
             "test_transitions": m["transitions"]}
+
+
+def plateau(metrics_csv: Path) -> dict[str, Any]:
+    """The validation prediction F1 curve of a run (``metrics.csv``), and whether it has plateaued: the best of its last
+    fifth of epochs (at least 3) beats the best before them by under ``PLATEAU_GAIN``. ``late_gain`` is None for a run
+    too short to tell (fewer than 6 epochs), which never counts as plateaued."""
+    import csv
+
+    with open(metrics_csv, newline="") as f:
+        curve = [float(r["val_prediction_f1"]) for r in csv.DictReader(f) if r.get("val_prediction_f1") not in (None, "")]
+    w = max(3, len(curve) // 5)
+    gain = max(curve[-w:]) - max(curve[:-w]) if len(curve) >= 2 * w else None
+    return {"val_curve": curve, "late_gain": gain, "plateaued": gain is not None and gain < PLATEAU_GAIN}
 
 
 def _report(rep: Report, results: list[dict[str, Any]], train_dir: Path, test_dir: Path, epochs: int, recipe: dict[str, Any]) -> None:
@@ -127,16 +141,19 @@ Training data `{train_dir}`: {tm['totals']['episodes']} episodes, {tm['totals'][
 Test data `{test_dir}` (generated with a seed never used for training, `--no-carry`): {results[0]['test_transitions'] if results else 0} transitions.
 Every row: {epochs} epochs, batch {recipe['batch_size']}, Adam lr {recipe['lr']} ({recipe['lr_schedule']}), seed {recipe['seed']},
 validation split {recipe['val_fraction']} of episodes; the checkpoint with the best validation score is evaluated.
-The shipped `erdt-table` used 6,000 transitions and 30 epochs (its model card); this recipe is smaller so that all rows train in one run.
+The first shipped `erdt-table` was trained on 6,000 transitions for 30 epochs (its model card); the full recipe matches that budget.
 Training wall time of all rows: {sum(r['train_time_s'] for r in results) / 60:.0f} min (each run's own record; runs finished earlier are
 reused, not retrained, so this command's run time can be shorter).""")
     rows = []
     for r in results:
         pp, pd, pe, note = PAPER[r["row"]]
-        rows.append([r["row"], r["prediction_f1"], r["detection_f1"], r["env_f1"], pp, pd, pe, note, f"{r['train_time_s']:.0f}"])
+        gain = "n/a" if r["late_gain"] is None else f"{r['late_gain']:+.3f} ({'plateaued' if r['plateaued'] else 'still rising'})"
+        rows.append([r["row"], r["prediction_f1"], r["detection_f1"], r["env_f1"], pp, pd, pe, note, f"{r['train_time_s']:.0f}", gain])
     rep.add("F1 on held-out data", md_table(
         ["row", "prediction F1", "detection F1", "movable (env) F1", "paper prediction", "paper detection", "paper env", "paper source",
-         "train s"], rows) + "\n\nn/a: the row has no movable head, or the paper has no such row.")
+         "train s", "last fifth's val gain"], rows) + "\n\nn/a: the row has no movable head, or the paper has no such row. The last column: "
+        f"what the best validation prediction F1 of the last fifth of the epochs adds to the best before them; under {PLATEAU_GAIN} "
+        "counts as plateaued (the curves are the plot's right panel).")
     if results:
         rels = list(results[0]["per_relation"])
         rep.add("Prediction F1 per relation", md_table(["row", *rels], [[r["row"], *[r["per_relation"][k]["prediction"] for k in rels]]
@@ -145,15 +162,18 @@ reused, not retrained, so this command's run time can be shorter).""")
     if ranked:
         base = {r["row"]: r["prediction_f1"] for r in results}
         order = " > ".join(f"{r['row']} ({r['prediction_f1']:.3f})" for r in ranked)
-        paper_ok = all(base.get("erdt", 0) > base.get(k, -1) for k in ("ergnn", "rdgnn", "erdt-mlp-dyn") if k in base)
-        rep.add("Ordering", f"Prediction F1, best first: {order}.\n\nThe paper's ordering (erdt above ergnn, rdgnn and erdt-mlp-dyn) "
-                            f"{'holds' if paper_ok else 'does not hold'} here.")
+        others = [k for k in ("ergnn", "rdgnn", "erdt-mlp-dyn") if k in base]
+        text = f"Prediction F1, best first: {order}."
+        if "erdt" in base and others:
+            paper_ok = all(base["erdt"] > base[k] for k in others)
+            text += f"\n\nThe paper's ordering (erdt above {', '.join(others)}) {'holds' if paper_ok else 'does not hold'} here."
+        rep.add("Ordering", text)
 
 
 def _figure(results: list[dict[str, Any]], mode: str) -> Any:
     import numpy as np
 
-    fig, (ax,) = figure(1, width=9.0, height=3.6)
+    fig, (ax, cx) = figure(2, width=6.0, height=3.6)
     x = np.arange(len(results))
     w = 0.2
     for k, (key, label) in enumerate((("prediction_f1", "prediction"), ("detection_f1", "detection"))):
@@ -165,4 +185,10 @@ def _figure(results: list[dict[str, Any]], mode: str) -> Any:
     ax.set_ylabel("F1")
     ax.set_title(f"F1 on {results[0]['test_transitions'] if results else 0} held-out transitions ({mode} recipe)")
     ax.legend(fontsize=8, loc="lower left")
+    for r in results:
+        cx.plot(np.arange(1, len(r["val_curve"]) + 1), r["val_curve"], marker=".", label=r["row"])
+    cx.set_xlabel("epoch")
+    cx.set_ylabel("validation prediction F1")
+    cx.set_title("validation curves")
+    cx.legend(fontsize=7, loc="lower right")
     return fig
