@@ -26,11 +26,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from tamp.geometry import heading, inside_depth, pull_inside, push_outside, quat_multiply, yaw_quat
+from tamp.geometry import heading, inside_depth, min_area_rect_centre, pull_inside, push_outside, quat_multiply, yaw_quat
 from tamp.perception.observation import THIN_SIDE
 from tamp.skills._geometry import riders, z_range
 from tamp.skills._sampling import RELEASE_GAP, sample_placement
 from tamp.skills._shelf import FRONT_CONE, FRONT_PITCH, TOP_OVERHEAD, board_gaps, front_faces, holdable, pitch_down
+from tamp.skills._stacking import steady
 from tamp.skills._waypoints import front_waypoints, top_waypoints
 from tamp.skills.base import Param, Skill, SkillOutcome
 from tamp.world.effector import FloatingEffector
@@ -100,7 +101,9 @@ class PickPlace(Skill):
         over a movable object standing on the landing surface but whose
         footprint, at any heading, would touch it (within ``CLEARANCE``) moves
         clear of it, so the object is set down beside it rather than on its
-        edge. z becomes the landing top plus half the target's height.
+        edge. A placement onto a stack moves towards the middle of what it lands on until the stack's centre of
+        mass stays over every level of it (``tamp.skills._stacking.steady``). z becomes the landing top plus half
+        the target's height.
         """
         carried = {target, *geometry.resting_on(target)}
         sup = [j for j in range(len(geometry.names)) if j not in carried]
@@ -110,7 +113,7 @@ class PickPlace(Skill):
         n = theta.shape[0]
         hulls = [geometry.top_outline(j) for j in sup]
         ok = np.array([len(h) >= 3 for h in hulls])
-        centre = np.array([inside_depth(h.mean(0, keepdims=True), h)[0] if len(h) >= 3 else 0.0 for h in hulls])  # (S,) inradius-like
+        centre = np.array([inside_depth(min_area_rect_centre(h)[None], h)[0] if len(h) >= 3 else 0.0 for h in hulls])  # (S,) inradius-like
         margin = np.minimum(EDGE_MARGIN, 0.5 * centre)  # small supports (a block) keep a smaller margin
         lo, hi = geometry.lo[sup], geometry.hi[sup]  # (S, 3)
         mov = geometry.movable_mask()[sup]  # (S,)
@@ -135,6 +138,7 @@ class PickPlace(Skill):
                 break
             _pull_onto(theta, out, j, hulls, ok, margin)
         _clear_neighbours(theta, j, hulls, ok, lo, hi, mov, margin, 0.5 * float(np.hypot(*(geometry.hi[target, :2] - geometry.lo[target, :2]))))
+        steady(geometry, target, theta, np.asarray(sup)[j], carried)  # a stack keeps its centre of mass over every level
         theta[:, 2] = hi[j, 2] + half_h + RELEASE_GAP
         return self.clip(theta)
 
