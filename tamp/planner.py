@@ -285,8 +285,13 @@ def _refined(result: SearchResult, search, config: PlanConfig, t0: float) -> Sea
     least ``REFINE_MIN``; the budget and timeout left bound it too). Its plan if it finds one, else the first. A literal
     barely over the threshold is a guess near the rule's boundary (a lineup's ``left``); the stricter search finds steps
     the predicates are sure of where there are some, and where there are none (the top of a tall tower) it costs a
-    bounded amount of work."""
+    bounded amount of work. A plan of several steps whose doubtful literals are all the last step's own (each unmet
+    before it) is kept as it is (``last_steps_own``): every earlier step is sure, and what the last step achieves is as
+    sure as the predicates get for that move (the top block of a tall tower, where the stricter search spent its
+    whole budget and found nothing)."""
     if not result.steps or config.confident <= config.threshold or float(np.min(result.steps[-1].probs)) > config.confident:
+        return result
+    if last_steps_own(result, config):
         return result
     budget = max(REFINE_MIN, REFINE_FACTOR * result.cem_calls)
     if config.max_expansions is not None:
@@ -299,6 +304,15 @@ def _refined(result: SearchResult, search, config: PlanConfig, t0: float) -> Sea
     out = strict if strict.solved else result
     out.cem_calls, out.time_s = calls, took
     return out
+
+
+def last_steps_own(result: SearchResult, config: PlanConfig) -> bool:
+    """True for a plan of two or more steps whose goal literals at or below ``config.confident`` after the last step
+    were all at or below ``config.threshold`` before it: the doubt is the last step's alone."""
+    if len(result.steps) < 2:
+        return False
+    weak = np.asarray(result.steps[-1].probs) <= config.confident
+    return bool(np.all(np.asarray(result.steps[-2].probs)[weak] <= config.threshold))
 
 
 def _merged(result: SearchResult, backup: SearchResult) -> SearchResult:

@@ -140,3 +140,30 @@ def test_a_plan_ending_with_a_doubtful_literal_is_searched_again_at_the_confiden
                        (_result("solved", [0.95, 0.6], 6), PlanConfig(max_expansions=6))):
         assert _refined(first, search(True), cfg, t0) is first
     assert asked == []
+
+
+def test_a_plan_whose_doubt_is_the_last_steps_own_is_not_searched_again():
+    """``last_steps_own``: when every doubtful literal was unmet before the last step (the top block of a tall tower),
+    no stricter search runs; a doubtful literal an earlier step achieved still calls for one, and so does a one-step plan."""
+    import time
+
+    import numpy as np
+
+    from tamp.planner import PlanConfig, _refined, last_steps_own
+    from tamp.search.graph import SearchResult, Step
+
+    def plan(*probs):
+        return SearchResult("solved", [Step("slide", 1, np.zeros(1), np.asarray(p)) for p in probs], np.zeros(3), None, 4, 0.1)
+
+    asked = []
+
+    def search(budget, left):
+        asked.append(budget)
+        return plan([0.9, 0.9, 0.9])
+
+    cfg = PlanConfig()
+    own = plan([0.9, 0.1, 0.0], [0.9, 0.9, 0.1], [0.9, 0.85, 0.6])  # the third literal, at 0.6, is the last step's
+    earlier = plan([0.9, 0.1, 0.0], [0.9, 0.65, 0.1], [0.9, 0.6, 0.9])  # the second, now 0.6, was achieved a step before
+    assert last_steps_own(own, cfg) and not last_steps_own(earlier, cfg) and not last_steps_own(plan([0.6, 0.9, 0.9]), cfg)
+    assert _refined(own, search, cfg, time.perf_counter()) is own and asked == []
+    assert min(_refined(earlier, search, cfg, time.perf_counter()).steps[-1].probs) > 0.7 and len(asked) == 1
