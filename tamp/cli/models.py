@@ -42,7 +42,7 @@ def add_parsers(sub) -> None:
     e.add_argument("--data", type=Path, nargs="+", required=True)
     e.add_argument("--json", type=Path, default=None, help="also write the results here")
     e.add_argument("--breakdown", action="store_true",
-                   help="also detection F1 per relation by group: pairs both seen, with few points or a hidden segment, by distance from the rule's decision boundary, stacked objects against fixtures, and per scene size")
+                   help="also F1 per relation by group: detection for pairs both seen, with few points or a hidden segment, by distance from the rule's decision boundary, stacked objects against fixtures, and per scene size; one-step prediction for the moved object's pairs and the others, per skill, the knock-ons a step caused, and hidden segments")
     e.set_defaults(func=cmd_eval)
 
     sp = sub.add_parser("ship", help="copy a run's checkpoint to checkpoints/NAME with a model card from a test evaluation")
@@ -110,9 +110,10 @@ def cmd_eval(args: argparse.Namespace) -> int:
         data = load_sequences([str(d) for d in args.data], skills=model.config.skills, max_segments=model.config.max_segments)
         m = evaluate(model, data)
         if args.breakdown:
-            from tamp.training.evaluation import breakdown
+            from tamp.training.evaluation import breakdown, prediction_breakdown
 
             m["breakdown"] = breakdown(model, data)
+            m["prediction_breakdown"] = prediction_breakdown(model, data)
         results.append({"checkpoint": str(c), "model": meta["model"]["model"], **m})
     t = Table(title=f"F1 on {', '.join(map(str, args.data))} ({results[0]['transitions']} transitions)")
     t.add_column("metric")
@@ -135,9 +136,13 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 
 def _print_breakdown(r: dict) -> None:
-    groups = r["breakdown"]
+    for key, what in (("breakdown", "detection"), ("prediction_breakdown", "one-step prediction")):
+        _print_groups(r[key], f"{what} F1 by group: {r['checkpoint']}")
+
+
+def _print_groups(groups: dict, title: str) -> None:
     rels = list(next(iter(groups.values()))["per_relation"])
-    t = Table(title=f"detection F1 by group: {r['checkpoint']}")
+    t = Table(title=title)
     for col in ("group", "positive decisions", "errors", "F1", *rels):
         t.add_column(col, justify="left" if col == "group" else "right")
     for name, g in groups.items():

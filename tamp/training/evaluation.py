@@ -115,3 +115,47 @@ def breakdown(model: LatentModel, data: SequenceData, batch_size: int = 32) -> d
     return {name: {"pairs": int(groups[name].tp.sum() + groups[name].fn.sum()), "decisions": int(groups[name].decisions.sum()),
                    "error_rate": groups[name].error_rate(), "f1": groups[name].micro(), "per_relation": groups[name].per_relation()}
             for name in order}
+
+
+@torch.no_grad()
+def prediction_breakdown(model: LatentModel, data: SequenceData, batch_size: int = 32) -> dict[str, Any]:
+    """Where the one-step prediction errors are: F1 of the predicted relations for the pairs with the moved object and for
+    the others, per skill; among the others, the decisions the step changed (knock-ons: an object pushed along, a stack
+    top falling) and, as a reference, the others decoded from the state before the step (no change predicted); and the
+    pairs with a segment hidden before or after the step."""
+    model.eval()
+    groups: dict[str, F1Accumulator] = {}
+
+    def acc(name: str) -> F1Accumulator:
+        return groups.setdefault(name, F1Accumulator(data.relation_names))
+
+    names = list(model.config.skills)
+    for start in range(0, len(data), batch_size):
+        batch = batch_of(data, torch.arange(start, min(start + batch_size, len(data))), torch.device("cpu"))
+        pts, mask, b, t1 = flatten_steps(batch)
+        n = mask.shape[1]
+        lat = model.encode(pts, mask, torch.arange(n).expand(b * t1, n))
+        rel = batch["relations"].reshape(b * t1, n, n, -1)
+        seen = observed(pts, mask)
+        sb, ss = torch.arange(b).repeat_interleave(t1 - 1), torch.arange(t1 - 1).repeat(b)
+        cur, nxt_i = sb * t1 + ss, sb * t1 + ss + 1
+        target, skill = batch["target"][sb, ss], batch["skill"][sb, ss]
+        before = latent_index(lat, cur)
+        logits = model.relation_logits(model.step(before, skill, target, batch["action"][sb, ss]))
+        truth, pm = rel[nxt_i], pair_mask(batch["mask"][sb])
+        moved = torch.zeros_like(pm[..., 0])
+        moved[torch.arange(len(target)), target] = True
+        with_moved = pm & (moved[:, :, None] | moved[:, None, :])
+        others = pm & ~with_moved
+        acc("pairs with the moved object").add(logits, truth, with_moved)
+        acc("other pairs").add(logits, truth, others)
+        acc("other pairs, the step changed the relation").add(logits, truth, others[..., None] & (rel[cur] != truth))
+        acc("other pairs, no change predicted (the state before)").add(model.relation_logits(before), truth, others)
+        for k, name in enumerate(names):
+            sk = (skill == k)[:, None, None]
+            acc(f"{name}: pairs with the moved object").add(logits, truth, with_moved & sk)
+            acc(f"{name}: other pairs").add(logits, truth, others & sk)
+        acc("pairs with a segment hidden before the step").add(logits, truth, pm & ~pair_mask(seen[cur]))
+        acc("pairs seen before, with a segment hidden after").add(logits, truth, pm & pair_mask(seen[cur]) & ~pair_mask(seen[nxt_i]))
+    return {name: {"pairs": int(g.tp.sum() + g.fn.sum()), "decisions": int(g.decisions.sum()), "error_rate": g.error_rate(),
+                   "f1": g.micro(), "per_relation": g.per_relation()} for name, g in groups.items()}
