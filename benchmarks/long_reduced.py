@@ -65,10 +65,13 @@ def main() -> None:
     ap.add_argument("--arm", action="store_true", help="the arm's rows (the Panda in closed loop), the cost search")
     ap.add_argument("--threshold", type=real("--threshold", 0.05, 0.95), default=None,
                     help="probability above which a planned literal holds (default: the planner's, 0.5)")
+    ap.add_argument("--narrow", type=nonneg("--narrow", 1000), default=None,
+                    help="CEM pairs that iterate after the first iteration (default: the planner's; tamp plan --narrow)")
     ap.add_argument("--confident", type=real("--confident", 0.0, 0.99), default=None,
                     help="the refinement's threshold (default: the planner's, 0.7; 0: off; tamp plan --confident)")
     args = ap.parse_args()
-    settings = {k: v for k, v in (("unmet_floor", args.unmet_floor), ("threshold", args.threshold), ("confident", args.confident))
+    settings = {k: v for k, v in (("unmet_floor", args.unmet_floor), ("threshold", args.threshold), ("confident", args.confident),
+                                  ("narrow", args.narrow))
                 if v is not None}
     rows, t0 = [], time.time()
     store = TrialStore(args.keep)

@@ -37,6 +37,9 @@ class CEMConfig:
     elites: int = 3
     min_std: float = 0.05  # floor on the Gaussian's std, as a fraction of each parameter's range
     keep: int = 4  # candidates kept per pair and iteration for the reachability walk
+    # after the first iteration only this many pairs, the best-scored, iterate on (0: every pair); the others keep
+    # their first iteration's best candidate
+    narrow: int = 0
 
 
 @dataclass
@@ -229,50 +232,60 @@ class _CEM:
         self.wide_hit = False  # a sample the narrow prefilter turned down, the wide one would not, reaches the subgoal
 
     def iterate(self) -> list[Candidate]:
-        """The iterations (one batched rollout each); the best candidate per pair, best first."""
+        """The iterations (one batched rollout each, of the pairs still iterating); the best candidate per pair, best
+        first."""
+        active = list(range(len(self.pairs)))
         for it in range(self.config.iterations):
             if it > 0 and past(self.deadline):
                 break  # the best of the iterations done so far; one batched call past the deadline at most
-            nxt, probs = self.rollout.rollout(self.state, self.pairs, self.thetas, self.goal)  # probs (M, L)
-            score = self.objective(probs).reshape(len(self.pairs), self.n)  # (pairs, n)
+            nxt, probs = self.rollout.rollout(self.state, [self.pairs[p] for p in active], [self.thetas[p] for p in active], self.goal)
+            score = self.objective(probs).reshape(len(active), self.n)  # (active pairs, n); probs (M, L)
             if self.reach is not None:
-                score = self._reach_scores(score, probs)
-            self._keep(it, nxt, score, probs.reshape(len(self.pairs), self.n, -1))  # probs (pairs, n, L)
+                score = self._reach_scores(score, probs, active)
+            going_on = active
+            if it == 0 and 0 < self.config.narrow < len(active):
+                best = score.max(dim=1).values  # (active pairs,)
+                going_on = [active[r] for r in torch.argsort(best, descending=True)[: self.config.narrow].tolist()]
+            self._keep(it, nxt, score, probs.reshape(len(active), self.n, -1), active, going_on)  # probs (active pairs, n, L)
+            active = going_on
         return sorted([c for c in self.best if c is not None], key=lambda c: -c.score)
 
-    def _reach_scores(self, score: torch.Tensor, probs: torch.Tensor) -> torch.Tensor:
+    def _reach_scores(self, score: torch.Tensor, probs: torch.Tensor, active: list[int]) -> torch.Tensor:
         """Scores with the samples the arm's prefilter turns down rejected."""
         reach, n = self.reach, self.n
-        for p, (op, t) in enumerate(self.pairs):
-            top = int(torch.argmax(score[p]))
-            if self.outside_best is None or float(score[p, top]) > self.outside_best.score:  # kept to explain a total rejection
-                self.outside_best = Candidate(op.skill.name, t, self.thetas[p][top].copy(), float(score[p, top]), probs[p * n + top].numpy().copy())
+        for row, p in enumerate(active):
+            op, t = self.pairs[p]
+            top = int(torch.argmax(score[row]))
+            if self.outside_best is None or float(score[row, top]) > self.outside_best.score:  # kept to explain a total rejection
+                self.outside_best = Candidate(op.skill.name, t, self.thetas[p][top].copy(), float(score[row, top]), probs[row * n + top].numpy().copy())
             ok = torch.from_numpy(reach.checker.prefilter(op.skill, self.geometry, t, self.thetas[p], wide=self.wide))
             if self.avoid and (op.skill.name, t) in self.avoid:  # the retry: away from candidates that failed IK
                 ok &= torch.from_numpy(~taboo(op.skill, self.thetas[p], self.avoid[(op.skill.name, t)], reach.taboo))
             if reach.widen and not self.wide and not self.wide_hit:  # a sample only the wide test lets through reaches the subgoal
                 band = torch.from_numpy(reach.checker.prefilter(op.skill, self.geometry, t, self.thetas[p], wide=True)) & ~ok
                 if band.any():
-                    least = probs[p * n:(p + 1) * n].min(-1).values  # (n,) each sample's least literal probability
+                    least = probs[row * n:(row + 1) * n].min(-1).values  # (n,) each sample's least literal probability
                     self.wide_hit = bool((least[band] > reach.widen_below).any())
-            score[p] = torch.where(ok, score[p], torch.full_like(score[p], -torch.inf))
+            score[row] = torch.where(ok, score[row], torch.full_like(score[row], -torch.inf))
         return score
 
-    def _keep(self, it: int, nxt, score: torch.Tensor, probs: torch.Tensor) -> None:
-        """The best candidate per pair and the reach pool from this iteration; the next samples from its elites."""
-        order = torch.argsort(score, dim=1, descending=True)  # (pairs, n)
-        for p, (op, t) in enumerate(self.pairs):
-            top = int(order[p, 0])
-            if self.best[p] is None or float(score[p, top]) > self.best[p].score:
-                self.best[p] = Candidate(op.skill.name, t, self.thetas[p][top].copy(), float(score[p, top]), probs[p, top].numpy().copy(),
-                                         self.rollout.select(nxt, p * self.n + top))
+    def _keep(self, it: int, nxt, score: torch.Tensor, probs: torch.Tensor, active: list[int], going_on: list[int]) -> None:
+        """The best candidate per pair and the reach pool from this iteration (rows: the ``active`` pairs); the next
+        samples, of the pairs ``going_on``, from its elites."""
+        order = torch.argsort(score, dim=1, descending=True)  # (active pairs, n)
+        for row, p in enumerate(active):
+            op, t = self.pairs[p]
+            top = int(order[row, 0])
+            if self.best[p] is None or float(score[row, top]) > self.best[p].score:
+                self.best[p] = Candidate(op.skill.name, t, self.thetas[p][top].copy(), float(score[row, top]), probs[row, top].numpy().copy(),
+                                         self.rollout.select(nxt, row * self.n + top))
             if self.reach is not None:
-                for r in order[p, : self.config.keep].tolist():
-                    if np.isfinite(float(score[p, r])):
-                        self.pool.append(Candidate(op.skill.name, t, self.thetas[p][r].copy(), float(score[p, r]), probs[p, r].numpy().copy(),
-                                                   self.rollout.select(nxt, p * self.n + r)))
-            if it + 1 < self.config.iterations:
-                elite = self.thetas[p][order[p, : self.config.elites].numpy()]
+                for r in order[row, : self.config.keep].tolist():
+                    if np.isfinite(float(score[row, r])):
+                        self.pool.append(Candidate(op.skill.name, t, self.thetas[p][r].copy(), float(score[row, r]), probs[row, r].numpy().copy(),
+                                                   self.rollout.select(nxt, row * self.n + r)))
+            if it + 1 < self.config.iterations and p in going_on:
+                elite = self.thetas[p][order[row, : self.config.elites].numpy()]
                 mean, std = _fit(op.skill, elite, self.config.min_std)
                 self.thetas[p] = op.skill.repair(self.geometry, t, _gaussian(op.skill, mean, std, self.rng, self.n))
 

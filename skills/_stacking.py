@@ -18,11 +18,17 @@ STEADY_DEPTH = 0.5  # the stack's centre of mass above a level stays this fracti
 PULLS = (0.25, 0.5, 0.75, 1.0)  # fractions of the way to the support's centre tried, in order
 
 
-def stack_below(geometry, k: int, movable: np.ndarray) -> list[int]:
-    """The movable segments under ``k``, nearest first (what ``k`` rests on, what that rests on, ...)."""
+def resting(geometry) -> list[list[int]]:
+    """Per segment, the segments resting on it (``Geometry.resting_on``)."""
+    return [geometry.resting_on(m) for m in range(len(geometry.names))]
+
+
+def stack_below(rest: list[list[int]], k: int, movable: np.ndarray) -> list[int]:
+    """The movable segments under ``k``, nearest first (what ``k`` rests on, what that rests on, ...); ``rest`` from
+    ``resting``."""
     chain, seen, cur = [], {k}, k
     while True:
-        under = [m for m in range(len(geometry.names)) if movable[m] and m not in seen and cur in geometry.resting_on(m)]
+        under = [m for m in range(len(rest)) if movable[m] and m not in seen and cur in rest[m]]
         if not under:
             return chain
         cur = under[0]
@@ -30,12 +36,12 @@ def stack_below(geometry, k: int, movable: np.ndarray) -> list[int]:
         seen.add(cur)
 
 
-def stack_above(geometry, k: int, skip: set[int]) -> list[int]:
-    """Every segment resting on ``k``, transitively, but those in ``skip``."""
+def stack_above(rest: list[list[int]], k: int, skip: set[int]) -> list[int]:
+    """Every segment resting on ``k``, transitively, but those in ``skip``; ``rest`` from ``resting``."""
     out: list[int] = []
     frontier = [k]
     while frontier:
-        for m in geometry.resting_on(frontier.pop()):
+        for m in rest[frontier.pop()]:
             if m not in skip and m not in out:
                 out.append(m)
                 frontier.append(m)
@@ -46,6 +52,9 @@ def steady(geometry, target: int, theta: np.ndarray, land: np.ndarray, carried: 
     """Move the xy (in place) of placements ``theta`` (n, >=2) of ``target`` landing on segments ``land`` (n,)
     (geometry indices) that would tip a stack over; placements on fixtures are left alone."""
     movable = geometry.movable_mask()
+    if not movable[land].any():
+        return
+    rest = resting(geometry)
     volume = np.prod(np.maximum(geometry.hi - geometry.lo, 1e-3), axis=1)  # (N,) observed boxes
     group = sorted(carried)
     w_t = float(volume[group].sum())
@@ -54,13 +63,13 @@ def steady(geometry, target: int, theta: np.ndarray, land: np.ndarray, carried: 
         s = int(s)
         if not movable[s]:
             continue
-        levels = [s, *stack_below(geometry, s, movable)]
+        levels = [s, *stack_below(rest, s, movable)]
         checks = []
         for b in levels:
             hull = geometry.top_outline(b)
             if len(hull) < 3:
                 continue
-            above = stack_above(geometry, b, set(carried))
+            above = stack_above(rest, b, set(carried))
             w = volume[above]
             fixed = (w[:, None] * _centres(geometry, above)).sum(0) if above else np.zeros(2)
             need = STEADY_DEPTH * float(inside_depth(min_area_rect_centre(hull)[None], hull)[0])

@@ -164,6 +164,7 @@ def one_line(msg: str) -> str:
 def add_search_arguments(p: argparse.ArgumentParser, timeout: float = 60.0) -> None:
     """The search's flags, with their validators: ``tamp plan`` and the planning benchmarks share them."""
     from tamp.planner import CONFIDENT
+    from tamp.search.cem import CEMConfig
     from tamp.search.graph import WEIGHT
 
     p.add_argument("--timeout", type=real("--timeout", 0.0, MAX_TIMEOUT_S, lo_open=True), default=timeout,
@@ -181,6 +182,9 @@ def add_search_arguments(p: argparse.ArgumentParser, timeout: float = 60.0) -> N
     p.add_argument("--samples", type=positive("--samples", 5000), default=200, help="CEM samples per (skill, segment) and iteration")
     p.add_argument("--iterations", type=positive("--iterations", 50), default=2, help="CEM iterations")
     p.add_argument("--elites", type=positive("--elites", 1000), default=3, help="CEM elites per (skill, segment)")
+    p.add_argument("--narrow", type=nonneg("--narrow", 1000), default=CEMConfig.narrow,
+                   help="CEM: after its first iteration only this many (skill, segment) pairs, the best-scored, iterate on; "
+                        "0: every pair (default: %(default)s)")
     p.add_argument("--threshold", type=real("--threshold", 0.0, 1.0, True, True), default=0.5,
                    help="a literal holds when its probability exceeds this")
     p.add_argument("--hold-threshold", type=real("--hold-threshold", 0.0, 1.0, True, True), default=0.8,
@@ -201,7 +205,7 @@ def plan_config(args: argparse.Namespace, **override):
 
     fields = dict(seed=getattr(args, "seed", 0), timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
                   hold_threshold=args.hold_threshold, prune=not args.no_prune,
-                  cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites), enabling=not args.no_enabling,
+                  cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites, narrow=args.narrow), enabling=not args.no_enabling,
                   search=args.search, max_expansions=args.max_expansions, weight=args.weight,
                   confident=args.confident)
     return PlanConfig(**{**fields, **override})

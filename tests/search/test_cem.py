@@ -249,3 +249,25 @@ def test_cem_stops_its_reach_walk_and_retries_at_the_deadline():
     out, calls = run(time.perf_counter() - 1.0)
     assert out == [] and calls == 1  # already late: only the explaining check
 
+
+
+def test_a_narrowed_cem_iterates_on_its_best_pairs_only_and_keeps_every_pairs_best():
+    """``CEMConfig.narrow``: after the first iteration only the best-scored pairs are rolled out again; each pair
+    still has a candidate, the dropped ones their first iteration's best."""
+
+    class Counting(_TwoModes):
+        def __init__(self):
+            self.batches = []
+
+        def rollout(self, state, pairs, thetas, goal):
+            self.batches.append([t for _, t in pairs])
+            return super().rollout(state, pairs, thetas, goal)
+
+    per, _ = line_scene([0.0, -0.5, 0.3, 0.6])
+    pairs = [(Operator(Slide(), 0, 1), t) for t in (1, 2, 3)]
+    for narrow, second in ((0, [1, 2, 3]), (1, None), (3, [1, 2, 3])):
+        r = Counting()
+        out = cem(r, None, None, pairs, per.geometry(), np.random.default_rng(0), CEMConfig(samples=40, iterations=3, narrow=narrow))
+        assert r.batches[0] == [1, 2, 3] and len(r.batches) == 3 and len(out) == 3
+        assert r.batches[1] == r.batches[2] and (second is None and len(r.batches[1]) == 1 or r.batches[1] == second)
+        assert out[0].target == r.batches[-1][0] or narrow != 1  # the pair that went on is the best of all

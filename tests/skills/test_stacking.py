@@ -7,7 +7,7 @@ import pytest
 
 from tamp.geometry import inside_depth
 from tamp.perception.observation import Geometry
-from tamp.skills._stacking import STEADY_DEPTH, stack_above, stack_below
+from tamp.skills._stacking import STEADY_DEPTH, resting, stack_above, stack_below
 from tamp.skills.pick_place import PickPlace
 
 H = 0.05  # the blocks' size (m)
@@ -23,9 +23,9 @@ def _scene(lean: float) -> Geometry:
 
 def test_the_stack_under_and_over_a_block():
     geo = _scene(0.012)
-    mov = geo.movable_mask()
-    assert stack_below(geo, 2, mov) == [1]  # b rests on a, a on the table (a fixture: not part of the stack)
-    assert stack_below(geo, 1, mov) == [] and stack_above(geo, 1, set()) == [2] and stack_above(geo, 2, set()) == []
+    mov, rest = geo.movable_mask(), resting(geo)
+    assert stack_below(rest, 2, mov) == [1]  # b rests on a, a on the table (a fixture: not part of the stack)
+    assert stack_below(rest, 1, mov) == [] and stack_above(rest, 1, set()) == [2] and stack_above(rest, 2, set()) == []
 
 
 def test_a_placement_leaning_a_stack_out_moves_back_and_one_that_does_not_stays():
