@@ -67,6 +67,22 @@ MARGIN_BANDS = ((0.0, 0.01), (0.01, 0.03), (0.03, 0.10), (0.10, float("inf")))  
 MARGIN_NAMES = ("under 1 cm", "1-3 cm", "3-10 cm", "10 cm or more")
 
 
+def _encoded(model: LatentModel, data: SequenceData, batch_size: int):
+    """Per batch of sequences (IDs 0..N-1): the batch, its observations flattened over steps (points, mask), B, T+1,
+    their encodings and relations (B*T1, N, N, R)."""
+    for start in range(0, len(data), batch_size):
+        batch = batch_of(data, torch.arange(start, min(start + batch_size, len(data))), torch.device("cpu"))
+        pts, mask, b, t1 = flatten_steps(batch)
+        n = mask.shape[1]
+        yield batch, pts, mask, b, t1, model.encode(pts, mask, torch.arange(n).expand(b * t1, n)), batch["relations"].reshape(b * t1, n, n, -1)
+
+
+def _report(groups: dict[str, F1Accumulator], order: list[str]) -> dict[str, Any]:
+    return {name: {"pairs": int(groups[name].tp.sum() + groups[name].fn.sum()), "decisions": int(groups[name].decisions.sum()),
+                   "error_rate": groups[name].error_rate(), "f1": groups[name].micro(), "per_relation": groups[name].per_relation()}
+            for name in order}
+
+
 @torch.no_grad()
 def breakdown(model: LatentModel, data: SequenceData, batch_size: int = 32) -> dict[str, Any]:
     """Where the detection errors are: F1 per relation for pairs whose segments the camera both saw, those of them with a
@@ -83,12 +99,8 @@ def breakdown(model: LatentModel, data: SequenceData, batch_size: int = 32) -> d
     def acc(name: str) -> F1Accumulator:
         return groups.setdefault(name, F1Accumulator(data.relation_names))
 
-    for start in range(0, len(data), batch_size):
-        batch = batch_of(data, torch.arange(start, min(start + batch_size, len(data))), torch.device("cpu"))
-        pts, mask, b, t1 = flatten_steps(batch)
+    for start, (batch, pts, mask, b, t1, lat, rel) in zip(range(0, len(data), batch_size), _encoded(model, data, batch_size)):
         n = mask.shape[1]
-        lat = model.encode(pts, mask, torch.arange(n).expand(b * t1, n))
-        rel = batch["relations"].reshape(b * t1, n, n, -1)
         logits = model.relation_logits(lat)
         seen = observed(pts, mask)
         # fewer visible points than K (occluded, cut by the image border, or small): the sampler repeated them, so the
@@ -111,10 +123,7 @@ def breakdown(model: LatentModel, data: SequenceData, batch_size: int = 32) -> d
         for k in sizes.unique().tolist():
             rows = sizes == k
             acc(f"scenes of {k} segments").add(logits[rows], rel[rows], pair_mask(mask[rows]))
-    order = sorted(groups, key=lambda g: (g.startswith("scenes"), int(g.split()[2]) if g.startswith("scenes") else 0))
-    return {name: {"pairs": int(groups[name].tp.sum() + groups[name].fn.sum()), "decisions": int(groups[name].decisions.sum()),
-                   "error_rate": groups[name].error_rate(), "f1": groups[name].micro(), "per_relation": groups[name].per_relation()}
-            for name in order}
+    return _report(groups, sorted(groups, key=lambda g: (g.startswith("scenes"), int(g.split()[2]) if g.startswith("scenes") else 0)))
 
 
 @torch.no_grad()
@@ -130,12 +139,7 @@ def prediction_breakdown(model: LatentModel, data: SequenceData, batch_size: int
         return groups.setdefault(name, F1Accumulator(data.relation_names))
 
     names = list(model.config.skills)
-    for start in range(0, len(data), batch_size):
-        batch = batch_of(data, torch.arange(start, min(start + batch_size, len(data))), torch.device("cpu"))
-        pts, mask, b, t1 = flatten_steps(batch)
-        n = mask.shape[1]
-        lat = model.encode(pts, mask, torch.arange(n).expand(b * t1, n))
-        rel = batch["relations"].reshape(b * t1, n, n, -1)
+    for batch, pts, mask, b, t1, lat, rel in _encoded(model, data, batch_size):
         seen = observed(pts, mask)
         sb, ss = torch.arange(b).repeat_interleave(t1 - 1), torch.arange(t1 - 1).repeat(b)
         cur, nxt_i = sb * t1 + ss, sb * t1 + ss + 1
@@ -157,5 +161,4 @@ def prediction_breakdown(model: LatentModel, data: SequenceData, batch_size: int
             acc(f"{name}: other pairs").add(logits, truth, others & sk)
         acc("pairs with a segment hidden before the step").add(logits, truth, pm & ~pair_mask(seen[cur]))
         acc("pairs seen before, with a segment hidden after").add(logits, truth, pm & pair_mask(seen[cur]) & ~pair_mask(seen[nxt_i]))
-    return {name: {"pairs": int(g.tp.sum() + g.fn.sum()), "decisions": int(g.decisions.sum()), "error_rate": g.error_rate(),
-                   "f1": g.micro(), "per_relation": g.per_relation()} for name, g in groups.items()}
+    return _report(groups, list(groups))
