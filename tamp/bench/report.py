@@ -113,12 +113,10 @@ as the PNGs, saved as SVG.
 
 # What the figures mean, for docs/results.md (no numbers here: those come from the reports).
 NOTES = {
-    "f1": """The bench recipe is far shorter than the shipped checkpoints' (their model cards: 6,000 transitions, 30 epochs, test
-prediction F1 0.90-0.92), so every row here stops well before convergence and the order mostly shows how fast each row
-learns: the latent consistency loss, for one, slows detection early (compare `erdt` and `erdt-no-latent`). At the shipped
-budget `erdt`, `ergnn` and `erdt-mlp-dyn` end within 0.002 of each other (`checkpoints/erdt-table/MODEL_CARD.md`). A longer
-recipe (`--epochs`) is the way to a converged comparison. Some rows' training times include time shared with
-other runs on the same two cores.""",
+    "f1": """The full recipe gives every row the first shipped checkpoint's budget (6,000 transitions, 30 epochs), and the
+last column of the F1 table says whether each row's validation curve had plateaued by its end (the curves are the
+plot's right panel); a row still rising is not yet converged, and its place in the order may change with a longer
+recipe (`--epochs`). Some rows' training times include time shared with other runs on the same two cores.""",
     "planning": """Goals come from random skill sequences in seeded test scenes, so every goal is achievable; success is read from
 the simulator's ground truth after execution, never from the model. In the model-against-model rows, `ergnn` and
 `erdt-mlp-dyn` were trained with the earlier table recipe (6,000 carried transitions, 30 epochs; into `runs/ergnn-table`
