@@ -119,7 +119,7 @@ class PlanningSession:
         if closed_loop:
             return execute_closed_loop(self.world, self.planner, self.problem, outcome, config, max_replans, log_fn=log_fn,
                                        reach=self.checker if self.reach else None)
-        return execute_plan(self.world, outcome, self.planner.skills)
+        return execute_plan(self.world, outcome, self.planner.skills, config.threshold)
 
     def close(self) -> None:
         for part in (self.checker, self.world):

@@ -78,7 +78,8 @@ def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False
             "closed_loop": robot or closed_loop, "replans": res.get("replans", 0), "status": res["status"],
             "success": bool(res.get("success", False)), "plan_length": len(res["plan"]), "planning_time_s": res["planning_time_s"],
             "cem_calls": res["cem_calls"], "plan_and_execute_s": round(elapsed, 2),  # the closed loop's replans included
-            "false_after": sorted(g for g, ok in res.get("true_relations", {}).items() if not ok)}  # by ground truth, for diagnosis
+            "false_after": sorted(g for g, ok in res.get("true_relations", {}).items() if not ok),  # by ground truth, for diagnosis
+            "first_mispredicted": res.get("first_mispredicted")}  # open loop: the first step after which a belief did not hold
 
 
 def _row(rs: list[dict[str, Any]]) -> dict[str, Any]:

@@ -166,7 +166,7 @@ def _report_plan(args: argparse.Namespace, res: dict) -> None:
             console.print(f"execution: {res['executed_steps']} step(s), {res['replans']} replan(s); goal "
                           f"{'achieved' if res['success'] else 'NOT achieved'} (ground truth)", highlight=False)
     else:
-        _print_plan(res)
+        _print_plan(res, args.threshold)
     if res.get("unmet"):
         console.print(f"unmet after the {'best partial ' if res['plan'] else ''}plan: {' '.join(res['unmet'])}", highlight=False)
     if res["status"] == "unreachable":
@@ -221,7 +221,7 @@ def _executed_lines(res: dict) -> list[str]:
     return [w for line in lines for w in textwrap.wrap(line, 62, subsequent_indent="      ")]
 
 
-def _print_plan(res: dict) -> None:
+def _print_plan(res: dict, threshold: float = 0.5) -> None:
     goal = res["goal"]
     head = {"solved": "solved", "no_plan": "no plan", "unreachable": "unreachable"}[res["status"]]
     extra = "" if res["search_status"] in ("solved", "no_plan") else f" ({res['search_status']}: best partial plan shown)"
@@ -245,14 +245,29 @@ def _print_plan(res: dict) -> None:
         t.add_column(f"after {k + 1}", justify="right")
     if "true_relations" in res:
         t.add_column("true after execution", justify="right")
+    after, marked = res.get("true_after_steps", []), False
     for g in goal:
-        row = [g, f"{res['p_goal_initial'][g]:.2f}"] + [f"{st['p_goal'][g]:.2f}" for st in res["plan"]]
+        cells = [_belief(st["p_goal"][g], after[k][g] if k < len(after) else None, threshold) for k, st in enumerate(res["plan"])]
+        marked = marked or any("✗" in c for c in cells)
+        row = [g, f"{res['p_goal_initial'][g]:.2f}", *cells]
         if "true_relations" in res:
             row.append("yes" if res["true_relations"][g] else "no")
         t.add_row(*row)
     console.print(t)
+    if marked:
+        console.print(f"(✗: the belief disagrees with ground truth after that step, at threshold {threshold:g})", highlight=False)
     if "success" in res:
         console.print(f"execution: {res['executed_steps']} step(s); goal {'achieved' if res['success'] else 'NOT achieved'} (ground truth)", highlight=False)
+    wrong = res.get("first_mispredicted")
+    if wrong:
+        lits = ", ".join(f"{g} at {p:.2f}" for g, p in wrong["literals"].items())
+        console.print(f"first belief that did not hold: after step {wrong['step']}, {wrong['skill']}({wrong['object']}): {lits}", highlight=False)
+
+
+def _belief(p: float, truth: bool | None, threshold: float) -> str:
+    """A table cell: the predicted probability, marked where ground truth after the step (None: not executed)
+    disagrees with it."""
+    return f"{p:.2f}" if truth is None or (p > threshold) == truth else f"[red]{p:.2f} ✗[/red]"
 
 
 def cmd_ground(args: argparse.Namespace) -> int:

@@ -68,6 +68,12 @@ def test_plan_execute_writes_json(tiny_checkpoint, tmp_path):
     assert r.returncode == (0 if res["status"] == "solved" and res["success"] else 2), r.stderr
     assert "goal literals" in r.stdout and "leaked" not in r.stdout + r.stderr
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    if res["status"] == "solved":  # ground truth after every executed step, and the first belief that did not hold
+        assert len(res["true_after_steps"]) == res["executed_steps"] == len(res["plan"])
+        wrong = res["first_mispredicted"]
+        assert (wrong is None) == ("first belief that did not hold" not in r.stdout)
+        if wrong is not None:
+            assert all(not res["true_after_steps"][wrong["step"] - 1][g] for g in wrong["literals"])
 
 
 def test_plan_closed_loop_with_the_fast_executors(tmp_path):
