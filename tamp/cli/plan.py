@@ -247,8 +247,9 @@ def _print_plan(res: dict, threshold: float = 0.5) -> None:
         t.add_column("true after execution", justify="right")
     after, marked = res.get("true_after_steps", []), False
     for g in goal:
-        cells = [_belief(st["p_goal"][g], after[k][g] if k < len(after) else None, threshold) for k, st in enumerate(res["plan"])]
-        marked = marked or any("✗" in c for c in cells)
+        off = [k < len(after) and (st["p_goal"][g] > threshold) != after[k][g] for k, st in enumerate(res["plan"])]
+        marked = marked or any(off)
+        cells = [f"[red]{st['p_goal'][g]:.2f} ✗[/red]" if w else f"{st['p_goal'][g]:.2f}" for st, w in zip(res["plan"], off)]
         row = [g, f"{res['p_goal_initial'][g]:.2f}", *cells]
         if "true_relations" in res:
             row.append("yes" if res["true_relations"][g] else "no")
@@ -263,11 +264,6 @@ def _print_plan(res: dict, threshold: float = 0.5) -> None:
         lits = ", ".join(f"{g} at {p:.2f}" for g, p in wrong["literals"].items())
         console.print(f"first belief that did not hold: after step {wrong['step']}, {wrong['skill']}({wrong['object']}): {lits}", highlight=False)
 
-
-def _belief(p: float, truth: bool | None, threshold: float) -> str:
-    """A table cell: the predicted probability, marked where ground truth after the step (None: not executed)
-    disagrees with it."""
-    return f"{p:.2f}" if truth is None or (p > threshold) == truth else f"[red]{p:.2f} ✗[/red]"
 
 
 def cmd_ground(args: argparse.Namespace) -> int:

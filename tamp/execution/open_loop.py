@@ -44,7 +44,7 @@ def execute_plan(world, outcome, skills: dict[str, Any], threshold: float = 0.5)
         if not res.ok:
             failures.append({"step": executed, "skill": s.skill, "reason": res.reason})
             break
-    truth = true_literals(world, outcome.goal)
+    truth = after[-1] if len(after) == executed > 0 else true_literals(world, outcome.goal)  # nothing moved since the last read
     return {
         "success": bool(outcome.result.solved and not failures and all(truth.values())),
         "true_relations": truth,

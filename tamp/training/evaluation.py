@@ -68,13 +68,13 @@ MARGIN_NAMES = ("under 1 cm", "1-3 cm", "3-10 cm", "10 cm or more")
 
 
 def _encoded(model: LatentModel, data: SequenceData, batch_size: int):
-    """Per batch of sequences (IDs 0..N-1): the batch, its observations flattened over steps (points, mask), B, T+1,
-    their encodings and relations (B*T1, N, N, R)."""
+    """Per batch of sequences (IDs 0..N-1): its first sequence's index, the batch, its observations flattened over steps
+    (points, mask), B, T+1, their encodings and relations (B*T1, N, N, R)."""
     for start in range(0, len(data), batch_size):
         batch = batch_of(data, torch.arange(start, min(start + batch_size, len(data))), torch.device("cpu"))
         pts, mask, b, t1 = flatten_steps(batch)
         n = mask.shape[1]
-        yield batch, pts, mask, b, t1, model.encode(pts, mask, torch.arange(n).expand(b * t1, n)), batch["relations"].reshape(b * t1, n, n, -1)
+        yield start, batch, pts, mask, b, t1, model.encode(pts, mask, torch.arange(n).expand(b * t1, n)), batch["relations"].reshape(b * t1, n, n, -1)
 
 
 def _report(groups: dict[str, F1Accumulator], order: list[str]) -> dict[str, Any]:
@@ -99,7 +99,7 @@ def breakdown(model: LatentModel, data: SequenceData, batch_size: int = 32) -> d
     def acc(name: str) -> F1Accumulator:
         return groups.setdefault(name, F1Accumulator(data.relation_names))
 
-    for start, (batch, pts, mask, b, t1, lat, rel) in zip(range(0, len(data), batch_size), _encoded(model, data, batch_size)):
+    for start, batch, pts, mask, b, t1, lat, rel in _encoded(model, data, batch_size):
         n = mask.shape[1]
         logits = model.relation_logits(lat)
         seen = observed(pts, mask)
@@ -139,7 +139,7 @@ def prediction_breakdown(model: LatentModel, data: SequenceData, batch_size: int
         return groups.setdefault(name, F1Accumulator(data.relation_names))
 
     names = list(model.config.skills)
-    for batch, pts, mask, b, t1, lat, rel in _encoded(model, data, batch_size):
+    for _, batch, pts, mask, b, t1, lat, rel in _encoded(model, data, batch_size):
         seen = observed(pts, mask)
         sb, ss = torch.arange(b).repeat_interleave(t1 - 1), torch.arange(t1 - 1).repeat(b)
         cur, nxt_i = sb * t1 + ss, sb * t1 + ss + 1

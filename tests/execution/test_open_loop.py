@@ -30,7 +30,6 @@ def test_executing_a_step_on_a_fixture_fails_cleanly():
         world.close()
 
 
-
 def test_the_first_step_after_which_a_belief_did_not_hold_is_named():
     from types import SimpleNamespace
 
