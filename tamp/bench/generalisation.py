@@ -1,16 +1,18 @@
-"""tamp bench generalisation: the shipped models outside their training distribution.
+"""tamp bench generalisation: the domains' checkpoints on variations of their scenes.
 
-Trained on cuboids, two-board shelves, the training camera range and 2-6
-(table) or 3-6 (shelf) objects; tested here, per variation, on
+Each domain's checkpoint (the shipped ``erdt-table`` / ``erdt-shelf``, or
+``--checkpoint DOMAIN=PATH``) is tested, per variation, on
 
 - F1 (prediction, detection, movable) over a freshly generated ``--no-carry``
   test set (seed 9300 + variation number, never used for training), and
 - planning success of 1-step goals executed with the fast executors
   (trials as in ``tamp bench planning``, generated with the same variation).
 
-Variations: the reference (training distribution, new seed), ``pybullet_data``
+Variations: the reference (the default scenes, new seed), ``pybullet_data``
 meshes instead of cuboids, novel camera viewpoints, 7-8 objects on tables;
-shelves with 4 and 6 boards.
+shelves with 4, 6 and 7 boards. Which of them a checkpoint saw in training
+its model card says (``data``); 7 boards no shipped checkpoint has seen, so it
+stays the out-of-distribution row.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ VARIATIONS: dict[str, tuple[str, dict[str, Any]]] = {
     "shelf, novel viewpoint": ("shelf", {"viewpoint": "novel"}),
     "shelf, 4 boards": ("shelf", {"n_boards": 4}),
     "shelf, 6 boards": ("shelf", {"n_boards": 6}),
+    "shelf, 7 boards": ("shelf", {"n_boards": 7}),
 }
 MODES = {"quick": dict(episodes=3, trials=1), "full": dict(episodes=150, trials=20)}
 
@@ -45,6 +48,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"subset of the variations (default: all): {'; '.join(VARIATIONS)}")
     p.add_argument("--seed", type=nonneg("--seed"), default=75000, help="base seed of the planning trials (test seeds)")
     p.add_argument("--workers", type=positive("--workers", 256), default=2, help="data-generation workers")
+    p.add_argument("--checkpoint", action="append", default=[], metavar="DOMAIN=PATH", type=_domain_checkpoint,
+                   help="the checkpoint of a domain (default: the shipped erdt-DOMAIN); repeatable")
+
+
+def _domain_checkpoint(text: str) -> tuple[str, str]:
+    domain, eq, path = text.partition("=")
+    if not eq or domain not in ("table", "shelf") or not path:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected table=PATH or shelf=PATH")
+    return domain, path
 
 
 def _slug(name: str) -> str:
@@ -65,7 +77,8 @@ def run(args: argparse.Namespace) -> Path:
         raise KeyError(f"unknown variation(s) {bad}; known: {'; '.join(VARIATIONS)}")
     out = Path(args.out)
     rep = Report(out, "generalisation", "Generalisation of the shipped models", args.quick)
-    models = {d: load_checkpoint(f"erdt-{d}")[0] for d in {VARIATIONS[n][0] for n in names}}
+    chosen = {**{d: f"erdt-{d}" for d in ("table", "shelf")}, **dict(args.checkpoint)}
+    models = {d: load_checkpoint(chosen[d])[0] for d in sorted({VARIATIONS[n][0] for n in names})}
     rows = []
     for name in names:
         domain, gen = VARIATIONS[name]
@@ -92,7 +105,7 @@ def run(args: argparse.Namespace) -> Path:
         rows.append(row)
         say(f"generalisation: {name}: prediction {row['prediction_f1']:.3f}, detection {row['detection_f1']:.3f}, "
             f"planning {pct(row['planning_success'])} of {len(ok)}")
-    rep.add("Shipped erdt-table / erdt-shelf per variation", md_table(
+    rep.add(f"Per variation: {', '.join(f'`{chosen[d]}` ({d})' for d in models)}", md_table(
         ["variation", "test transitions", "prediction F1", "detection F1", "movable F1", "planning trials", "1-step success"],
         [[r["variation"], r["transitions"], r["prediction_f1"], r["detection_f1"], r["env_f1"], r["planning_trials"], pct(r["planning_success"])]
          for r in rows]) + "\n\nThe reference rows are the training distribution with a new seed; the others change one thing each. "

@@ -47,6 +47,7 @@ def test_bench_quick_writes_table_plot_and_json(quick_benches, name):
         from tamp.bench.generalisation import VARIATIONS
 
         assert [x["variation"] for x in data["rows"]] == list(VARIATIONS)
+        assert "## Per variation: `erdt-shelf` (shelf), `erdt-table` (table)" in text  # the checkpoints it tested
         assert all(x["transitions"] > 0 and 0 <= x["prediction_f1"] <= 1 for x in data["rows"])
     else:
         lp = data["latent_vs_physics"]

@@ -31,6 +31,9 @@ from tamp.data.generate import generate
         (["generate", "--domain", "table", "--episodes", "2", "--seed", "1", "--out", "x", "--sample-option", "stack=1"],
          "expected SKILL.NAME=NUMBER"),
         (["bench", "f1", "--quick", "--rows", "transformer"], "invalid choice: 'transformer'"),
+        (["bench", "generalisation", "--quick", "--checkpoint", "kitchen=x"], "'kitchen=x': expected table=PATH or shelf=PATH"),
+        (["bench", "generalisation", "--quick", "--checkpoint", "shelf=no/such/ckpt", "--out", "x"],
+         "checkpoint 'no/such/ckpt' is neither a folder nor a shipped name"),
     ],
 )
 def test_bad_input_one_line_exit_1(tmp_path, args, needle):
