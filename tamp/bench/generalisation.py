@@ -76,8 +76,8 @@ def run(args: argparse.Namespace) -> Path:
     if bad:
         raise KeyError(f"unknown variation(s) {bad}; known: {'; '.join(VARIATIONS)}")
     out = Path(args.out)
-    rep = Report(out, "generalisation", "Generalisation of the shipped models", args.quick)
     chosen = {**{d: f"erdt-{d}" for d in ("table", "shelf")}, **dict(args.checkpoint)}
+    rep = Report(out, "generalisation", f"Generalisation of the {'given' if args.checkpoint else 'shipped'} models", args.quick)
     models = {d: load_checkpoint(chosen[d])[0] for d in sorted({VARIATIONS[n][0] for n in names})}
     rows = []
     for name in names:
