@@ -265,7 +265,6 @@ def _print_plan(res: dict, threshold: float = 0.5) -> None:
         console.print(f"first belief that did not hold: after step {wrong['step']}, {wrong['skill']}({wrong['object']}): {lits}", highlight=False)
 
 
-
 def cmd_ground(args: argparse.Namespace) -> int:
     """The problem as PDDL with the perceived state as its ``(:init ...)``: facts at least ``--min-p`` probable."""
     import dataclasses
