@@ -70,3 +70,28 @@ def test_the_same_seed_gives_the_same_instance_and_another_seed_another():
 def test_impossible_requests_are_refused(family, domain, objects, needle):
     with pytest.raises(FamilyError, match=needle):
         make(family, domain, objects, 0)
+
+
+def test_the_panda_can_pick_a_block_from_every_spot_of_the_shelf_families():
+    """The sort and swap families stand objects only where the arm's hand fits through the open side: a block on
+    the lower board (under the top board, so grasped from the front) at every spot can be picked up and set on the
+    top board (IK and paths). 4 cm further out, the hand closing across the block meets a side panel."""
+    from tamp.families import SHELF_SPOTS, _block, _board_point, _release, _shelf_scene
+    from tamp.motion.action_filter import ArmActionFilter
+    from tamp.scenefile import spec_from_document
+
+    pick = get_skill("pick_place")
+
+    def can_pick(offset: float) -> bool:
+        scene = _shelf_scene(0, [_block("block_0", 0.06, on="shelf_board_0", offset=[0.0, offset])])
+        world = World(spec_from_document(scene))
+        arm = ArmActionFilter(seed=0)
+        try:
+            x, y, top = _board_point(scene, 1, 0.0)
+            return arm(world, pick, world.names.index("block_0"), np.asarray(_release(x, y, top, 0.06), float))
+        finally:
+            arm.close()
+            world.close()
+
+    assert [can_pick(s) for s in SHELF_SPOTS] == [True] * len(SHELF_SPOTS)
+    assert not can_pick(max(SHELF_SPOTS) + 0.04) and not can_pick(min(SHELF_SPOTS) - 0.04)

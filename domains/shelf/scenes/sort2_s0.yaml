@@ -16,4 +16,4 @@ objects:
 - name: block_1
   size: [0.05, 0.05, 0.05]
   'on': shelf_board_0
-  offset: [0.0, -0.13]
+  offset: [0.0, -0.11]

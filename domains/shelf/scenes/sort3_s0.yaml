@@ -16,8 +16,8 @@ objects:
 - name: block_1
   size: [0.048, 0.048, 0.048]
   'on': shelf_board_1
-  offset: [0.0, -0.26]
+  offset: [0.0, -0.22]
 - name: block_2
   size: [0.06, 0.06, 0.06]
   'on': shelf_board_1
-  offset: [0.0, -0.13]
+  offset: [0.0, -0.11]

@@ -12,7 +12,7 @@ objects:
 - name: block_0
   size: [0.053, 0.053, 0.053]
   'on': shelf_board_0
-  offset: [0.0, 0.13]
+  offset: [0.0, 0.11]
 - name: block_1
   size: [0.046, 0.046, 0.046]
   'on': shelf_board_1

@@ -12,15 +12,15 @@ objects:
 - name: block_0
   size: [0.046, 0.046, 0.046]
   'on': shelf_board_0
-  offset: [0.0, 0.13]
+  offset: [0.0, 0.11]
 - name: block_1
   size: [0.048, 0.048, 0.048]
   'on': shelf_board_0
-  offset: [0.0, 0.26]
+  offset: [0.0, 0.22]
 - name: block_2
   size: [0.051, 0.051, 0.051]
   'on': shelf_board_1
-  offset: [0.0, -0.26]
+  offset: [0.0, -0.22]
 - name: block_3
   size: [0.051, 0.051, 0.051]
   'on': shelf_board_1
