@@ -3,6 +3,7 @@
     python benchmarks/long_reduced.py --out runs/long-reduced.json [--trials 4] [--seed 71000] [--families tower sort ...]
         [--searches cost exhaustive] [--weight W] [--keep DIR] [--closed-loop] [--budget N] [--timeout S]
         [--cases reduced|full] [--domains table shelf] [--arm] [--unmet-floor F] [--threshold T] [--confident C]
+        [--max-replans R]
 
 Families and sizes: towers of 2-5 blocks, lineups of 2-5, sorting 1-5 objects,
 swapping 2-5, and arrangements of 4 objects from 2, 4, 6, 8 random steps
@@ -25,7 +26,8 @@ literal at no less than F (default 0.1; 0: the plain summed log-probability;
 docs/results.md, "The search's objective"). ``--threshold T``: a planned literal
 holds above probability T (default 0.5; ``tamp plan --threshold``). ``--confident C``: a plan
 ending with a goal literal at or below C is searched again at that threshold (default 0.7; 0: off;
-``tamp plan --confident``). ``--arm``: the arm's rows instead (``tamp.bench.long.ARM_CASES["full"]``, the
+``tamp plan --confident``). ``--max-replans R``: the closed loop's searches after a step that did not hold (default
+2; ``tamp plan --max-replans``). ``--arm``: the arm's rows instead (``tamp.bench.long.ARM_CASES["full"]``, the
 cost search, the Franka Panda in closed loop, reachability checked in
 planning).
 """
@@ -69,9 +71,11 @@ def main() -> None:
                     help="CEM pairs that iterate after the first iteration (default: the planner's; tamp plan --narrow)")
     ap.add_argument("--confident", type=real("--confident", 0.0, 0.99), default=None,
                     help="the refinement's threshold (default: the planner's, 0.7; 0: off; tamp plan --confident)")
+    ap.add_argument("--max-replans", type=nonneg("--max-replans", 100), default=None,
+                    help="the closed loop's searches after a step that did not hold (default: 2; tamp plan --max-replans)")
     args = ap.parse_args()
     settings = {k: v for k, v in (("unmet_floor", args.unmet_floor), ("threshold", args.threshold), ("confident", args.confident),
-                                  ("narrow", args.narrow))
+                                  ("narrow", args.narrow), ("max_replans", args.max_replans))
                 if v is not None}
     rows, t0 = [], time.time()
     store = TrialStore(args.keep)

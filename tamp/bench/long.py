@@ -38,7 +38,8 @@ TRIALS = {"quick": 1, "full": 20}
 BUDGET = 200  # CEM calls per plan (about a minute alone on 2 cores at 5 steps): the same trials on a busy machine
 TIMEOUT = 600.0  # s: the wall-clock limit beside the budget, a safety net only
 # planner settings a run may change from the defaults, each keyed into its trials (and their file names by the tag)
-PLAN_SETTINGS = {"unmet_floor": "f", "threshold": "t", "confident": "c", "narrow": "n"}  # narrow: CEMConfig's
+# (max_replans: the closed loop's searches after a step that did not hold, ``tamp plan --max-replans``; 2 unless set)
+PLAN_SETTINGS = {"unmet_floor": "f", "threshold": "t", "confident": "c", "narrow": "n", "max_replans": "r"}  # narrow: CEMConfig's
 ARM_CASES = {"quick": [], "full": [("sort", "shelf", k, 0) for k in (4, 5)] + [("swap", "shelf", 4, 0), ("tower", "table", 4, 0)]
              + [("arrange", "table", 4, k) for k in (4, 6)]}
 
@@ -64,14 +65,16 @@ def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False
                      max_expansions=budget)
     if weight is not None:
         cfg.weight = weight
-    for name, value in (settings or {}).items():
+    settings = dict(settings or {})
+    replans = int(settings.pop("max_replans", 2))
+    for name, value in settings.items():
         setattr(cfg.cem if name == "narrow" else cfg, name, value)
     with PlanningSession.open(folder / "problems" / f"{inst.name}.pddl", robot=robot, reach=robot, seed=seed) as session:
         t0 = time.perf_counter()
         out = session.plan(cfg)
         res = out.to_json()
         if out.result.solved:
-            res.update(session.execute(out, cfg, closed_loop=closed_loop))
+            res.update(session.execute(out, cfg, replans, closed_loop=closed_loop))
         elapsed = time.perf_counter() - t0
     return {"instance": inst.name, "family": inst.family, "objects": inst.objects, "min_steps": inst.min_steps,
             "exact": inst.exact, "literals": len(inst.goal), "search": search, "robot": robot,

@@ -51,8 +51,10 @@ def test_planner_settings_are_keyed_into_the_trial_and_its_file_name(tmp_path):
     store.run(_key(), lambda: {"n": 1})
     assert store.run(_key(threshold=0.7), lambda: {"n": 2}) == {"n": 2}  # another threshold: run, not reused
     assert store.run(_key(threshold=0.7, unmet_floor=0.2), lambda: {"n": 3}) == {"n": 3}
+    assert store.run(_key(max_replans=4, closed_loop=True), lambda: {"n": 5}) == {"n": 5}  # the closed loop's replans
     names = sorted(p.name for p in tmp_path.glob("*.json"))
-    assert len(names) == 3 and any(n.endswith("-t0.7.json") for n in names) and any(n.endswith("-f0.2-t0.7.json") for n in names)
+    assert len(names) == 4 and any(n.endswith("-t0.7.json") for n in names) and any(n.endswith("-f0.2-t0.7.json") for n in names)
+    assert any(n.endswith("-r4-closed.json") for n in names)
     assert TrialStore(tmp_path).run(_key(threshold=0.7), lambda: {"n": 4}) == {"n": 2}
 
 
