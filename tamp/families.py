@@ -37,8 +37,8 @@ TABLE = {"name": "table", "kind": "table", "position": [0.65, 0.0], "size": [0.8
 TABLE_AREA = ((0.42, 0.88), (-0.24, 0.24))  # x, y (m) where objects are set down
 SHELF = {"kind": "shelf", "position": [0.75, 0.0], "yaw": 3.14159, "width": 0.75, "depth": 0.35, "boards": [0.15, 0.5]}
 # offsets (m) across a board where objects stand: 11 cm apart (SPACING), and no nearer the side panels than the
-# Panda's hand can come through the open side (at 26 cm out, 8 cm from a panel, the hand closing across a block
-# in the lower compartment meets the panel: tests/test_families.py)
+# Panda's hand can come through the open side (at 26 cm out, a block's centre 9.5 cm from a panel's inner face, the
+# hand closing across a block in the lower compartment meets the panel: tests/test_families.py)
 SHELF_SPOTS = [-0.22, -0.11, 0.0, 0.11, 0.22]
 SPACING = 0.11  # m between the centres of objects set down apart
 LINE_STEP = 0.10  # m between neighbours of a lineup
