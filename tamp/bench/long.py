@@ -38,7 +38,7 @@ TRIALS = {"quick": 1, "full": 20}
 BUDGET = 200  # CEM calls per plan (about a minute alone on 2 cores at 5 steps): the same trials on a busy machine
 TIMEOUT = 600.0  # s: the wall-clock limit beside the budget, a safety net only
 # planner settings a run may change from the defaults, each keyed into its trials (and their file names by the tag)
-# (max_replans: the closed loop's searches after a step that did not hold, ``tamp plan --max-replans``; 2 unless set)
+# (max_replans: the closed loop's searches after a step that did not hold, ``tamp plan --max-replans``)
 PLAN_SETTINGS = {"unmet_floor": "f", "threshold": "t", "confident": "c", "narrow": "n", "max_replans": "r"}  # narrow: CEMConfig's
 ARM_CASES = {"quick": [], "full": [("sort", "shelf", k, 0) for k in (4, 5)] + [("swap", "shelf", 4, 0), ("tower", "table", 4, 0)]
              + [("arrange", "table", 4, k) for k in (4, 6)]}
@@ -66,7 +66,7 @@ def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False
     if weight is not None:
         cfg.weight = weight
     settings = dict(settings or {})
-    replans = int(settings.pop("max_replans", 2))
+    loop = {"max_replans": int(settings.pop("max_replans"))} if "max_replans" in settings else {}  # else the session's default
     for name, value in settings.items():
         setattr(cfg.cem if name == "narrow" else cfg, name, value)
     with PlanningSession.open(folder / "problems" / f"{inst.name}.pddl", robot=robot, reach=robot, seed=seed) as session:
@@ -74,7 +74,7 @@ def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False
         out = session.plan(cfg)
         res = out.to_json()
         if out.result.solved:
-            res.update(session.execute(out, cfg, replans, closed_loop=closed_loop))
+            res.update(session.execute(out, cfg, closed_loop=closed_loop, **loop))
         elapsed = time.perf_counter() - t0
     return {"instance": inst.name, "family": inst.family, "objects": inst.objects, "min_steps": inst.min_steps,
             "exact": inst.exact, "literals": len(inst.goal), "search": search, "robot": robot,
