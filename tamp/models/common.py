@@ -205,6 +205,10 @@ class LatentModel(nn.Module):
         """(B, N, 9) position + 6D rotation, or None without a pose head."""
         return None
 
+    def boxes(self, latent: Latent) -> Tensor | None:
+        """(B, N, 2, 3) network-frame boxes (lo, hi), or None without a box head."""
+        return None
+
     def latent_sq_error(self, a: Latent, b: Latent, mask: Tensor) -> Tensor:
         """(B,) mean squared difference over real segments (and their pairs)."""
         raise NotImplementedError

@@ -8,6 +8,8 @@
 ``outline=True`` (needs ``pose_head``) also keeps each segment's observed ground-plane outline in the latent and
 adds to the ``boundary`` logit a small MLP of the signed distance of i's predicted centre (the pose head) from j's
 outline, j's width, and the pair's ``above`` and ``boundary`` logits (``tamp/models/outline.py`` says why).
+``box_rules=True`` adds a box head (each segment's whole view-frame box) and adds to every relation logit a small
+MLP of the relation rules' margins on the pair's predicted boxes (``tamp/models/boxes.py`` says why).
 
 ``erdt-trans-dec`` adds a transformer before the readout; ``erdt-mlp-dyn``
 replaces the dynamics transformer by a per-token MLP (no interaction).
@@ -20,6 +22,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
+from tamp.models.boxes import RULES, SCALES, head_boxes, margin_features, rule_margins
 from tamp.models.common import Latent, LatentModel, ModelConfig, PointEncoder, mlp
 from tamp.models.outline import outline_polygon, polygon_width, signed_edge_distance
 
@@ -41,6 +44,7 @@ class ERDTConfig(ModelConfig):
     dynamics: str = "transformer"  # or "mlp"
     decoder_layers: int = 0  # transformer layers before the readout (erdt-trans-dec)
     outline: bool = False  # decode boundary with the observed outline and the pose head's centre (needs pose_head)
+    box_rules: bool = False  # a box head, and every relation corrected by the rules' margins on the predicted boxes
 
     @property
     def width(self) -> int:
@@ -74,6 +78,7 @@ class ERDTransformer(LatentModel):
         self.movable_head = mlp([d, c.decoder_hidden // 2, 1]) if c.movable_head else None
         self.pose_head = mlp([d, c.decoder_hidden // 2, 9]) if c.pose_head else None
         self.outline_head = self._outline_head(c)
+        self.box_head, self.box_rule_head = self._box_heads(c)
         for s in c.skills:  # dynamics start as the identity map: X_{t+1} = X_t
             if c.dynamics == "transformer":
                 nn.init.zeros_(self.dyn_out[s].weight)
@@ -94,6 +99,20 @@ class ERDTransformer(LatentModel):
         nn.init.zeros_(head[-1].weight)
         nn.init.zeros_(head[-1].bias)
         return head
+
+    @staticmethod
+    def _box_heads(c: ERDTConfig) -> tuple[nn.Module | None, nn.Module | None]:
+        """The box head and the rules' correction of ``box_rules``; the correction's last layer starts at zero, as the
+        outline's does."""
+        if not c.box_rules:
+            return None, None
+        missing = [r for r in RULES if r not in c.relations]
+        if missing:
+            raise ValueError(f"box_rules=True needs the relations {', '.join(missing)}")
+        rules = mlp([len(RULES) * len(SCALES) + len(c.relations), 64, 64, len(c.relations)])
+        nn.init.zeros_(rules[-1].weight)
+        nn.init.zeros_(rules[-1].bias)
+        return mlp([c.width, c.decoder_hidden // 2, 6]), rules
 
     def encode(self, points: Tensor, mask: Tensor, ids: Tensor) -> Latent:
         feat = self.point_encoder(points, mask)  # (B, N, F)
@@ -134,17 +153,26 @@ class ERDTransformer(LatentModel):
     def relation_logits(self, latent: Latent, pairs: Tensor | None = None) -> Tensor:
         x = self._readout(latent)
         if pairs is not None:  # only the asked (i, j): (B, P, R)
-            logits = self.relation_head(torch.cat([x[:, pairs[:, 0]], x[:, pairs[:, 1]]], dim=-1))
-            return logits if self.outline_head is None else self._with_outline(logits, x, latent, pairs[:, 0], pairs[:, 1])
+            return self._corrected(self.relation_head(torch.cat([x[:, pairs[:, 0]], x[:, pairs[:, 1]]], dim=-1)), x, latent, pairs[:, 0], pairs[:, 1])
         n = x.shape[1]
         both = torch.cat([x[:, :, None].expand(-1, -1, n, -1), x[:, None].expand(-1, n, -1, -1)], dim=-1)  # (B, N, N, 2D)
         logits = self.relation_head(both)  # (B, N, N, R)
-        if self.outline_head is None:
+        if self.outline_head is None and self.box_head is None:
             return logits
         i = torch.arange(n, device=x.device).repeat_interleave(n)
         j = torch.arange(n, device=x.device).repeat(n)
-        flat = self._with_outline(logits.reshape(x.shape[0], n * n, -1), x, latent, i, j)
+        flat = self._corrected(logits.reshape(x.shape[0], n * n, -1), x, latent, i, j)
         return flat.reshape(logits.shape)
+
+    def _corrected(self, logits: Tensor, x: Tensor, latent: Latent, i: Tensor, j: Tensor) -> Tensor:
+        """logits (B, P, R) of the pairs (i[p], j[p]) with the outline's and the box rules' corrections, where built."""
+        if self.outline_head is not None:
+            logits = self._with_outline(logits, x, latent, i, j)
+        if self.box_head is not None:
+            lo, hi = head_boxes(self.box_head(x))  # (B, N, 3) each
+            feats = margin_features(rule_margins(lo[:, i], hi[:, i], lo[:, j], hi[:, j]))  # (B, P, 14)
+            logits = logits + self.box_rule_head(torch.cat([feats, logits], dim=-1))
+        return logits
 
     def _with_outline(self, logits: Tensor, x: Tensor, latent: Latent, i: Tensor, j: Tensor) -> Tensor:
         """logits (B, P, R) of the pairs (i[p], j[p]) with the outline's correction added to ``boundary``."""
@@ -166,6 +194,12 @@ class ERDTransformer(LatentModel):
 
     def pose(self, latent: Latent) -> Tensor | None:
         return None if self.pose_head is None else self.pose_head(self._readout(latent))  # (B, N, 9)
+
+    def boxes(self, latent: Latent) -> Tensor | None:
+        """(B, N, 2, 3) each segment's predicted network-frame box (lo, hi), or None without ``box_rules``."""
+        if self.box_head is None:
+            return None
+        return torch.stack(head_boxes(self.box_head(self._readout(latent))), dim=-2)
 
     def latent_sq_error(self, a: Latent, b: Latent, mask: Tensor) -> Tensor:
         err = ((a["x"] - b["x"]) ** 2).mean(-1)  # (B, N)

@@ -55,7 +55,7 @@ class SequenceData:
     skills: dict[str, int]
     relation_names: tuple[str, ...]
     sources: list[str]
-    boxes: Tensor | None = None  # (S, T+1, N, 2, 3) the ground truth's view-frame boxes (m), for error analysis
+    boxes: Tensor | None = None  # (S, T+1, N, 2, 3) the ground truth's boxes (m) in the network frame
 
     def __len__(self) -> int:
         return int(self.points.shape[0])
@@ -169,7 +169,7 @@ def _fill(a: dict[str, np.ndarray], s: int, ep: EpisodeRecord, skills: dict[str,
     a["mask"][s, :m] = True
     a["relations"][s, :, :m, :m] = ep.relations[obs]
     a["movable"][s, :m] = ep.movable
-    a["boxes"][s, :, :m] = ep.boxes[obs]
+    a["boxes"][s, :, :m] = ep.boxes[obs].astype(np.float64) - origin @ rot.T  # view-frame boxes, shifted as the points are
     a["pose"][s, :, :m, :3] = (ep.poses[obs, :, :3].astype(np.float64) - origin) @ rot.T
     a["pose"][s, :, :m, 3:] = _six_d(ep.poses[obs, :, 3:].astype(np.float64), rot)
     order = {name: i for i, name in enumerate(skills)}

@@ -13,7 +13,9 @@ Losses for a batch of sequences Z_0..Z_T with actions A_0..A_{T-1}, summed:
 * pose (``pose_loss``): squared error of the pose head (view-frame position
   and 6D rotation) on observed and rolled-out latents; for a model with ``outline``, whose ``boundary`` reads the
   pose head's centres, also their smooth-L1 error in centimetres (weight ``CENTRE_WEIGHT``), since a squared
-  error in metres barely pulls at the centimetres that decide ``boundary``.
+  error in metres barely pulls at the centimetres that decide ``boundary``; for a model with a box head
+  (``box_rules``), its boxes' smooth-L1 error in centimetres against the ground truth's (weight ``BOX_WEIGHT``),
+  counted in the same term.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from tamp.training.data import SequenceData
 
 CENTRE_WEIGHT = 0.1
 CENTIMETRE = 0.01  # m
+BOX_WEIGHT = 0.1
 
 
 def _bce(logits: Tensor, target: Tensor) -> Tensor:
@@ -61,6 +64,7 @@ def compute_losses(model: LatentModel, batch: dict[str, Tensor], ids: Tensor, la
     rel = batch["relations"].reshape(b * t1, n, n, -1)  # (B*T1, N, N, R)
     movable = batch["movable"][:, None].expand(b, t1, n).reshape(b * t1, n)
     pose = batch["pose"].reshape(b * t1, n, -1)
+    boxes = batch["boxes"].reshape(b * t1, n, 2, 3) if "boxes" in batch else None
     out: dict[str, Tensor] = {}
 
     def decode_terms(latent: Any, idx: Tensor, m: Tensor) -> tuple[Tensor, Tensor, Tensor]:
@@ -72,6 +76,9 @@ def compute_losses(model: LatentModel, batch: dict[str, Tensor], ids: Tensor, la
         p = ((ph - pose[idx]) ** 2).mean(-1)[m].mean() if ph is not None else r * 0.0
         if ph is not None and getattr(model.config, "outline", False):
             p = p + CENTRE_WEIGHT * F.smooth_l1_loss(ph[..., :3][m] / CENTIMETRE, pose[idx][..., :3][m] / CENTIMETRE)
+        bx = model.boxes(latent)
+        if bx is not None and boxes is not None:
+            p = p + BOX_WEIGHT * F.smooth_l1_loss(bx[m] / CENTIMETRE, boxes[idx][m] / CENTIMETRE)
         return r, e, p
 
     all_idx = torch.arange(b * t1, device=mask.device)
@@ -119,6 +126,7 @@ def batch_of(data: SequenceData, idx: Tensor, device: torch.device) -> dict[str,
         "points": sub.points.to(device), "mask": sub.mask.to(device), "relations": sub.relations.to(device),
         "movable": sub.movable.to(device), "skill": sub.skill.to(device), "target": sub.target.to(device),
         "action": sub.action.to(device), "pose": sub.pose.to(device),
+        **({} if sub.boxes is None else {"boxes": sub.boxes.to(device)}),
     }
 
 

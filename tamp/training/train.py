@@ -290,7 +290,7 @@ def _load_init(cfg: TrainConfig, model: LatentModel, device: torch.device) -> di
 
 # heads that ``--set NAME=true`` may add to an ``--init`` checkpoint built without them: they start untrained (the
 # outline's correction at zero, so the loaded model decodes as before) and train with the rest
-ADDED_HEADS = {"pose_head": "pose_head.", "outline": "outline_head."}
+ADDED_HEADS = {"pose_head": "pose_head.", "outline": "outline_head.", "box_rules": "box_"}
 
 
 def _data_skills(dirs: list[str]) -> dict[str, int]:

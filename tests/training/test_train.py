@@ -1,5 +1,6 @@
 """Tests of `tamp.training.train` (tamp/training/train.py)."""
 
+import csv
 import json
 import os
 import subprocess
@@ -152,3 +153,17 @@ def test_fine_tuning_starts_from_the_given_weights_and_the_card_says_so(tiny_tab
     assert reproduce.count("tamp train --data") == 2 and "--init runs/erdt-ft-init/best" in reproduce
     assert reproduce.count("tamp generate --domain table --episodes 6 --steps 2 --seed 21") == 2  # the data, then the test set
 
+
+
+def test_the_ground_truth_boxes_are_in_the_points_frame_and_a_box_rules_head_learns_them(tiny_table, tmp_path):
+    data = load_sequences([tiny_table])
+    seen = data.mask[:, None] & (data.points.abs().sum((-1, -2)) > 0)  # (S, T+1, N)
+    pts, box = data.points[seen], data.boxes[seen]  # (M, K, 3), (M, 2, 3)
+    assert ((pts >= box[:, None, 0] - 0.01) & (pts <= box[:, None, 1] + 0.01)).all()  # every seen point in its box
+    train(cfg(tiny_table, epochs=1), tmp_path / "base")
+    boxes = dict(SMALL_ERDT, box_rules=True)
+    train(cfg(tiny_table, epochs=4, lr=3e-3, model_overrides=boxes, init=str(tmp_path / "base" / "last")), tmp_path / "ft")
+    model, meta = load_checkpoint(tmp_path / "ft" / "last")
+    assert model.config.box_rules and meta["init"]["added_heads"] == ["box_rules"]
+    rows = list(csv.DictReader((tmp_path / "ft" / "metrics.csv").open()))
+    assert float(rows[-1]["pose"]) < 0.8 * float(rows[0]["pose"])  # the box loss is the pose term here: it falls
