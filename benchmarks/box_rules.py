@@ -14,8 +14,6 @@ the figures as JSON (to a temporary name, then renamed).
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 from pathlib import Path
 
@@ -23,6 +21,7 @@ import numpy as np
 import torch
 
 from tamp.data.generate import DatasetError
+from tamp.io import atomic_write_json
 from tamp.models.boxes import RULES
 from tamp.relations import RELATIONS, rule_margins
 from tamp.training.checkpoint import CheckpointError, load_checkpoint
@@ -122,9 +121,7 @@ def main(argv: list[str] | None = None) -> int:
             e = r["box_error_cm"]
             print(f"  {'':40s}box corners of movable objects, cm off (x y z): median {e['median_xyz']}, 90th percentile {e['p90_xyz']}")
     if args.out:
-        tmp = args.out.with_name(args.out.name + ".tmp")
-        tmp.write_text(json.dumps({"data": args.data, "checkpoint": args.checkpoint, **res}, indent=1))
-        os.replace(tmp, args.out)
+        atomic_write_json(args.out, {"data": args.data, "checkpoint": args.checkpoint, **res})
     return 0
 
 

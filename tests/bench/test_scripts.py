@@ -45,3 +45,24 @@ def test_the_training_speed_script_prints_throughput_and_the_same_losses_for_a_s
     r = subprocess.run([sys.executable, str(REPO_ROOT / "benchmarks" / "train_speed.py"), "--data", str(tiny_table), "--batches", "50"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 1 and "the data hold 6 sequences" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_the_box_rules_script_compares_the_rules_on_seen_and_predicted_boxes_with_a_checkpoint(tiny_table, tmp_path):
+    import sys
+
+    from conftest import SMALL_ERDT
+    from support.training import cfg
+    from tamp.training.train import train
+
+    train(cfg(tiny_table, epochs=1, model_overrides=dict(SMALL_ERDT, box_rules=True)), tmp_path / "run")
+    out = tmp_path / "rules.json"
+    r = subprocess.run([sys.executable, str(REPO_ROOT / "benchmarks" / "box_rules.py"), "--data", str(tiny_table),
+                        "--checkpoint", str(tmp_path / "run" / "last"), "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    res = json.loads(out.read_text())
+    assert set(res) >= {"seen boxes", "detection", "prediction", "rules on predicted boxes (detection)", "rules on predicted boxes (prediction)"}
+    assert res["seen boxes"]["f1"]["above"] > 0.9  # the points' extents decide `above` on a table nearly alone
+    assert len(res["rules on predicted boxes (detection)"]["box_error_cm"]["median_xyz"]) == 3
+    bad = subprocess.run([sys.executable, str(REPO_ROOT / "benchmarks" / "box_rules.py"), "--data", str(tmp_path / "none")],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 1 and len(bad.stderr.strip().splitlines()) == 1 and "none" in bad.stderr
