@@ -72,3 +72,16 @@ def stack_tops_of(world: World, objects: list[int], poses: np.ndarray) -> list[i
     """The objects among ``objects`` that rest on another movable object and carry none: the tops of stacks."""
     on_movable = {j for k in range(len(world.segments)) if world.segments[k].movable for j in riders(world, k, poses)}
     return [j for j in objects if j in on_movable and not riders(world, j, poses)]
+
+
+def perceived_placement(skill, world: World, target: int, rng: np.random.Generator) -> np.ndarray:
+    """``PickPlace.sample`` with ``perceived``: a placement drawn as the planner draws its first candidates, proposed
+    and repaired on the geometry of what the camera sees (``tamp.perception.observation.perceive``), not on the true
+    boxes. Objects seen from the front are shallower than they are, so some such placements meet an object's unseen
+    part: the planner makes these, and a model trained only on placements drawn from the true geometry rarely sees
+    their outcome."""
+    from tamp.perception.observation import perceive
+
+    geometry = perceive(world).geometry()
+    geometry.movable = world.movable.copy()
+    return skill.clip(skill.repair(geometry, target, skill.propose(geometry, target, rng, 1))[0])

@@ -29,7 +29,7 @@ import numpy as np
 from tamp.geometry import heading, inside_depth, min_area_rect_centre, pull_inside, push_outside, quat_multiply, yaw_quat
 from tamp.perception.observation import THIN_SIDE
 from tamp.skills._geometry import riders, z_range
-from tamp.skills._sampling import RELEASE_GAP, sample_placement
+from tamp.skills._sampling import RELEASE_GAP, perceived_placement, sample_placement
 from tamp.skills._shelf import FRONT_CONE, FRONT_PITCH, TOP_OVERHEAD, board_gaps, front_faces, holdable, pitch_down
 from tamp.skills._stacking import steady
 from tamp.skills._waypoints import front_waypoints, top_waypoints
@@ -66,9 +66,14 @@ class PickPlace(Skill):
                             "an object); 0.3 unless set"),
         "stack_tops": (0.0, 1.0, "chance that a placement onto another object goes onto the top of a stack, when the "
                                  "scene has one (taller stacks in the data; 0 draws every object alike)"),
+        "perceived": (0.0, 1.0, "chance that a placement is drawn as the planner draws its candidates, on the observed "
+                                "geometry instead of the true one (skills/_sampling.py); 0 unless set"),
     }
 
-    def sample(self, world: World, target: int, rng: np.random.Generator, stack: float = 0.3, stack_tops: float = 0.0) -> np.ndarray:
+    def sample(self, world: World, target: int, rng: np.random.Generator, stack: float = 0.3, stack_tops: float = 0.0,
+               perceived: float = 0.0) -> np.ndarray:
+        if perceived > 0.0 and rng.random() < perceived:  # no draw at 0: the data of earlier seeds stay as they were
+            return perceived_placement(self, world, target, rng)
         return sample_placement(self, world, target, rng, stack, stack_tops)
 
     def propose(self, geometry, target: int, rng: np.random.Generator, n: int) -> np.ndarray:

@@ -67,7 +67,33 @@ def test_sampling_onto_the_tops_of_stacks():
             assert np.linalg.norm(theta[:2] - poses[top, :2]) < 0.05 and theta[2] > poses[top, 2] + 0.05
         near = [np.linalg.norm(pp.sample(w, free, rng, stack=1.0)[:2] - poses[other, :2]) < 0.05 for _ in range(30)]
         assert any(near)  # without stack_tops any object may be the one stacked on
-        assert pp.sample_options.keys() == {"stack", "stack_tops"}
+        assert pp.sample_options.keys() == {"stack", "stack_tops", "perceived"}
+    finally:
+        w.close()
+
+
+def test_sampling_as_the_planner_does_lands_on_the_top_of_something_the_camera_saw():
+    """``perceived=1``: placements come from the skill's proposal and repair on the observed geometry, so each rests on the
+    top of a segment as seen; ``perceived=0`` draws exactly what the default draws (earlier seeds' data unchanged)."""
+    from tamp.perception.observation import perceive
+    from tamp.skills._sampling import RELEASE_GAP
+
+    w = table_world([
+        cuboid("base", (0.5, 0.0, 0.63), (0.07, 0.07, 0.06)),
+        cuboid("free", (0.75, 0.2, 0.63), (0.05, 0.05, 0.06)),
+    ])
+    try:
+        w.settle()
+        pp, free = get_skill("pick_place"), w.index("free")
+        a, b = np.random.default_rng(4), np.random.default_rng(4)
+        assert all(np.array_equal(pp.sample(w, free, a, stack=0.5), pp.sample(w, free, b, stack=0.5, perceived=0.0)) for _ in range(5))
+        geo = perceive(w).geometry()
+        half_h = 0.5 * (geo.hi[free, 2] - geo.lo[free, 2])
+        tops = np.delete(geo.hi[:, 2], free)
+        rng = np.random.default_rng(5)
+        for _ in range(10):
+            theta = pp.sample(w, free, rng, perceived=1.0)
+            assert np.min(np.abs(theta[2] - half_h - RELEASE_GAP - tops)) < 1e-6
     finally:
         w.close()
 
