@@ -3,8 +3,9 @@
 Six of the eight relations are rules on view-frame boxes (``tamp.relations``): ``behind(a, b)`` holds when a's
 centre lies past b's far face, within a 45-degree wedge, and a does not reach back past b's centre. A relation head
 that reads two pooled latent vectors has to learn that arithmetic, and near the rule's boundary it does not: on the
-shelf's held-out data the shipped model's detection F1 for ``behind`` (0.91) is what the rule gives on the boxes of
-the points as seen (0.92), which are shallower than the objects (the far face is never seen). A model built with
+shelf's held-out data the shipped model's detection F1 for ``left`` (0.97) is below what the rule gives on the boxes
+of the points as seen (0.98), and for ``behind`` (0.93) hardly above it (0.92), those boxes being shallower than the
+objects (the far face is never seen; ``benchmarks/box_rules.py``, docs/results.md). A model built with
 ``box_rules=True`` therefore has a box head, which predicts each segment's whole box (trained on the ground truth's
 boxes, so it learns what the camera did not see), and adds to every relation logit a small MLP's correction from
 the rules' signed margins on those boxes, the six directional ones and the boxes' gap for ``contact``. The
