@@ -65,7 +65,12 @@ class Push(Skill):
         finally:
             eff.remove()
 
-    def sample(self, world: World, target: int, rng: np.random.Generator) -> np.ndarray:
+    sample_options = {
+        "through": (0.0, 1.0, "chance that a push aimed at another object drives on 3-12 cm past first touching it, "
+                              "pushing it along or aside (knock-ons in the data); 0 unless set"),
+    }
+
+    def sample(self, world: World, target: int, rng: np.random.Generator, through: float = 0.0) -> np.ndarray:
         poses = world.poses()
         others = [j for j, s in enumerate(world.segments) if s.movable and j != target]
         theta = self.uniform(rng)
@@ -80,6 +85,8 @@ class Push(Skill):
                 theta[2] = np.arctan2(d[1], d[0]) + rng.normal(0.0, 0.25)
                 gap = np.linalg.norm(d) - 0.06
                 theta[3] = gap + rng.uniform(-0.04, 0.06)
+                if through > 0.0 and rng.random() < through:  # no draw at 0: the data of earlier seeds stay as they were
+                    theta[3] = gap + rng.uniform(0.03, 0.12)
             elif mode < 0.7:  # away from the scene centre: boundary, off the support
                 d = poses[target, :2] - np.asarray(world.spec.camera.target[:2])
                 theta[2] = np.arctan2(d[1], d[0]) + rng.normal(0.0, 0.6)

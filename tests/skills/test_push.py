@@ -180,3 +180,36 @@ def test_a_sideways_push_beside_a_panel_under_a_board_is_reached_with_the_hand_u
     finally:
         reach.close()
 
+
+
+def test_through_drives_pushes_aimed_at_another_object_past_it_and_moves_that_object():
+    """``push.through``: a push aimed at another object goes on 3-12 cm past first touching it, so the other object is
+    knocked along (the knock-ons the data lack); ``through=0`` draws exactly what the default draws."""
+    w = table_world([cuboid("block_0", (0.55, 0.0, 0.63), (0.06, 0.06, 0.06)),
+                     cuboid("block_1", (0.55, 0.16, 0.63), (0.06, 0.06, 0.06))])
+    try:
+        push, i, j = get_skill("push"), w.index("block_0"), w.index("block_1")
+        assert push.sample_options.keys() == {"through"}
+        a, b = np.random.default_rng(3), np.random.default_rng(3)
+        assert all(np.array_equal(push.sample(w, i, a), push.sample(w, i, b, through=0.0)) for _ in range(8))
+        gap = 0.16 - 0.06
+        def past(through):  # of the draws aimed at block_1 (along +y), the share that go on 6 cm or more past it
+            rng = np.random.default_rng(4)
+            d = np.array([push.sample(w, i, rng, through=through) for _ in range(60)])
+            aimed = d[np.abs(wrap(d[:, 2] - np.pi / 2)) < 0.5]
+            return len(aimed), float(np.mean(aimed[:, 3] > gap + 0.06))
+
+        (n0, share0), (n1, share1) = past(0.0), past(1.0)
+        assert n0 > 10 and n1 > 10  # the other modes (away from the centre, anywhere) point there too, sometimes
+        assert share0 < 0.1 and share1 > 0.4
+        before = w.poses()[j, :3]
+        theta = np.array([0.5, 0.0, np.pi / 2, gap + 0.08])
+        assert push.execute(w, i, theta).ok
+        w.settle()
+        assert w.poses()[j, 1] - before[1] > 0.03  # the other block was pushed along
+    finally:
+        w.close()
+
+
+def wrap(a):
+    return (a + np.pi) % (2 * np.pi) - np.pi
