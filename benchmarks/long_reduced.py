@@ -3,7 +3,7 @@
     python benchmarks/long_reduced.py --out runs/long-reduced.json [--trials 4] [--seed 71000] [--families tower sort ...]
         [--searches cost exhaustive] [--weight W] [--keep DIR] [--closed-loop] [--budget N] [--timeout S]
         [--cases reduced|full] [--domains table shelf] [--arm] [--unmet-floor F] [--threshold T] [--confident C]
-        [--max-replans R]
+        [--max-replans R] [--checkpoint DOMAIN=PATH ...]
 
 Families and sizes: towers of 2-5 blocks, lineups of 2-5, sorting 1-5 objects,
 swapping 2-5, and arrangements of 4 objects from 2, 4, 6, 8 random steps
@@ -27,7 +27,9 @@ docs/results.md, "The search's objective"). ``--threshold T``: a planned literal
 holds above probability T (default 0.5; ``tamp plan --threshold``). ``--confident C``: a plan
 ending with a goal literal at or below C is searched again at that threshold (default 0.7; 0: off;
 ``tamp plan --confident``). ``--max-replans R``: the closed loop's searches after a step that did not hold (default
-2; ``tamp plan --max-replans``). ``--arm``: the arm's rows instead (``tamp.bench.long.ARM_CASES["full"]``, the
+2; ``tamp plan --max-replans``). ``--checkpoint shelf=PATH`` (repeatable): plan a domain with a candidate
+checkpoint instead of the shipped ``erdt-DOMAIN``; its weights key its kept trials, so a candidate's and the
+shipped model's trials can share a ``--keep`` folder. ``--arm``: the arm's rows instead (``tamp.bench.long.ARM_CASES["full"]``, the
 cost search, the Franka Panda in closed loop, reachability checked in
 planning).
 """
@@ -38,9 +40,11 @@ import time
 
 from pathlib import Path
 
+from tamp.bench.generalisation import domain_checkpoint
 from tamp.bench.long import ARM_CASES, BUDGET, CASES as FULL_CASES, TIMEOUT, TrialStore, run_cases
 from tamp.cli.common import Parser, nonneg, positive, real
 from tamp.io import atomic_write_json
+from tamp.training.checkpoint import CheckpointError, resolve_checkpoint
 
 CASES = ([("tower", "table", k, 0) for k in (2, 3, 4, 5)] + [("lineup", "table", k, 0) for k in (2, 3, 4, 5)]
          + [("sort", "shelf", k, 0) for k in (1, 2, 3, 4, 5)] + [("swap", "shelf", k, 0) for k in (2, 3, 4, 5)]
@@ -73,12 +77,19 @@ def main() -> None:
                     help="the refinement's threshold (default: the planner's, 0.7; 0: off; tamp plan --confident)")
     ap.add_argument("--max-replans", type=nonneg("--max-replans", 100), default=None,
                     help="the closed loop's searches after a step that did not hold (default: 2; tamp plan --max-replans)")
+    ap.add_argument("--checkpoint", action="append", default=[], metavar="DOMAIN=PATH", type=domain_checkpoint,
+                    help="the checkpoint a domain plans with (default: the shipped erdt-DOMAIN); repeatable")
     args = ap.parse_args()
+    for domain, path in args.checkpoint:
+        try:
+            resolve_checkpoint(path)
+        except CheckpointError as e:
+            ap.error(f"--checkpoint {domain}={path}: {e}")
     settings = {k: v for k, v in (("unmet_floor", args.unmet_floor), ("threshold", args.threshold), ("confident", args.confident),
                                   ("narrow", args.narrow), ("max_replans", args.max_replans))
                 if v is not None}
     rows, t0 = [], time.time()
-    store = TrialStore(args.keep)
+    store = TrialStore(args.keep, dict(args.checkpoint))
     cases = ARM_CASES["full"] if args.arm else CASES if args.cases == "reduced" else FULL_CASES["full"]
     for case in (c for c in cases if c[0] in args.families and c[1] in args.domains):
         family, _, objects, steps = case

@@ -48,11 +48,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"subset of the variations (default: all): {'; '.join(VARIATIONS)}")
     p.add_argument("--seed", type=nonneg("--seed"), default=75000, help="base seed of the planning trials (test seeds)")
     p.add_argument("--workers", type=positive("--workers", 256), default=2, help="data-generation workers")
-    p.add_argument("--checkpoint", action="append", default=[], metavar="DOMAIN=PATH", type=_domain_checkpoint,
+    p.add_argument("--checkpoint", action="append", default=[], metavar="DOMAIN=PATH", type=domain_checkpoint,
                    help="the checkpoint of a domain (default: the shipped erdt-DOMAIN); repeatable")
 
 
-def _domain_checkpoint(text: str) -> tuple[str, str]:
+def domain_checkpoint(text: str) -> tuple[str, str]:
     domain, eq, path = text.partition("=")
     if not eq or domain not in ("table", "shelf") or not path:
         raise argparse.ArgumentTypeError(f"{text!r}: expected table=PATH or shelf=PATH")

@@ -46,10 +46,11 @@ ARM_CASES = {"quick": [], "full": [("sort", "shelf", k, 0) for k in (4, 5)] + [(
 
 def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False, samples: int = 200, timeout: float = TIMEOUT,
                  weight: float | None = None, closed_loop: bool = False, budget: int | None = BUDGET,
-                 settings: dict[str, float] | None = None) -> dict[str, Any]:
+                 settings: dict[str, float] | None = None, checkpoint: str | None = None) -> dict[str, Any]:
     """Write the instance, plan it from its scene file and carry the plan out (the fast executors open loop, or
     ``closed_loop``, or the Panda with ``robot``, closed loop); the trial's record. ``settings``: planner settings
-    other than the defaults (``PLAN_SETTINGS``: ``PlanConfig`` fields)."""
+    other than the defaults (``PLAN_SETTINGS``: ``PlanConfig`` fields); ``checkpoint``: other weights than the
+    domain's default."""
     from tamp.pddl.reader import shipped_domain_file
     from tamp.families import write
     from tamp.planner import PlanConfig
@@ -69,7 +70,8 @@ def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False
     loop = {"max_replans": int(settings.pop("max_replans"))} if "max_replans" in settings else {}  # else the session's default
     for name, value in settings.items():
         setattr(cfg.cem if name == "narrow" else cfg, name, value)
-    with PlanningSession.open(folder / "problems" / f"{inst.name}.pddl", robot=robot, reach=robot, seed=seed) as session:
+    with PlanningSession.open(folder / "problems" / f"{inst.name}.pddl", checkpoint=checkpoint, robot=robot,
+                              reach=robot, seed=seed) as session:
         t0 = time.perf_counter()
         out = session.plan(cfg)
         res = out.to_json()
@@ -96,16 +98,21 @@ class TrialStore:
     """Finished trials kept as one JSON file each under ``folder``, so an interrupted run continues where it stopped.
 
     A trial is reused when everything that decides it is the same: the instance, the search and its settings, the
-    executor, and the weights of the domain's shipped checkpoint (their SHA-256). The code version that ran it is
+    executor, and the weights of the domain's checkpoint (their SHA-256). The code version that ran it is
     recorded with it and reported (``versions``), not compared: a run assembled over several sessions says which
-    code versions made it. ``folder=None`` keeps nothing.
+    code versions made it. ``folder=None`` keeps nothing. ``checkpoints`` ({"shelf": PATH}) plans a domain with
+    another checkpoint than its shipped ``erdt-DOMAIN`` (a candidate, measured before it is shipped).
     """
 
-    def __init__(self, folder: Path | None) -> None:
+    def __init__(self, folder: Path | None, checkpoints: dict[str, str] | None = None) -> None:
         self.folder = folder
+        self.checkpoints = dict(checkpoints or {})
         self.reused = 0
         self.versions: dict[str, int] = {}
         self._weights: dict[str, str] = {}
+
+    def checkpoint(self, domain: str) -> str:
+        return self.checkpoints.get(domain, f"erdt-{domain}")
 
     def weights(self, domain: str) -> str:
         if domain not in self._weights:
@@ -113,7 +120,7 @@ class TrialStore:
 
             from tamp.training.checkpoint import resolve_checkpoint
 
-            data = (resolve_checkpoint(f"erdt-{domain}") / "model.safetensors").read_bytes()
+            data = (resolve_checkpoint(self.checkpoint(domain)) / "model.safetensors").read_bytes()
             self._weights[domain] = hashlib.sha256(data).hexdigest()[:16]
         return self._weights[domain]
 
@@ -168,7 +175,8 @@ def run_cases(cases, n: int, seed: int, searches: tuple[str, ...], robot: bool, 
                                  **(settings or {})},
                                 lambda i=i, k=k, search=search: family_trial(i, Path(tmp) / f"{i.name}-{search}", search, seed + k, robot=robot,
                                                               samples=samples, timeout=timeout, weight=weight,
-                                                              closed_loop=closed_loop, budget=budget, settings=settings))
+                                                              closed_loop=closed_loop, budget=budget, settings=settings,
+                                                              checkpoint=store.checkpoints.get(domain)))
                       for k, i in enumerate(insts)]
                 row = {"family": family, "domain": domain, "objects": objects, "min_steps": insts[0].min_steps,
                        "exact": insts[0].exact, "literals": float(np.mean([len(i.goal) for i in insts])), "search": search,

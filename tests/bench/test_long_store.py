@@ -65,3 +65,30 @@ def test_an_unknown_planner_setting_is_refused_before_anything_runs(tmp_path):
 
     with pytest.raises(ValueError, match="planner setting 'thresold'"):
         family_trial(None, tmp_path, "cost", 0, settings={"thresold": 0.7})
+
+
+def test_a_candidate_checkpoint_keys_its_own_trials_and_is_the_one_planned_with(tmp_path):
+    """``TrialStore(folder, {"table": PATH})``: trials planned with a candidate are keyed by its weights, so they never
+    stand in for the shipped model's (or the other way round); ``family_trial`` plans with the checkpoint it is given."""
+    import shutil
+
+    import pytest
+
+    from tamp.bench.long import family_trial
+    from tamp.families import make
+    from tamp.training.checkpoint import CheckpointError, resolve_checkpoint
+
+    candidate = tmp_path / "candidate"
+    shutil.copytree(resolve_checkpoint("erdt-table"), candidate)
+    with open(candidate / "model.safetensors", "ab") as f:
+        f.write(b"\0")  # other bytes, so other weights by their hash
+    kept = tmp_path / "kept"
+    shipped, other = TrialStore(kept), TrialStore(kept, {"table": str(candidate)})
+    assert other.checkpoint("table") == str(candidate) and other.checkpoint("shelf") == "erdt-shelf"
+    assert shipped.weights("table") != other.weights("table") and shipped.weights("shelf") == other.weights("shelf")
+    assert shipped.run(_key(), lambda: {"n": 1}) == {"n": 1}
+    assert other.run(_key(), lambda: {"n": 2}) == {"n": 2}  # not the shipped model's record
+    assert TrialStore(kept, {"table": str(candidate)}).run(_key(), lambda: {"n": 3}) == {"n": 2}  # its own, reused
+    with pytest.raises(CheckpointError, match="no-such-checkpoint"):
+        family_trial(make("tower", "table", 2, 70000), tmp_path / "trial", "cost", 70000,
+                     checkpoint=str(tmp_path / "no-such-checkpoint"))

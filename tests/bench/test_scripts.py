@@ -66,3 +66,15 @@ def test_the_box_rules_script_compares_the_rules_on_seen_and_predicted_boxes_wit
     bad = subprocess.run([sys.executable, str(REPO_ROOT / "benchmarks" / "box_rules.py"), "--data", str(tmp_path / "none")],
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode == 1 and len(bad.stderr.strip().splitlines()) == 1 and "none" in bad.stderr
+
+
+def test_the_long_script_refuses_a_candidate_checkpoint_that_is_not_there_in_one_line(tmp_path):
+    import sys
+
+    r = subprocess.run([sys.executable, str(REPO_ROOT / "benchmarks" / "long_reduced.py"), "--out", str(tmp_path / "rows.json"),
+                        "--checkpoint", f"table={tmp_path / 'missing'}"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1 and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert "--checkpoint table=" in r.stderr and "missing" in r.stderr and not (tmp_path / "rows.json").exists()
+    r = subprocess.run([sys.executable, str(REPO_ROOT / "benchmarks" / "long_reduced.py"), "--out", str(tmp_path / "rows.json"),
+                        "--checkpoint", "desk=somewhere"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1 and "expected table=PATH or shelf=PATH" in r.stderr
