@@ -40,8 +40,8 @@ import time
 
 from pathlib import Path
 
-from tamp.bench.generalisation import domain_checkpoint
 from tamp.bench.long import ARM_CASES, BUDGET, CASES as FULL_CASES, TIMEOUT, TrialStore, run_cases
+from tamp.argtypes import domain_checkpoint
 from tamp.cli.common import Parser, nonneg, positive, real
 from tamp.io import atomic_write_json
 from tamp.training.checkpoint import CheckpointError, resolve_checkpoint

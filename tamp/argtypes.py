@@ -50,3 +50,11 @@ def real(name: str, lo: float | None = None, hi: float | None = None, lo_open: b
             raise argparse.ArgumentTypeError(str(exc)) from None
 
     return parse
+
+
+def domain_checkpoint(text: str) -> tuple[str, str]:
+    """argparse type of ``--checkpoint DOMAIN=PATH``: a domain's checkpoint other than its shipped ``erdt-DOMAIN``."""
+    domain, eq, path = text.partition("=")
+    if not eq or domain not in ("table", "shelf") or not path:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected table=PATH or shelf=PATH")
+    return domain, path

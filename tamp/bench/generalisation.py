@@ -25,7 +25,7 @@ import numpy as np
 
 from tamp.bench.common import ensure_dataset, say
 from tamp.bench.report import Report, figure, md_table, pct
-from tamp.argtypes import nonneg, positive
+from tamp.argtypes import domain_checkpoint, nonneg, positive
 
 # name -> (domain, generation config overrides)
 VARIATIONS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -50,13 +50,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=positive("--workers", 256), default=2, help="data-generation workers")
     p.add_argument("--checkpoint", action="append", default=[], metavar="DOMAIN=PATH", type=domain_checkpoint,
                    help="the checkpoint of a domain (default: the shipped erdt-DOMAIN); repeatable")
-
-
-def domain_checkpoint(text: str) -> tuple[str, str]:
-    domain, eq, path = text.partition("=")
-    if not eq or domain not in ("table", "shelf") or not path:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected table=PATH or shelf=PATH")
-    return domain, path
 
 
 def _slug(name: str) -> str:
