@@ -27,23 +27,25 @@ from tamp.relations import RELATIONS, rule_margins
 from tamp.training.checkpoint import CheckpointError, load_checkpoint
 from tamp.training.data import DataError, load_sequences
 from tamp.training.losses import batch_of, flatten_steps, observed
+from tamp.training.metrics import F1Accumulator
 
 
 class Counts:
-    """True and false positives and false negatives per rule, and box errors."""
+    """F1 counts per rule (``tamp.training.metrics.F1Accumulator``), and box errors."""
 
     def __init__(self) -> None:
-        self.c = np.zeros((len(RULES), 3), np.int64)
+        self.acc = F1Accumulator(RULES)
         self.err: list[np.ndarray] = []
 
     def add(self, pred: np.ndarray, truth: np.ndarray, sel: np.ndarray) -> None:
         """pred, truth (..., N, N, 7) bool, sel (..., N, N) bool."""
-        for k in range(len(RULES)):
-            p, t = pred[..., k][sel], truth[..., k][sel]
-            self.c[k] += [(p & t).sum(), (p & ~t).sum(), (~p & t).sum()]
+        self.acc.add(torch.from_numpy(pred), torch.from_numpy(truth), torch.from_numpy(sel))
+
+    def counted(self) -> bool:
+        return int(self.acc.decisions.sum()) > 0
 
     def f1(self) -> dict[str, float]:
-        return {r: float(2 * tp / max(2 * tp + fp + fn, 1)) for r, (tp, fp, fn) in zip(RULES, self.c)}
+        return self.acc.per_relation()
 
     def box_error_cm(self) -> dict[str, list[float]] | None:
         if not self.err:
@@ -72,6 +74,7 @@ def measure(data_dir: str, checkpoint: str | None, batch_size: int = 16) -> dict
         n = mask.shape[1]
         seen = observed(pts, mask)
         both = (seen[:, :, None] & seen[:, None, :] & ~torch.eye(n, dtype=torch.bool)).numpy()
+        seen = seen.numpy()
         truth = batch["relations"].reshape(b * t1, n, n, -1).numpy()[..., cols] > 0
         p = pts.numpy().astype(np.float64)
         out["seen boxes"].add(_rules(p.min(2), p.max(2)), truth, both)
@@ -85,20 +88,20 @@ def measure(data_dir: str, checkpoint: str | None, batch_size: int = 16) -> dict
         if bx is not None:
             bx = bx.numpy()
             out["rules on predicted boxes (detection)"].add(_rules(bx[..., 0, :], bx[..., 1, :]), truth, both)
-            out["rules on predicted boxes (detection)"].err.append((bx - gt)[seen.numpy() & movable])
+            out["rules on predicted boxes (detection)"].err.append((bx - gt)[seen & movable])
         # one step from every observation but the last
         cur = {k: v.reshape(b, t1, *v.shape[1:])[:, :-1].reshape(b * (t1 - 1), *v.shape[1:]) for k, v in lat.items()}
         step = lambda key: batch[key].reshape(b * (t1 - 1), *batch[key].shape[2:])  # noqa: E731
         nxt = model.step(cur, step("skill"), step("target"), step("action"))
-        after = torch.arange(b * t1).reshape(b, t1)[:, 1:].reshape(-1)
-        both1, truth1 = both[after.numpy()], truth[after.numpy()]
+        after = np.arange(b * t1).reshape(b, t1)[:, 1:].reshape(-1)
+        both1, truth1 = both[after], truth[after]
         out["prediction"].add(model.relation_logits(nxt).numpy()[..., cols] > 0, truth1, both1)
         bx1 = model.boxes(nxt)
         if bx1 is not None:
             bx1 = bx1.numpy()
             out["rules on predicted boxes (prediction)"].add(_rules(bx1[..., 0, :], bx1[..., 1, :]), truth1, both1)
-            out["rules on predicted boxes (prediction)"].err.append((bx1 - gt[after.numpy()])[seen.numpy()[after.numpy()] & movable[after.numpy()]])
-    return {name: {"f1": c.f1(), "box_error_cm": c.box_error_cm()} for name, c in out.items() if c.c.sum()}
+            out["rules on predicted boxes (prediction)"].err.append((bx1 - gt[after])[seen[after] & movable[after]])
+    return {name: {"f1": c.f1(), "box_error_cm": c.box_error_cm()} for name, c in out.items() if c.counted()}
 
 
 def main(argv: list[str] | None = None) -> int:
