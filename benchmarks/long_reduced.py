@@ -6,7 +6,7 @@
         [--max-replans R] [--checkpoint DOMAIN=PATH ...]
 
 Families and sizes: towers of 2-5 blocks, lineups of 2-5, sorting 1-5 objects,
-swapping 2-5, and arrangements of 4 objects from 2, 4, 6, 8 random steps
+swapping 2-5, towers turned upside down (2, 4, 6, 8 blocks in towers of up to 4), and arrangements of 4 objects from 2, 4, 6, 8 random steps
 (table) and 2, 4, 6 (shelf); the cost search on every row, the exhaustive one
 where the plan has at most 4 steps. Fast executors, 200 CEM samples, a budget
 of 200 CEM calls per plan (``--budget``; the same trials on a busy machine as
@@ -48,6 +48,7 @@ from tamp.training.checkpoint import CheckpointError, resolve_checkpoint
 
 CASES = ([("tower", "table", k, 0) for k in (2, 3, 4, 5)] + [("lineup", "table", k, 0) for k in (2, 3, 4, 5)]
          + [("sort", "shelf", k, 0) for k in (1, 2, 3, 4, 5)] + [("swap", "shelf", k, 0) for k in (2, 3, 4, 5)]
+         + [("reverse", "table", k, 0) for k in (2, 4, 6, 8)]
          + [("arrange", "table", 4, k) for k in (2, 4, 6, 8)] + [("arrange", "shelf", 4, k) for k in (2, 4, 6)])
 
 
@@ -58,8 +59,8 @@ def main() -> None:
     ap.add_argument("--seed", type=nonneg("--seed"), default=71000)
     ap.add_argument("--weight", type=real("--weight", 1.0, 20.0), default=None, help="the cost search's heuristic weight (default: the planner's)")
     ap.add_argument("--searches", nargs="+", default=["cost", "exhaustive"], choices=["cost", "exhaustive"])
-    ap.add_argument("--families", nargs="+", default=["tower", "lineup", "sort", "swap", "arrange"],
-                    choices=["tower", "lineup", "sort", "swap", "arrange"])
+    ap.add_argument("--families", nargs="+", default=["tower", "lineup", "sort", "swap", "reverse", "arrange"],
+                    choices=["tower", "lineup", "sort", "swap", "reverse", "arrange"])
     ap.add_argument("--keep", type=Path, default=None, help="folder of finished trials, reused by a rerun")
     ap.add_argument("--closed-loop", action="store_true", help="the fast executors in closed loop (verify, replan)")
     ap.add_argument("--budget", type=nonneg("--budget"), default=BUDGET, help="CEM calls per plan (0: none, the wall clock only)")

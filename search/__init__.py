@@ -1,5 +1,5 @@
-"""Search: the subgoal graph search with batched CEM over skill parameters.
-
-Not written yet: it arrives with the planner (``tamp plan``). The package
-exists so that the install layout (``tamp.search``) is fixed from the start.
+"""Search (installed as ``tamp.search``): batched CEM over skill parameters (``cem``, with the reach walk in
+``walk``), the exhaustive subgoal graph search (``graph``), the cost-bounded deepening that ``tamp plan`` uses by
+default (``cost``) with its clearing steps (``clearing``), and the physics-in-the-loop rollout baseline
+(``physics``).
 """

@@ -117,6 +117,16 @@ class LatentRollout:
         self.dynamics_calls = 0
         self._base: tuple[Latent, Latent] | None = None  # (state, state repeated M times) of the latest batched rollout
 
+    @property
+    def names(self) -> list[str]:
+        """The segment names the literals are grounded in, in the planner's index order."""
+        return self.grounding.names
+
+    @property
+    def relations(self) -> list[str]:
+        """The model's relation vocabulary."""
+        return self.grounding.relations
+
     def compile(self, atoms: list) -> CompiledGoal:
         return self.grounding.compile(atoms)
 

@@ -57,6 +57,7 @@ import torch
 
 from tamp.predicates.thresholds import Thresholds
 from tamp.search.cem import Candidate, cem
+from tamp.search.clearing import Upright, clearing, objective as clearing_objective
 from tamp.search.graph import UNMET_FLOOR, SearchResult, SearchRun, Step, SubgoalSearch
 
 log = logging.getLogger(__name__)
@@ -115,6 +116,9 @@ class _Run(SearchRun):
         self.bound = 0.0
         self.per_step = 1  # the most goal literals one step has achieved so far (h's divisor)
         self.bearer, self.mover = _support(goal_atoms)
+        self.upright = Upright(self.rollout, goal_atoms if self.cfg.clear else [], self.thresholds.holds)
+        root = self.g.nodes[0]
+        root["satisfied"], root["probs"] = self.upright.drop(root["latent"], root["satisfied"], root["probs"])
 
     # ------------------------------------------------------------------ the search
     def search(self) -> SearchResult:
@@ -180,9 +184,10 @@ class _Run(SearchRun):
     def _held(self, probs: np.ndarray) -> frozenset:
         return frozenset(int(i) for i in np.nonzero(probs > self.thresholds.held)[0])
 
-    def achieved(self, parent: dict, probs: np.ndarray) -> frozenset | None:
-        """The literals a child with ``probs`` satisfies, or None when it undoes one its parent satisfied."""
-        kept = parent["satisfied"]
+    def achieved(self, parent: dict, probs: np.ndarray, released: frozenset = frozenset()) -> frozenset | None:
+        """The literals a child with ``probs`` satisfies, or None when it undoes one its parent satisfied (but for
+        ``released`` ones: a clearing step's, ``tamp.search.clearing``)."""
+        kept = parent["satisfied"] - released
         if any(probs[i] <= self.thresholds.holds for i in kept):
             return None
         raised = probs - parent["probs"] >= RAISED
@@ -198,7 +203,9 @@ class _Run(SearchRun):
 
     def expand(self, node: int) -> list[int]:
         """The node's children: one CEM over every pair for the whole goal; where none of its candidates makes
-        progress, one CEM per unmet literal (with the satisfied ones), most probable first. Cached per node."""
+        progress, one CEM per unmet literal (with the satisfied ones), most probable first; and where something stands
+        in the way of an unmet stacking literal, one CEM for clearing steps (``tamp.search.clearing``). Cached per
+        node."""
         if node in self.children:
             return self.children[node]
         data = self.g.nodes[node]
@@ -210,9 +217,36 @@ class _Run(SearchRun):
                     [self.goal_atoms[k] for k in sorted(data["satisfied"] | {i})]), focus=sorted(data["satisfied"] | {i})))
                 if len(kids) >= self.cfg.branching:
                     break
-        self.children[node] = kids[: self.cfg.branching]
+        self.children[node] = kids[: self.cfg.branching] + self._clearing(node)
         self._report(node, kids)
         return self.children[node]
+
+    def _clearing(self, node: int) -> list[int]:
+        """Children that take a blocker off an object the goal must move or stack onto, keeping the satisfied
+        literals but those the clearing releases; the least ``h`` first."""
+        aim = clearing(self, node) if self.cfg.clear else None
+        if aim is None:
+            return []
+        self.check_budget()
+        self.owner.cem_calls += 1
+        data = self.g.nodes[node]
+        keep = sorted(data["satisfied"] - aim.released)
+        goal = self.rollout.compile([self.goal_atoms[k] for k in keep] + aim.atoms + aim.watched)
+        pairs = [(op, t) for op, t in self.owner.pairs if t in aim.movers]
+        pairs = [(op, t) for op, t in pairs if getattr(op.skill, "lifts", False)] or pairs  # lifted off, not knocked off
+        aimed = len(keep) + len(aim.atoms)
+        own = {t: len(keep) + np.flatnonzero(np.asarray(aim.movers) == t) for t in set(aim.movers)}  # each mover's aims
+        ahead = []
+        for c in cem(self.rollout, data["latent"], goal, pairs, data["geometry"], self.owner.rng, self.cfg.cem, self.cfg.reach,
+                     deadline=self.deadline, objective=clearing_objective(aimed), want=self.cfg.branching):
+            if not np.all(c.probs[own[c.target]] > self.thresholds.holds):
+                continue  # still above what it should leave, or set down on another object of the goal
+            c.probs = self.rollout.probabilities(c.latent, self.goal)[0].numpy()
+            satisfied = self.achieved(data, c.probs, aim.released)
+            if satisfied is not None:
+                ahead.append((self.h(satisfied, c.probs), -float(c.score), len(ahead), c, satisfied))
+        log.info("clearing at node %d: %s, %d children", node, ", ".join(map(str, aim.atoms)), len(ahead))
+        return [self.add_child(node, c, satisfied) for *_, c, satisfied in sorted(ahead)[: self.cfg.branching]]
 
     def _cem(self, node: int, goal, focus: list[int] | None = None, objective=None) -> list[Candidate]:
         """One CEM from the node for ``goal`` (compiled); with ``focus`` (its literals' indices), the candidates'
@@ -270,13 +304,14 @@ class _Run(SearchRun):
     def add_child(self, node: int, c: Candidate, satisfied: frozenset) -> int:
         sk = self.owner._skills[c.skill]
         data = self.g.nodes[node]
+        satisfied, probs = self.upright.drop(c.latent, satisfied, c.probs)  # the step keeps the model's probabilities
         child = self.next_id
         self.next_id += 1
         self.g.add_node(child, satisfied=satisfied, latent=c.latent, geometry=sk.imagine(data["geometry"], c.target, c.theta),
-                        action=Step(c.skill, c.target, c.theta, c.probs, c.reach), probs=c.probs, depth=data["depth"] + 1,
+                        action=Step(c.skill, c.target, c.theta, c.probs, c.reach), probs=probs, depth=data["depth"] + 1,
                         score=c.score)
         self.g.add_edge(node, child, score=c.score)
-        if (len(satisfied), float(np.log(np.clip(c.probs, 1e-6, 1)).sum())) > (
+        if (len(satisfied), float(np.log(np.clip(probs, 1e-6, 1)).sum())) > (
                 len(self.g.nodes[self.best]["satisfied"]), float(np.log(np.clip(self.g.nodes[self.best]["probs"], 1e-6, 1)).sum())):
             self.best = child
         return child

@@ -56,6 +56,7 @@ class SearchConfig:
     cem: CEMConfig = field(default_factory=CEMConfig)
     reach: ReachConfig | None = None  # reachability inside CEM; None: not checked (--no-reach)
     enable: bool = True  # with reach: a step the arm cannot reach may first have its obstacle or its target moved
+    clear: bool = True  # cost search: clearing steps, an object taken off one the goal stacks (tamp.search.clearing)
     branching: int = 3  # cost search: children per node (the best candidates of distinct pairs that make progress)
     focus: int = 4  # cost search: unmet literals tried one at a time where the whole goal's CEM makes no progress
     max_expansions: int | None = None  # a budget of CEM calls, as deterministic as the seed on any machine load

@@ -59,6 +59,9 @@ class Skill(ABC):
     target_type: ClassVar[str] = "movable"
     fixed_poses: ClassVar[tuple[str, ...]] = ()  # key poses the parameters do not move (a pick's grasp)
     reach_names: ClassVar[tuple[str, ...]] = ()  # names of the points reach_points returns, in order
+    # the skill lifts its target clear of what it stands on and sets it down elsewhere, so the cost search takes it
+    # for clearing steps (tamp.search.clearing); where no skill of a plan does, every skill may clear
+    lifts: ClassVar[bool] = False
 
     @property
     def dim(self) -> int:

@@ -54,6 +54,7 @@ class PickPlace(Skill):
     name = "pick_place"
     fixed_poses = ("pre_grasp", "grasp", "lift", "withdraw")  # key poses the parameters do not move (see tamp.search.cem)
     reach_names = ("object", "goal")
+    lifts = True  # a clearing step's skill (tamp.search.clearing)
     params = (
         Param("x", "m", -0.2, 1.5, "goal x of the object's box centre", frame="x"),
         Param("y", "m", -0.9, 0.9, "goal y of the object's box centre", frame="y"),

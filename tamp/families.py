@@ -15,6 +15,11 @@ carries each family's witness out and checks the goal by ground truth).
   all but one must move: k-1 steps.
 * ``swap`` (shelf): the objects of two boards change boards. Each must move:
   k steps.
+* ``reverse`` (table): k blocks stand in towers of at most ``REVERSE_HEIGHT``
+  (as even as the count allows); goal: each tower upside down, its top block
+  at the bottom. Every block's support changes, so each moves: k steps. The
+  first step of each tower achieves no goal literal (its top block must come
+  off first): the cost search's clearing steps (``tamp.search.clearing``).
 * ``arrange`` (table or shelf): the final state of k random steps that the
   Panda can carry out, as a fully specified goal (every relation that changed
   and, up to 20 literals, relations that must be kept; ``tamp.bench.trials``).
@@ -30,9 +35,11 @@ from typing import Any
 
 import numpy as np
 
-FAMILIES = ("tower", "sort", "lineup", "swap", "arrange")
-DOMAIN_OF = {"tower": ("table",), "lineup": ("table",), "sort": ("shelf",), "swap": ("shelf",), "arrange": ("table", "shelf")}
-OBJECTS = {"tower": (2, 6), "lineup": (2, 5), "sort": (1, 5), "swap": (2, 5), "arrange": (1, 8)}  # what fits, and makes sense
+FAMILIES = ("tower", "sort", "lineup", "swap", "reverse", "arrange")
+DOMAIN_OF = {"tower": ("table",), "lineup": ("table",), "sort": ("shelf",), "swap": ("shelf",), "reverse": ("table",),
+             "arrange": ("table", "shelf")}
+OBJECTS = {"tower": (2, 6), "lineup": (2, 5), "sort": (1, 5), "swap": (2, 5), "reverse": (2, 8), "arrange": (1, 8)}  # what fits
+REVERSE_HEIGHT = 4  # the tallest tower a reverse instance starts from
 TABLE = {"name": "table", "kind": "table", "position": [0.65, 0.0], "size": [0.8, 0.6, 0.6], "yaw": 0.0}
 TABLE_AREA = ((0.42, 0.88), (-0.24, 0.24))  # x, y (m) where objects are set down
 SHELF = {"kind": "shelf", "position": [0.75, 0.0], "yaw": 3.14159, "width": 0.75, "depth": 0.35, "boards": [0.15, 0.5]}
@@ -87,7 +94,7 @@ def make(family: str, domain: str, objects: int, seed: int, steps: int = 3) -> I
         if not 1 <= steps <= 8:
             raise FamilyError(f"--steps {steps}: an arrangement takes 1 to 8 random steps")
         return _arrange(f"arrange{objects}x{steps}_{domain}_s{seed}", domain, objects, seed, steps)
-    build = {"tower": _tower, "sort": _sort, "lineup": _lineup, "swap": _swap}[family]
+    build = {"tower": _tower, "sort": _sort, "lineup": _lineup, "swap": _swap, "reverse": _reverse}[family]
     return build(name, objects, seed, rng)
 
 
@@ -131,6 +138,28 @@ def _tower(name: str, k: int, seed: int, rng: np.random.Generator) -> Instance:
         witness.append({"skill": "pick_place", "object": f"block_{i}", "params": _release(x, y, top, s)})
         top += s
     return Instance(name, "tower", "table", seed, k, k - 1, goal, _table_scene(seed, blocks), witness)
+
+
+def _reverse(name: str, k: int, seed: int, rng: np.random.Generator) -> Instance:
+    n = -(-k // REVERSE_HEIGHT)  # towers
+    heights = [k // n + (t < k % n) for t in range(n)]
+    spots = _spots(rng, 2 * n)  # where the towers stand, and where each is rebuilt
+    sides = rng.uniform(0.045, 0.06, size=k)
+    blocks, goal, witness, first = [], [], [], 0
+    for t, h in enumerate(heights):
+        ids = list(range(first, first + h))  # bottom to top
+        for level, i in enumerate(ids):
+            where = {"on": "table", "at": [round(float(spots[t][0]), 3), round(float(spots[t][1]), 3)]} if level == 0 else {"on": f"block_{i - 1}"}
+            blocks.append(_block(f"block_{i}", sides[i], **where))
+        goal += [f"(on block_{i} block_{i + 1})" for i in ids[:-1]]
+        x, y = (round(float(v), 3) for v in spots[n + t])
+        top = TABLE["size"][2]
+        for i in reversed(ids):  # the top block first, onto the new spot; each next one onto it
+            s = round(float(sides[i]), 3)
+            witness.append({"skill": "pick_place", "object": f"block_{i}", "params": _release(x, y, top, s)})
+            top += s
+        first += h
+    return Instance(name, "reverse", "table", seed, k, k, goal, _table_scene(seed, blocks), witness)
 
 
 def _view_right(scene: dict) -> np.ndarray:

@@ -47,6 +47,7 @@ class PlanConfig:
     cem: CEMConfig = field(default_factory=CEMConfig)
     batched: bool = True  # False: CEM rolls candidates out one at a time (the speed benchmark's comparison)
     enabling: bool = True  # with reachability: an unreachable step may first have its obstacle or target moved (search.graph)
+    clearing: bool = True  # the cost search may first take an object off one the goal stacks (search.clearing)
     search: str = "cost"  # "cost": cost-bounded deepening (search.cost); "exhaustive": every subgoal subset per depth (search.graph)
     max_expansions: int | None = None  # a budget of CEM calls (the same plan for a seed on any machine load)
     weight: float = WEIGHT  # the cost search's heuristic weight: f = g + weight * h
@@ -254,7 +255,7 @@ def _search(rollout, pairs, config: PlanConfig, reach_config, root, goal, geomet
 
     def settings(timeout: float, max_depth: int, budget: int | None, threshold: float = config.threshold) -> SearchConfig:
         return SearchConfig(max_depth=max_depth, threshold=threshold, hold_threshold=config.hold_threshold, timeout=timeout,
-                            cem=config.cem, reach=reach_config, enable=config.enabling, max_expansions=budget, progress=config.progress,
+                            cem=config.cem, reach=reach_config, enable=config.enabling, clear=config.clearing, max_expansions=budget, progress=config.progress,
                             weight=config.weight, unmet_floor=config.unmet_floor)
 
     state = root() if callable(root) else root

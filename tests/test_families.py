@@ -40,7 +40,8 @@ def _carry_out(goal, witness, scene_file):
 
 @pytest.mark.parametrize("family, domain, objects, seed", [
     ("tower", "table", 3, 0), ("tower", "table", 5, 1), ("lineup", "table", 4, 0), ("sort", "shelf", 3, 0),
-    ("swap", "shelf", 4, 0), ("arrange", "table", 4, 0), ("arrange", "shelf", 3, 1),
+    ("swap", "shelf", 4, 0), ("reverse", "table", 2, 0), ("reverse", "table", 7, 2), ("arrange", "table", 4, 0),
+    ("arrange", "shelf", 3, 1),
 ])
 def test_witness_of_the_stated_length_reaches_the_goal(tmp_path, family, domain, objects, seed):
     inst = make(family, domain, objects, seed, steps=3)

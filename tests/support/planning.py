@@ -93,25 +93,39 @@ def atom(rel, a, b, neg=False):
 class StackModel(LatentModel):
     """Latent = each segment's support (0: the table, segment 0); ``slide``'s x picks the segment to set the target
     on (x in [-1, 1] spread over the segments). A block can go onto a clear top only, and whatever rested on a moved
-    block drops to the table (an arm cannot carry a stack). above(a, b) and contact(a, b) iff a rests on b."""
+    block drops to the table (an arm cannot carry a stack); with ``carry``, it rides along instead, as with
+    pick-and-place, and a block cannot go onto what rides on it. ``start``: each segment's support at the start
+    (default: all on the table). above(a, b) and contact(a, b) iff a rests on b."""
 
-    def __init__(self, n: int) -> None:
+    def __init__(self, n: int, carry: bool = False, start=None) -> None:
         super().__init__()
         self.config = ModelConfig(model="stack", skills={"slide": 1})
-        self.n, self.immobile = n, {0}
+        self.n, self.immobile, self.carry = n, {0}, carry
+        self.start = torch.zeros(n) if start is None else torch.tensor(start, dtype=torch.float32)
 
     def encode(self, points, mask, ids):
-        return {"s": torch.zeros(points.shape[0], self.n)}  # everything on the table
+        return {"s": self.start.expand(points.shape[0], self.n).clone()}
 
     def onto(self, x: torch.Tensor) -> torch.Tensor:
         return torch.round((x.clamp(-1, 1) + 1) / 2 * (self.n - 1)).long()
+
+    def riding(self, s: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """(B, N) bool: the target and everything resting on it, directly or higher up."""
+        idx = torch.arange(self.n)[None]
+        on = idx == target[:, None]
+        for _ in range(self.n):
+            on = (idx == target[:, None]) | on.gather(1, s.long())
+        return on
 
     def _dynamics(self, skill, latent, target, action):
         s = latent["s"].clone()
         rows = torch.arange(s.shape[0])
         j = self.onto(action[:, 0])
         ok = (j != target) & ((j == 0) | ~(s == j[:, None].float()).any(1))  # onto the table or a clear top
-        s[(s == target[:, None].float()) & ok[:, None]] = 0.0  # what rested on the moved block drops
+        if self.carry:
+            ok &= ~self.riding(s, target)[rows, j]
+        else:
+            s[(s == target[:, None].float()) & ok[:, None]] = 0.0  # what rested on the moved block drops
         s[rows[ok], target[ok]] = j[ok].float()
         return {"s": s}
 
