@@ -27,7 +27,8 @@ docs/results.md, "The search's objective"). ``--threshold T``: a planned literal
 holds above probability T (default 0.5; ``tamp plan --threshold``). ``--confident C``: a plan
 ending with a goal literal at or below C is searched again at that threshold (default 0.7; 0: off;
 ``tamp plan --confident``). ``--max-replans R``: the closed loop's searches after a step that did not hold (default
-2; ``tamp plan --max-replans``). ``--checkpoint shelf=PATH`` (repeatable): plan a domain with a candidate
+2; ``tamp plan --max-replans``). ``--no-clearing``: the cost search without its clearing steps (``tamp plan
+--no-clearing``), keyed into each trial. ``--checkpoint shelf=PATH`` (repeatable): plan a domain with a candidate
 checkpoint instead of the shipped ``erdt-DOMAIN``; its weights key its kept trials, so a candidate's and the
 shipped model's trials can share a ``--keep`` folder. ``--arm``: the arm's rows instead (``tamp.bench.long.ARM_CASES["full"]``, the
 cost search, the Franka Panda in closed loop, reachability checked in
@@ -78,6 +79,7 @@ def main() -> None:
                     help="the refinement's threshold (default: the planner's, 0.7; 0: off; tamp plan --confident)")
     ap.add_argument("--max-replans", type=nonneg("--max-replans", 100), default=None,
                     help="the closed loop's searches after a step that did not hold (default: 2; tamp plan --max-replans)")
+    ap.add_argument("--no-clearing", action="store_true", help="the cost search without clearing steps (tamp plan --no-clearing)")
     ap.add_argument("--checkpoint", action="append", default=[], metavar="DOMAIN=PATH", type=domain_checkpoint,
                     help="the checkpoint a domain plans with (default: the shipped erdt-DOMAIN); repeatable")
     args = ap.parse_args()
@@ -87,7 +89,8 @@ def main() -> None:
         except CheckpointError as e:
             ap.error(f"--checkpoint {domain}={path}: {e}")
     settings = {k: v for k, v in (("unmet_floor", args.unmet_floor), ("threshold", args.threshold), ("confident", args.confident),
-                                  ("narrow", args.narrow), ("max_replans", args.max_replans))
+                                  ("narrow", args.narrow), ("max_replans", args.max_replans),
+                                  ("clearing", 0 if args.no_clearing else None))
                 if v is not None}
     rows, t0 = [], time.time()
     store = TrialStore(args.keep, dict(args.checkpoint))

@@ -10,7 +10,8 @@ finds none there.
 
 At every node, the learned predicates also say what is in the way: for every unmet stacking literal
 (``above a b``, or ``below b a``), each movable segment ``x`` predicted ``above`` ``a`` (what would ride along) or
-``above`` ``b`` (where ``a`` would land), unless the goal itself wants ``x`` above it. One CEM over the pairs of
+``above`` ``b`` (where ``a`` would land), unless the goal itself wants ``x`` above it; of those, the ones with
+nothing predicted on them (the top of a stack: a step lifts one object rather than a stack). One CEM over the pairs of
 those segments, with the skills that lift their target (``Skill.lifts``: pick-and-place; a push knocks a block off
 a stack where it may land anywhere, and the model's predictions of that are its least reliable), then aims at ``(not (above x y))`` for each of them, and for every other object ``y`` of an unmet
 stacking literal (a blocker set down on the next block of the goal blocks that one), together with the goal
@@ -117,6 +118,17 @@ def suspects(goal_atoms: list[GroundAtom], unmet, names: list[str], movable: set
             if x != y and x in movable and (x, y) not in wanted]
 
 
+def _clear_tops(run, latent, blockers: list[str], movable: list[str]) -> list[str]:
+    """The blockers nothing is predicted to stand on (all of them when none is clear): a clearing step lifts one
+    object, not a stack, whose move the model predicts less surely and a hand carries less safely."""
+    over = [GroundAtom("above", (z, x)) for x in blockers for z in movable if z != x]
+    if not over:
+        return blockers
+    p = run.rollout.probabilities(latent, run.rollout.compile(over))[0].numpy()
+    covered = {a.args[1] for a, q in zip(over, p) if q > run.thresholds.holds}
+    return [x for x in blockers if x not in covered] or blockers
+
+
 def clearing(run, node: int) -> Clearing | None:
     """The clearing aims of ``node`` of a cost-search run (``tamp.search.cost._Run``), or None when nothing blocks."""
     names = getattr(run.rollout, "names", None)
@@ -135,7 +147,7 @@ def clearing(run, node: int) -> Clearing | None:
     pairs_of = [frozenset(a.args) if len(a.args) == 2 else None for a in run.goal_atoms]
     released = frozenset(i for i in data["satisfied"] if pairs_of[i] in cleared) | frozenset(run.unsettled(data["satisfied"]))
     index = {n: k for k, n in enumerate(names)}
-    movers = sorted({a.args[0] for a in blocking})
+    movers = _clear_tops(run, data["latent"], sorted({a.args[0] for a in blocking}), sorted(movable))
     aims = [a for a in cands if a.args[0] in movers]  # off what it blocks, and off every other object the goal stacks
     relations = getattr(run.rollout, "relations", None) or ["above"]
     watched = [GroundAtom(r, (x, z)) for x in movers for z in names if z != x for r in relations]

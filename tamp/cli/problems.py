@@ -13,7 +13,7 @@ from tamp.cli.common import check_outputs, console, nonneg, positive
 def add_parsers(sub) -> None:
     from tamp.families import FAMILIES
 
-    p = sub.add_parser("problems", help="write task-family problems (towers, sorting, lineups, swaps, arranged scenes) with their "
+    p = sub.add_parser("problems", help="write task-family problems (towers, sorting, lineups, swaps, towers upside down, arranged scenes) with their "
                                         "minimal plan lengths: scenes/, problems/ and index.json under --out")
     p.add_argument("--family", required=True, choices=FAMILIES)
     p.add_argument("--domain", required=True, choices=["table", "shelf"])
