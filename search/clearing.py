@@ -8,7 +8,8 @@ Sussman anomaly (``block_2`` on ``block_0``; goal ``block_0`` on ``block_1`` on 
 either achieves no goal literal, so the cost search, whose children must each achieve one (``tamp.search.cost``),
 finds none there.
 
-At every node, the learned predicates also say what is in the way: for every unmet stacking literal
+Where a node's other children lead to no goal within the search's cost bound (or it has none), the learned
+predicates say what is in the way: for every unmet stacking literal
 (``above a b``, or ``below b a``), each movable segment ``x`` predicted ``above`` ``a`` (what would ride along) or
 ``above`` ``b`` (where ``a`` would land), unless the goal itself wants ``x`` above it; of those, the ones with
 nothing predicted on them (the top of a stack: a step lifts one object rather than a stack). One CEM over the pairs of
@@ -16,8 +17,9 @@ those segments, with the skills that lift their target (``Skill.lifts``: pick-an
 a stack where it may land anywhere, and the model's predictions of that are its least reliable), then aims at ``(not (above x y))`` for each of them, and for every other object ``y`` of an unmet
 stacking literal (a blocker set down on the next block of the goal blocks that one), together with the goal
 literals the node satisfies (protection); every candidate that leaves its segment above none of them and keeps what
-must be kept becomes a child, beside the node's children that achieve literals (a step that seems to achieve one
-may lead nowhere: a block set beside a tower can look ``above`` and in ``contact`` with the one over it). Many steps clear alike (a push off the stack, a placement anywhere free), and their outcomes are not equally
+must be kept becomes a child, kept beside the node's other children from then on (a step that seems to achieve a
+literal may lead nowhere: a block set beside a tower can look ``above`` and in ``contact`` with the one over it).
+Computed once per node, and only there, so a search whose steps each achieve a literal spends nothing on it. Many steps clear alike (a push off the stack, a placement anywhere free), and their outcomes are not equally
 predictable: a block pushed off a tower may land against another one. So CEM's objective adds the log-probability
 that every relation of a moving segment with every other segment is what the model decides it is (the log of the
 larger of ``p`` and ``1 - p``, summed): the step whose whole outcome the model is surest of, clear of the rest. Literals of a cleared pair (``block_0`` and ``block_1`` touch, but the wrong way up) and those the search

@@ -116,6 +116,7 @@ class _Run(SearchRun):
         self.bound = 0.0
         self.per_step = 1  # the most goal literals one step has achieved so far (h's divisor)
         self.bearer, self.mover = _support(goal_atoms)
+        self.cleared: set[int] = set()  # nodes whose clearing steps were computed (_clear_later)
         self.upright = Upright(self.rollout, goal_atoms if self.cfg.clear else [], self.thresholds.holds)
         root = self.g.nodes[0]
         root["satisfied"], root["probs"] = self.upright.drop(root["latent"], root["satisfied"], root["probs"])
@@ -152,12 +153,24 @@ class _Run(SearchRun):
             return None, float("inf")
         self.seen[key] = data["depth"]
         least = float("inf")
-        for child in sorted(self.expand(node), key=lambda c: (self.f(c), -float(self.g.nodes[c]["score"]))):
-            found, c = self.dfs(child)
-            if found is not None:
-                return found, c
-            least = min(least, c)
+        for later in (False, True):  # the node's children; then, once, its clearing steps (where those found nothing)
+            if later and node in self.cleared:
+                break
+            kids = self.expand(node) if not later else self._clear_later(node)
+            for child in sorted(kids, key=lambda c: (self.f(c), -float(self.g.nodes[c]["score"]))):
+                found, c = self.dfs(child)
+                if found is not None:
+                    return found, c
+                least = min(least, c)
         return None, least
+
+    def _clear_later(self, node: int) -> list[int]:
+        """The node's clearing children (``tamp.search.clearing``), computed the first time its other children found
+        no goal within the bound, and kept with them from then on."""
+        self.cleared.add(node)
+        extra = self._clearing(node)
+        self.children[node] = self.children.get(node, []) + extra
+        return extra
 
     # ------------------------------------------------------------------ costs and states
     def f(self, node: int) -> float:
@@ -203,9 +216,8 @@ class _Run(SearchRun):
 
     def expand(self, node: int) -> list[int]:
         """The node's children: one CEM over every pair for the whole goal; where none of its candidates makes
-        progress, one CEM per unmet literal (with the satisfied ones), most probable first; and where something stands
-        in the way of an unmet stacking literal, one CEM for clearing steps (``tamp.search.clearing``). Cached per
-        node."""
+        progress, one CEM per unmet literal (with the satisfied ones), most probable first. Cached per node; its
+        clearing steps come later, where these lead nowhere (``_clear_later``)."""
         if node in self.children:
             return self.children[node]
         data = self.g.nodes[node]
@@ -217,7 +229,7 @@ class _Run(SearchRun):
                     [self.goal_atoms[k] for k in sorted(data["satisfied"] | {i})]), focus=sorted(data["satisfied"] | {i})))
                 if len(kids) >= self.cfg.branching:
                     break
-        self.children[node] = kids[: self.cfg.branching] + self._clearing(node)
+        self.children[node] = kids[: self.cfg.branching]
         self._report(node, kids)
         return self.children[node]
 
