@@ -74,12 +74,13 @@ def stacked(goal_atoms: list[GroundAtom]) -> list[tuple[str, str] | None]:
 
 class Upright:
     """Which goal literals stand the wrong way up: the stacking and ``contact`` literals of a pair the goal stacks
-    (``top`` on ``base``) while the model predicts ``base`` above ``top``. ``block_0`` and ``block_1`` in contact count for ``(on block_0
+    (``top`` on ``base``, both movable) while the model predicts ``base`` above ``top``. (A shelf's upper board is
+    above every block on the lower one: a fixture never counts.) ``block_0`` and ``block_1`` in contact count for ``(on block_0
     block_1)`` only once ``block_1`` no longer stands on ``block_0``, so no step has to keep that contact."""
 
-    def __init__(self, rollout, goal_atoms: list[GroundAtom], threshold: float) -> None:
+    def __init__(self, rollout, goal_atoms: list[GroundAtom], threshold: float, movable: set[str]) -> None:
         pairs = stacked(goal_atoms)
-        flips = sorted({p for p in pairs if p is not None})
+        flips = sorted({p for p in pairs if p is not None and set(p) <= movable})  # a board above a block stacks nothing
         self.rollout, self.threshold = rollout, threshold
         self.atoms = [GroundAtom("above", (base, top)) for top, base in flips]
         self.goal = rollout.compile(self.atoms) if self.atoms else None

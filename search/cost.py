@@ -117,7 +117,9 @@ class _Run(SearchRun):
         self.per_step = 1  # the most goal literals one step has achieved so far (h's divisor)
         self.bearer, self.mover = _support(goal_atoms)
         self.cleared: set[int] = set()  # nodes whose clearing steps were computed (_clear_later)
-        self.upright = Upright(self.rollout, goal_atoms if self.cfg.clear else [], self.thresholds.holds)
+        names = getattr(self.rollout, "names", None) or []
+        self.upright = Upright(self.rollout, goal_atoms if self.cfg.clear and names else [], self.thresholds.holds,
+                               {names[t] for _, t in owner.pairs} if names else set())
         root = self.g.nodes[0]
         root["satisfied"], root["probs"] = self.upright.drop(root["latent"], root["satisfied"], root["probs"])
 
