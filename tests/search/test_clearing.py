@@ -74,3 +74,25 @@ def test_blockers_are_what_stands_on_a_goal_object_unless_the_goal_stacks_it_the
     assert "(above a b)" not in got and "(above a c)" not in got and "(above b c)" not in got  # the goal's own stack
     assert not any(x.endswith(" table)") for x in got)  # a fixture is no end: things land beside each other there
     assert suspects(goal, set(), names, {"a", "b", "c", "d"}) == []  # nothing unmet, nothing to clear
+
+
+def test_the_planner_and_the_cli_pass_the_clearing_switch_to_the_search():
+    import argparse
+
+    from tamp.cli.common import add_search_arguments, plan_config
+    from tamp.planner import PlanConfig, _search
+
+    p = argparse.ArgumentParser()
+    add_search_arguments(p)
+    assert plan_config(p.parse_args([])).clearing and not plan_config(p.parse_args(["--no-clearing"])).clearing
+    start, goal = [0, 0, 1, 2], _on("s2", "s3") + _on("s1", "s2")
+    model = StackModel(len(start), carry=True, start=start)
+    per, _ = line_scene([0.0] * len(start))
+    rollout = LatentRollout(model, LiteralScorer(model, per.names), (np.eye(3), np.zeros(3)))
+    pairs = [(Operator(Lift(), 0, 1), i) for i in range(1, len(start))]
+    lat = model.encode(torch.from_numpy(per.network_points())[None], None, None)
+    solved = {}
+    for clearing in (True, False):
+        config = PlanConfig(max_expansions=60, clearing=clearing, cem=CEMConfig(samples=60))
+        solved[clearing] = _search(rollout, pairs, config, None, lat, goal, per.geometry()).solved
+    assert solved == {True: True, False: False}
