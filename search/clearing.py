@@ -9,22 +9,25 @@ either achieves no goal literal, so the cost search, whose children must each ac
 finds none there.
 
 Where a node's other children lead to no goal within the search's cost bound (or it has none), the learned
-predicates say what is in the way: for every unmet stacking literal
-(``above a b``, or ``below b a``), each movable segment ``x`` predicted ``above`` ``a`` (what would ride along) or
-``above`` ``b`` (where ``a`` would land), unless the goal itself wants ``x`` above it; of those, the ones with
-nothing predicted on them (the top of a stack: a step lifts one object rather than a stack). One CEM over the pairs of
-those segments, with the skills that lift their target (``Skill.lifts``: pick-and-place; a push knocks a block off
-a stack where it may land anywhere, and the model's predictions of that are its least reliable), then aims at ``(not (above x y))`` for each of them, and for every other object ``y`` of an unmet
-stacking literal (a blocker set down on the next block of the goal blocks that one), together with the goal
-literals the node satisfies (protection); every candidate that leaves its segment above none of them and keeps what
-must be kept becomes a child, kept beside the node's other children from then on (a step that seems to achieve a
-literal may lead nowhere: a block set beside a tower can look ``above`` and in ``contact`` with the one over it).
-Computed once per node, and only there, so a search whose steps each achieve a literal spends nothing on it. Many steps clear alike (a push off the stack, a placement anywhere free), and their outcomes are not equally
-predictable: a block pushed off a tower may land against another one. So CEM's objective adds the log-probability
-that every relation of a moving segment with every other segment is what the model decides it is (the log of the
-larger of ``p`` and ``1 - p``, summed): the step whose whole outcome the model is surest of, clear of the rest. Literals of a cleared pair (``block_0`` and ``block_1`` touch, but the wrong way up) and those the search
-counts as unsettled (their bearer must still move) are not kept: clearing undoes them by design. Nothing here is
-specific to towers: the blockers come from the predicted relations and the goal's arguments only.
+predicates say what is in the way: for every unmet stacking literal (``above a b``, or ``below b a``), each
+movable segment ``x`` predicted ``above`` ``a`` (what would ride along) or ``above`` ``b`` (where ``a`` would
+land), unless the goal itself wants ``x`` above it; of those, the ones with nothing predicted on them (the top of
+a stack: a step lifts one object rather than a stack). One CEM over the pairs of those segments, with the skills
+that lift their target (``Skill.lifts``: pick-and-place; a push knocks a block off a stack where it may land
+anywhere, and the model's predictions of that are its least reliable), then aims at ``(not (above x y))`` for
+each of them, and for every other object ``y`` of an unmet stacking literal (a blocker set down on the next block
+of the goal blocks that one), together with the goal literals the node satisfies (protection). Every candidate
+that leaves its segment above none of them and keeps what must be kept becomes a child, kept beside the node's
+other children from then on (a step that seems to achieve a literal may lead nowhere: a block set beside a tower
+can look ``above`` and in ``contact`` with the one over it). This is computed once per node, and only there, so a
+search whose steps each achieve a literal spends nothing on it.
+
+Many steps clear alike (a placement anywhere free), and their outcomes are not equally predictable. So CEM's
+objective adds the log-probability that every relation of a moving segment with every other segment is what the
+model decides it is (the log of the larger of ``p`` and ``1 - p``, summed): the step whose whole outcome the model
+is surest of. Literals of a cleared pair (``block_0`` and ``block_1`` touch, but the wrong way up) and those the
+search counts as unsettled (their bearer must still move) are not kept: clearing undoes them by design. Nothing
+here is specific to towers: the blockers come from the predicted relations and the goal's arguments only.
 """
 
 from __future__ import annotations
@@ -75,8 +78,9 @@ def stacked(goal_atoms: list[GroundAtom]) -> list[tuple[str, str] | None]:
 class Upright:
     """Which goal literals stand the wrong way up: the stacking and ``contact`` literals of a pair the goal stacks
     (``top`` on ``base``, both movable) while the model predicts ``base`` above ``top``. (A shelf's upper board is
-    above every block on the lower one: a fixture never counts.) ``block_0`` and ``block_1`` in contact count for ``(on block_0
-    block_1)`` only once ``block_1`` no longer stands on ``block_0``, so no step has to keep that contact."""
+    above every block on the lower one: a fixture never counts.) ``block_0`` and ``block_1`` in contact count for
+    ``(on block_0 block_1)`` only once ``block_1`` no longer stands on ``block_0``, so no step has to keep that
+    contact."""
 
     def __init__(self, rollout, goal_atoms: list[GroundAtom], threshold: float, movable: set[str]) -> None:
         pairs = stacked(goal_atoms)
@@ -134,11 +138,10 @@ def _clear_tops(run, latent, blockers: list[str], movable: list[str]) -> list[st
 
 def clearing(run, node: int) -> Clearing | None:
     """The clearing aims of ``node`` of a cost-search run (``tamp.search.cost._Run``), or None when nothing blocks."""
-    names = getattr(run.rollout, "names", None)
+    names, movable = run.names, run.movable
     if names is None:
         return None
     data = run.g.nodes[node]
-    movable = {names[t] for _, t in run.owner.pairs}
     cands = suspects(run.goal_atoms, run.everything - data["satisfied"], names, movable)
     if not cands:
         return None

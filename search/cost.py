@@ -117,9 +117,10 @@ class _Run(SearchRun):
         self.per_step = 1  # the most goal literals one step has achieved so far (h's divisor)
         self.bearer, self.mover = _support(goal_atoms)
         self.cleared: set[int] = set()  # nodes whose clearing steps were computed (_clear_later)
-        names = getattr(self.rollout, "names", None) or []
-        self.upright = Upright(self.rollout, goal_atoms if self.cfg.clear and names else [], self.thresholds.holds,
-                               {names[t] for _, t in owner.pairs} if names else set())
+        self.names = getattr(self.rollout, "names", None)  # segment names (None: a rollout without them, no clearing)
+        self.movable = {self.names[t] for _, t in owner.pairs} if self.names else set()
+        self.upright = Upright(self.rollout, goal_atoms if self.cfg.clear and self.names else [], self.thresholds.holds,
+                               self.movable)
         root = self.g.nodes[0]
         root["satisfied"], root["probs"] = self.upright.drop(root["latent"], root["satisfied"], root["probs"])
 
@@ -171,7 +172,7 @@ class _Run(SearchRun):
         no goal within the bound, and kept with them from then on."""
         self.cleared.add(node)
         extra = self._clearing(node)
-        self.children[node] = self.children.get(node, []) + extra
+        self.children[node] += extra  # expand(node) ran first
         return extra
 
     # ------------------------------------------------------------------ costs and states
@@ -247,7 +248,7 @@ class _Run(SearchRun):
         keep = sorted(data["satisfied"] - aim.released)
         goal = self.rollout.compile([self.goal_atoms[k] for k in keep] + aim.atoms + aim.watched)
         pairs = [(op, t) for op, t in self.owner.pairs if t in aim.movers]
-        pairs = [(op, t) for op, t in pairs if getattr(op.skill, "lifts", False)] or pairs  # lifted off, not knocked off
+        pairs = [(op, t) for op, t in pairs if op.skill.lifts] or pairs  # lifted off, not knocked off
         aimed = len(keep) + len(aim.atoms)
         own = {t: len(keep) + np.flatnonzero(np.asarray(aim.movers) == t) for t in set(aim.movers)}  # each mover's aims
         ahead = []
