@@ -10,9 +10,10 @@ finds none there.
 
 Where a node's other children lead to no goal within the search's cost bound (or it has none), the learned
 predicates say what is in the way: for every unmet stacking literal (``above a b``, or ``below b a``), each
-movable segment ``x`` predicted ``above`` ``a`` (what would ride along) or ``above`` ``b`` (where ``a`` would
-land), unless the goal itself wants ``x`` above it; of those, the ones with nothing predicted on them (the top of
-a stack: a step lifts one object rather than a stack). One CEM over the pairs of those segments, with the skills
+movable segment ``x`` predicted resting on ``a`` (what would ride along) or on ``b`` (where ``a`` would land),
+directly or higher up the same stack (resting: ``above`` and in ``contact``; a block on a shelf's upper board is
+above one on the lower board, and in nobody's way), unless the goal itself wants ``x`` above it; of those, the ones
+with nothing predicted resting on them (the top of a stack: a step lifts one object rather than a stack). One CEM over the pairs of those segments, with the skills
 that lift their target (``Skill.lifts``: pick-and-place; a push knocks a block off a stack where it may land
 anywhere, and the model's predictions of that are its least reliable), then aims at ``(not (above x y))`` for
 each of them, and for every other object ``y`` of an unmet stacking literal (a blocker set down on the next block
@@ -125,14 +126,36 @@ def suspects(goal_atoms: list[GroundAtom], unmet, names: list[str], movable: set
             if x != y and x in movable and (x, y) not in wanted]
 
 
-def _clear_tops(run, latent, blockers: list[str], movable: list[str]) -> list[str]:
-    """The blockers nothing is predicted to stand on (all of them when none is clear): a clearing step lifts one
+def resting(run, latent, movable: list[str]) -> set[tuple[str, str]]:
+    """(x, z) for each two movable segments where the model predicts ``x`` resting on ``z``: ``above`` and in
+    ``contact`` (a block on a shelf's upper board is above one on the lower board, and rests on the board)."""
+    pairs = [(x, z) for x in movable for z in movable if x != z]
+    if not pairs:
+        return set()
+    atoms = [GroundAtom(r, pr) for r in ("above", "contact") for pr in pairs]
+    p = run.rollout.probabilities(latent, run.rollout.compile(atoms))[0].numpy() > run.thresholds.holds
+    return {pr for k, pr in enumerate(pairs) if p[k] and p[k + len(pairs)]}
+
+
+def riders(on: set[tuple[str, str]], ends) -> set[tuple[str, str]]:
+    """(x, y) for each ``y`` of ``ends`` and each ``x`` resting on it, directly or on what rests on it (``on``:
+    ``resting``)."""
+    out = set()
+    for y in ends:
+        below = {y}
+        while True:
+            more = {x for x, z in on if z in below} - below
+            if not more:
+                break
+            below |= more
+        out |= {(x, y) for x in below - {y}}
+    return out
+
+
+def _clear_tops(on: set[tuple[str, str]], blockers: list[str]) -> list[str]:
+    """The blockers nothing is predicted to rest on (all of them when none is clear): a clearing step lifts one
     object, not a stack, whose move the model predicts less surely and a hand carries less safely."""
-    over = [GroundAtom("above", (z, x)) for x in blockers for z in movable if z != x]
-    if not over:
-        return blockers
-    p = run.rollout.probabilities(latent, run.rollout.compile(over))[0].numpy()
-    covered = {a.args[1] for a, q in zip(over, p) if q > run.thresholds.holds}
+    covered = {z for _, z in on}
     return [x for x in blockers if x not in covered] or blockers
 
 
@@ -145,15 +168,16 @@ def clearing(run, node: int) -> Clearing | None:
     cands = suspects(run.goal_atoms, run.everything - data["satisfied"], names, movable)
     if not cands:
         return None
-    p = run.rollout.probabilities(data["latent"], run.rollout.compile(cands))[0].numpy()
-    blocking = [a for a, q in zip(cands, p) if q > run.thresholds.holds]
+    on = resting(run, data["latent"], sorted(movable))
+    carried = riders(on, {a.args[1] for a in cands})
+    blocking = [a for a in cands if tuple(a.args) in carried]
     if not blocking:
         return None
     cleared = {frozenset(a.args) for a in blocking}
     pairs_of = [frozenset(a.args) if len(a.args) == 2 else None for a in run.goal_atoms]
     released = frozenset(i for i in data["satisfied"] if pairs_of[i] in cleared) | frozenset(run.unsettled(data["satisfied"]))
     index = {n: k for k, n in enumerate(names)}
-    movers = _clear_tops(run, data["latent"], sorted({a.args[0] for a in blocking}), sorted(movable))
+    movers = _clear_tops(on, sorted({a.args[0] for a in blocking}))
     aims = [a for a in cands if a.args[0] in movers]  # off what it blocks, and off every other object the goal stacks
     relations = getattr(run.rollout, "relations", None) or ["above"]
     watched = [GroundAtom(r, (x, z)) for x in movers for z in names if z != x for r in relations]

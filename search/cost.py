@@ -278,12 +278,23 @@ class _Run(SearchRun):
             if id(c) not in seen:
                 seen[id(c)] = self.rollout.probabilities(c.latent, self.goal)[0].numpy()
             return seen[id(c)]
-        cands = cem(self.rollout, data["latent"], goal, self.owner.pairs, data["geometry"], self.owner.rng, self.cfg.cem,
+        pairs = self.owner.pairs if focus is not None else self.open_pairs(data["satisfied"])
+        cands = cem(self.rollout, data["latent"], goal, pairs, data["geometry"], self.owner.rng, self.cfg.cem,
                     self.cfg.reach, deadline=self.deadline, objective=objective, order=self.walk_order(node, whole),
                     want=self.cfg.branching)
         for c in cands:
             c.probs = whole(c)
         return cands
+
+    def open_pairs(self, satisfied: frozenset) -> list:
+        """The (skill, segment) pairs of the whole goal's CEM: those on an argument of a literal still to achieve or
+        unsettled. Moving anything else achieves nothing the goal names (what stands in the way: the clearing
+        steps; the per-literal CEMs keep every pair). Every pair when the rollout has no names."""
+        if not self.names:
+            return self.owner.pairs
+        open_ = (self.everything - satisfied) | set(self.unsettled(satisfied))
+        named = {arg for i in open_ for arg in self.goal_atoms[i].args}
+        return [(op, t) for op, t in self.owner.pairs if self.names[t] in named] or self.owner.pairs
 
     def walk_order(self, node: int, whole):
         """The reach walk's order (``tamp.search.walk``): the candidates that make progress on the whole goal, the

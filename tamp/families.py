@@ -14,7 +14,8 @@ carries each family's witness out and checks the goal by ground truth).
   their order across the view. Two objects that stay put keep their order, so
   all but one must move: k-1 steps.
 * ``swap`` (shelf): the objects of two boards change boards. Each must move:
-  k steps.
+  k steps. Boards of five spots: up to 8 objects, 4 or 5 a board; the
+  witness takes them in turns so that each lands on a free spot.
 * ``reverse`` (table): k blocks stand in towers of at most ``REVERSE_HEIGHT``
   (as even as the count allows); goal: each tower upside down, its top block
   at the bottom. Every block's support changes, so each moves: k steps. The
@@ -38,7 +39,7 @@ import numpy as np
 FAMILIES = ("tower", "sort", "lineup", "swap", "reverse", "arrange")
 DOMAIN_OF = {"tower": ("table",), "lineup": ("table",), "sort": ("shelf",), "swap": ("shelf",), "reverse": ("table",),
              "arrange": ("table", "shelf")}
-OBJECTS = {"tower": (2, 6), "lineup": (2, 5), "sort": (1, 5), "swap": (2, 5), "reverse": (2, 8), "arrange": (1, 8)}  # what fits
+OBJECTS = {"tower": (2, 6), "lineup": (2, 5), "sort": (1, 5), "swap": (2, 8), "reverse": (2, 8), "arrange": (1, 8)}  # what fits
 REVERSE_HEIGHT = 4  # the tallest tower a reverse instance starts from
 TABLE = {"name": "table", "kind": "table", "position": [0.65, 0.0], "size": [0.8, 0.6, 0.6], "yaw": 0.0}
 TABLE_AREA = ((0.42, 0.88), (-0.24, 0.24))  # x, y (m) where objects are set down
@@ -224,26 +225,39 @@ def _sort(name: str, k: int, seed: int, rng: np.random.Generator) -> Instance:
 
 def _swap(name: str, k: int, seed: int, rng: np.random.Generator) -> Instance:
     n0 = (k + 1) // 2  # on board 0; the rest on board 1
-    spots = list(range(len(SHELF_SPOTS)))
-    on0 = sorted(rng.permutation(spots)[:n0].tolist())
-    free0 = [s for s in spots if s not in on0]
-    on1 = sorted(rng.permutation(spots)[: k - n0].tolist())
-    free1 = [s for s in spots if s not in on1]
-    if len(free0) < k - n0 or len(free1) < n0:
-        raise FamilyError(f"--objects {k}: a swap needs room on each board for the other board's objects")
+    spots = len(SHELF_SPOTS)
+    if n0 > spots or k >= 2 * spots:
+        raise FamilyError(f"--objects {k}: a swap needs a free spot on the boards and at most {spots} objects a board")
+    on = [sorted(rng.permutation(spots)[:n].tolist()) for n in (n0, k - n0)]
     sides = rng.uniform(0.045, 0.06, size=k)
-    where = [(0, s) for s in on0] + [(1, s) for s in on1]
+    where = [(0, s) for s in on[0]] + [(1, s) for s in on[1]]
     objs = [_block(f"block_{i}", sd, on=f"shelf_board_{b}", offset=[0.0, float(SHELF_SPOTS[s])]) for i, (sd, (b, s)) in enumerate(zip(sides, where))]
     scene = _shelf_scene(seed, objs)
     goal = [f"(on block_{i} shelf_board_{1 - b})" for i, (b, _) in enumerate(where)]
-    witness = []  # board 1's objects go to board 0's free spots first, then board 0's to the spots they left
-    for i in range(n0, k):
-        x, y, top = _board_point(scene, 0, SHELF_SPOTS[free0[i - n0]])
-        witness.append({"skill": "pick_place", "object": f"block_{i}", "params": _release(x, y, top, round(float(sides[i]), 3))})
-    for i in range(n0):
-        x, y, top = _board_point(scene, 1, SHELF_SPOTS[(on1 + free1)[i]])
+    witness = []
+    for i, (board, spot) in _swap_order(where, spots):
+        x, y, top = _board_point(scene, board, SHELF_SPOTS[spot])
         witness.append({"skill": "pick_place", "object": f"block_{i}", "params": _release(x, y, top, round(float(sides[i]), 3))})
     return Instance(name, "swap", "shelf", seed, k, k, goal, scene, witness)
+
+
+def _swap_order(where: list[tuple[int, int]], spots: int) -> list[tuple[int, tuple[int, int]]]:
+    """Each object once to a free spot of the other board, ``(object, (board, spot))`` in order: the object whose
+    target board has the most free spots goes next. With at most ``spots`` objects a board and one spot free, one
+    always has a free spot to go to, so every object moves exactly once."""
+    taken = [{s for b, s in where if b == board} for board in (0, 1)]
+    left, order = list(range(len(where))), []
+    while left:
+        i = max(left, key=lambda j: (spots - len(taken[1 - where[j][0]]), -j))
+        board, spot = 1 - where[i][0], where[i][1]
+        free = [s for s in range(spots) if s not in taken[board]]
+        assert free, "a swap with no free spot"  # ruled out by the caller's check
+        to = min(free, key=lambda s: (abs(s - spot), s))
+        taken[where[i][0]].discard(spot)
+        taken[board].add(to)
+        order.append((i, (board, to)))
+        left.remove(i)
+    return order
 
 
 def _arrange(name: str, domain: str, n: int, seed: int, k: int) -> Instance:

@@ -40,7 +40,7 @@ def _carry_out(goal, witness, scene_file):
 
 @pytest.mark.parametrize("family, domain, objects, seed", [
     ("tower", "table", 3, 0), ("tower", "table", 5, 1), ("lineup", "table", 4, 0), ("sort", "shelf", 3, 0),
-    ("swap", "shelf", 4, 0), ("reverse", "table", 2, 0), ("reverse", "table", 7, 2), ("arrange", "table", 4, 0),
+    ("swap", "shelf", 4, 0), ("swap", "shelf", 8, 3), ("reverse", "table", 2, 0), ("reverse", "table", 7, 2), ("arrange", "table", 4, 0),
     ("arrange", "shelf", 3, 1),
 ])
 def test_witness_of_the_stated_length_reaches_the_goal(tmp_path, family, domain, objects, seed):
@@ -65,7 +65,7 @@ def test_the_same_seed_gives_the_same_instance_and_another_seed_another():
 @pytest.mark.parametrize("family, domain, objects, needle", [
     ("tower", "table", 1, "a tower takes 2 to 6 objects"),
     ("sort", "table", 3, "family 'sort' is a shelf family, not table"),
-    ("swap", "shelf", 9, "a swap takes 2 to 5 objects"),
+    ("swap", "shelf", 9, "a swap takes 2 to 8 objects"),
     ("pyramid", "table", 3, "unknown family 'pyramid'"),
 ])
 def test_impossible_requests_are_refused(family, domain, objects, needle):

@@ -31,7 +31,7 @@ from tamp.bench.report import md_table, pct
 CASES = {
     "quick": [("tower", "table", 3, 0), ("sort", "shelf", 2, 0), ("arrange", "table", 4, 2)],
     "full": [("tower", "table", k, 0) for k in (2, 3, 4, 5, 6)] + [("lineup", "table", k, 0) for k in (2, 3, 4, 5)]
-            + [("sort", "shelf", k, 0) for k in (1, 2, 3, 4, 5)] + [("swap", "shelf", k, 0) for k in (2, 3, 4, 5)]
+            + [("sort", "shelf", k, 0) for k in (1, 2, 3, 4, 5)] + [("swap", "shelf", k, 0) for k in (2, 3, 4, 5, 6, 7, 8)]
             + [("reverse", "table", k, 0) for k in (2, 3, 4, 5, 6, 7, 8)]
             + [("arrange", d, 4, k) for d in ("table", "shelf") for k in (2, 4, 6, 8)],
 }

@@ -9,7 +9,7 @@ import torch
 from support.planning import Slide, StackModel, atom, line_scene
 from tamp.predicates.grounding import LiteralScorer
 from tamp.search.cem import CEMConfig, LatentRollout, Operator
-from tamp.search.clearing import suspects
+from tamp.search.clearing import _clear_tops, riders, suspects
 from tamp.search.cost import CostSearch
 from tamp.search.graph import SearchConfig
 
@@ -74,6 +74,29 @@ def test_blockers_are_what_stands_on_a_goal_object_unless_the_goal_stacks_it_the
     assert "(above a b)" not in got and "(above a c)" not in got and "(above b c)" not in got  # the goal's own stack
     assert not any(x.endswith(" table)") for x in got)  # a fixture is no end: things land beside each other there
     assert suspects(goal, set(), names, {"a", "b", "c", "d"}) == []  # nothing unmet, nothing to clear
+
+
+def test_what_rides_on_an_object_is_what_rests_on_it_directly_or_higher_up():
+    on = {("b", "a"), ("c", "b"), ("e", "d")}  # c on b on a; e on d (resting: above and in contact)
+    assert riders(on, {"a"}) == {("b", "a"), ("c", "a")}
+    assert riders(on, {"b", "d"}) == {("c", "b"), ("e", "d")}
+    assert riders(on, {"c"}) == set()  # a block on a shelf's upper board is above one below, and rests on neither
+    assert _clear_tops(on, ["b", "c"]) == ["c"]  # the top of the stack comes off first
+    assert _clear_tops({("b", "a"), ("a", "b")}, ["a", "b"]) == ["a", "b"]  # none is clear: all of them
+
+
+def test_the_whole_goals_cem_moves_only_objects_of_literals_still_open(monkeypatch):
+    import tamp.search.cost as cost
+    offered = []
+
+    def spy(rollout, latent, goal, pairs, *args, **kw):
+        offered.append(sorted(t for _, t in pairs))
+        return real(rollout, latent, goal, pairs, *args, **kw)
+    real = cost.cem
+    monkeypatch.setattr(cost, "cem", spy)
+    res, after, _ = _plan([0, 0, 0, 0, 0], _on("s2", "s1") + _on("s3", "s2"))  # s4 is in no literal
+    assert res.solved and after[2] == 1 and after[3] == 2, after
+    assert offered == [[1, 2, 3], [2, 3]]  # s4, in no literal, never; s1 not once s2 rests on it
 
 
 def test_the_planner_and_the_cli_pass_the_clearing_switch_to_the_search():
