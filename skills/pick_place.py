@@ -133,17 +133,16 @@ class PickPlace(Skill):
                 below = inside & (top <= theta[:, 2:3] - half_h + 0.03)
                 j = np.where(below.any(1), np.where(below, top, -np.inf).argmax(1), np.where(inside, top, np.inf).argmin(1))  # (n,)
                 j = np.where(inside.any(1), j, depth.argmax(1))  # outside everything: the surface it is least outside of
-            for _ in range(3):  # the centre over a movable object standing on the chosen surface: land on it
-                t = hi[j, 2][:, None]  # (n, 1)
-                cover = ok[None] & (depth >= 0) & mov[None] & (lo[None, :, 2] <= t + 0.01) & (top > t + 0.01)
-                if not cover.any():
-                    break
-                j = np.where(cover.any(1), np.where(cover, top, -np.inf).argmax(1), j)
+            j = _land_on_cover(j, depth, ok, mov, lo, hi, top)
             out = ~inside[np.arange(n), j]
             if not out.any():
                 break
             _pull_onto(theta, out, j, hulls, ok, margin)
         _clear_neighbours(theta, j, hulls, ok, lo, hi, mov, margin, 0.5 * float(np.hypot(*(geometry.hi[target, :2] - geometry.lo[target, :2]))))
+        # one pulled back onto its board after moving clear may now stand over another block: it lands there (so a
+        # repaired placement repairs to itself, and the model is asked about the placement the executor makes)
+        depth = np.stack([inside_depth(theta[:, :2], h) if len(h) >= 3 else np.full(n, -1.0) for h in hulls], axis=1)
+        j = _land_on_cover(j, depth, ok, mov, lo, hi, top)
         steady(geometry, target, theta, np.asarray(sup)[j], carried)  # a stack keeps its centre of mass over every level
         theta[:, 2] = hi[j, 2] + half_h + RELEASE_GAP
         return self.clip(theta)
@@ -365,6 +364,18 @@ def _over_neighbours(corners: np.ndarray, carried: set[int], at: np.ndarray, bot
     over = others & (lo[:, 2] > bottom + height) & np.all((lo[:, :2] <= at[:2]) & (hi[:, :2] >= at[:2]), axis=1)
     room = float(lo[over, 2].min() - bottom - height - 0.01) if over.any() else np.inf
     return float(min(need, max(LIFT, room)))
+
+
+def _land_on_cover(j: np.ndarray, depth: np.ndarray, ok, mov, lo, hi, top) -> np.ndarray:
+    """The landing surfaces ``j`` (n,) with each placement whose centre is over a movable object standing on its
+    surface (``depth`` (n, S) into each outline) landed on that object, up a stack of them."""
+    for _ in range(3):
+        t = hi[j, 2][:, None]  # (n, 1)
+        cover = ok[None] & (depth >= 0) & mov[None] & (lo[None, :, 2] <= t + 0.01) & (top > t + 0.01)
+        if not cover.any():
+            break
+        j = np.where(cover.any(1), np.where(cover, top, -np.inf).argmax(1), j)
+    return j
 
 
 def _clear_neighbours(theta: np.ndarray, j: np.ndarray, hulls, ok, lo, hi, mov, margin, radius: float) -> None:

@@ -362,3 +362,33 @@ def test_a_front_pick_lifts_the_object_over_what_stands_in_front_of_it():
         after = w.poses()
         assert np.linalg.norm(after[front, :2] - ahead[:2]) < 0.01 and abs(after[front, 2] - ahead[2]) < 0.01  # still on its board
         assert after[back, 2] < lower[2] + 0.1  # the other went down to the lower board
+
+
+
+def test_a_placement_pulled_back_over_a_block_after_moving_clear_lands_on_it():
+    """A shelf board seen by the camera (the sort family's scene, seed 70006), two blocks set on the upper board as a
+    plan set them: a sample moved clear of one block and pulled back onto the board can end with its centre over
+    the other. It then lands on that block, as the executor's descent would, so a repaired placement repairs to the
+    same height (before the fix: 15 of 4,000 stood at board height inside a block, and CEM found them)."""
+    from tamp.families import make
+    from tamp.perception.observation import perceive
+    from tamp.scenefile import spec_from_document
+    from tamp.skills.pick_place import PickPlace
+
+    world = World(spec_from_document(make("sort", "shelf", 3, 70006).scene))
+    try:
+        world.settle()
+        geo = perceive(world).geometry()
+    finally:
+        world.close()
+    names = list(geo.names)
+    sk = PickPlace()
+    geo = sk.imagine(geo, names.index("block_0"), np.array([0.684, -0.101, 0.537, -1.324]))
+    geo = sk.imagine(geo, names.index("block_1"), np.array([0.665, -0.026, 0.534, 1.994]))
+    target = names.index("block_2")
+    once = sk.repair(geo, target, sk.propose(geo, target, np.random.default_rng(0), 4000))
+    assert np.array_equal(sk.repair(geo, target, once)[:, 2], once[:, 2])
+    upper = once[:, 2] > 0.4  # set on the upper board (top 0.50) or on a block there
+    for k in (names.index("block_0"), names.index("block_1")):
+        over = upper & np.all((once[:, :2] >= geo.lo[k, :2]) & (once[:, :2] <= geo.hi[k, :2]), axis=1)
+        assert over.any() and (once[over, 2] > geo.hi[k, 2]).all()  # centred over the block: set on it, not into it
