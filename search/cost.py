@@ -20,8 +20,10 @@ Every iteration is a depth-first search that expands nodes whose ``f`` is
 within the bound, best child first; the next bound is the least ``f`` that
 the last one cut off. The depth limit (``max_depth``) bounds ``g``.
 
-Expanding a node is one batched CEM over every (skill, segment) pair, for
-the whole goal (``progress``): the summed log-probability of its literals,
+Expanding a node is one batched CEM for the whole goal over the (skill,
+segment) pairs of the objects a literal still open names (``open_pairs``;
+moving anything else achieves nothing the goal names), scored by
+``progress``: the summed log-probability of its literals,
 each one the node does not satisfy counted at no less than the config's
 ``unmet_floor`` (0.1; 0 is the plain sum, which would prefer a step that
 lifts every unmet literal a little to one that achieves two; docs/results.md,
@@ -218,7 +220,7 @@ class _Run(SearchRun):
             raise _Stop("budget")
 
     def expand(self, node: int) -> list[int]:
-        """The node's children: one CEM over every pair for the whole goal; where none of its candidates makes
+        """The node's children: one CEM for the whole goal (``open_pairs``); where none of its candidates makes
         progress, one CEM per unmet literal (with the satisfied ones), most probable first. Cached per node; its
         clearing steps come later, where these lead nowhere (``_clear_later``)."""
         if node in self.children:
