@@ -10,10 +10,10 @@ finds none there.
 
 Where a node's other children lead to no goal within the search's cost bound (or it has none), the learned
 predicates say what is in the way: for every unmet stacking literal (``above a b``, or ``below b a``), each
-movable segment ``x`` predicted resting on ``a`` (what would ride along) or on ``b`` (where ``a`` would land),
-directly or higher up the same stack (resting: ``above`` and in ``contact``; a block on a shelf's upper board is
-above one on the lower board, and in nobody's way), unless the goal itself wants ``x`` above it; of those, the ones
-with nothing predicted resting on them (the top of a stack: a step lifts one object rather than a stack). One CEM over the pairs of those segments, with the skills
+movable segment ``x`` predicted ``above`` ``a`` (what would ride along) or ``above`` ``b`` (where ``a`` would
+land) with no fixture between them (a block on a shelf's upper board is above one on the lower board, and the
+board is between them: in nobody's way), unless the goal itself wants ``x`` above it; of those, the ones with
+nothing predicted over them (the top of a stack: a step lifts one object rather than a stack). One CEM over the pairs of those segments, with the skills
 that lift their target (``Skill.lifts``: pick-and-place; a push knocks a block off a stack where it may land
 anywhere, and the model's predictions of that are its least reliable), then aims at ``(not (above x y))`` for
 each of them, and for every other object ``y`` of an unmet stacking literal (a blocker set down on the next block
@@ -126,20 +126,24 @@ def suspects(goal_atoms: list[GroundAtom], unmet, names: list[str], movable: set
             if x != y and x in movable and (x, y) not in wanted]
 
 
-def resting(run, latent, movable: list[str]) -> set[tuple[str, str]]:
-    """(x, z) for each two movable segments where the model predicts ``x`` resting on ``z``: ``above`` and in
-    ``contact`` (a block on a shelf's upper board is above one on the lower board, and rests on the board)."""
+def stacked_over(run, latent, movable: list[str]) -> set[tuple[str, str]]:
+    """(x, z) for each two movable segments where the model predicts ``x`` ``above`` ``z`` with no fixture between
+    them (none that ``x`` is above and that is above ``z``): a block on a shelf's upper board is above one on the
+    lower board, and the board stands between them."""
     pairs = [(x, z) for x in movable for z in movable if x != z]
     if not pairs:
         return set()
-    atoms = [GroundAtom(r, pr) for r in ("above", "contact") for pr in pairs]
+    fixtures = [f for f in run.names if f not in set(movable)]
+    atoms = [GroundAtom("above", pr) for pr in pairs]
+    atoms += [GroundAtom("above", (x, f)) for x in movable for f in fixtures] + [GroundAtom("above", (f, z)) for f in fixtures for z in movable]
     p = run.rollout.probabilities(latent, run.rollout.compile(atoms))[0].numpy() > run.thresholds.holds
-    return {pr for k, pr in enumerate(pairs) if p[k] and p[k + len(pairs)]}
+    above = {a.args for a, q in zip(atoms, p) if q}
+    return {(x, z) for x, z in pairs if (x, z) in above and not any((x, f) in above and (f, z) in above for f in fixtures)}
 
 
 def riders(on: set[tuple[str, str]], ends) -> set[tuple[str, str]]:
-    """(x, y) for each ``y`` of ``ends`` and each ``x`` resting on it, directly or on what rests on it (``on``:
-    ``resting``)."""
+    """(x, y) for each ``y`` of ``ends`` and each ``x`` over it, directly or over what is over it (``on``:
+    ``stacked_over``)."""
     out = set()
     for y in ends:
         below = {y}
@@ -153,7 +157,7 @@ def riders(on: set[tuple[str, str]], ends) -> set[tuple[str, str]]:
 
 
 def _clear_tops(on: set[tuple[str, str]], blockers: list[str]) -> list[str]:
-    """The blockers nothing is predicted to rest on (all of them when none is clear): a clearing step lifts one
+    """The blockers nothing is predicted over (all of them when none is clear): a clearing step lifts one
     object, not a stack, whose move the model predicts less surely and a hand carries less safely."""
     covered = {z for _, z in on}
     return [x for x in blockers if x not in covered] or blockers
@@ -168,7 +172,7 @@ def clearing(run, node: int) -> Clearing | None:
     cands = suspects(run.goal_atoms, run.everything - data["satisfied"], names, movable)
     if not cands:
         return None
-    on = resting(run, data["latent"], sorted(movable))
+    on = stacked_over(run, data["latent"], sorted(movable))
     carried = riders(on, {a.args[1] for a in cands})
     blocking = [a for a in cands if tuple(a.args) in carried]
     if not blocking:

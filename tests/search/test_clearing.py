@@ -9,7 +9,7 @@ import torch
 from support.planning import Slide, StackModel, atom, line_scene
 from tamp.predicates.grounding import LiteralScorer
 from tamp.search.cem import CEMConfig, LatentRollout, Operator
-from tamp.search.clearing import _clear_tops, riders, suspects
+from tamp.search.clearing import _clear_tops, riders, stacked_over, suspects
 from tamp.search.cost import CostSearch
 from tamp.search.graph import SearchConfig
 
@@ -77,12 +77,29 @@ def test_blockers_are_what_stands_on_a_goal_object_unless_the_goal_stacks_it_the
 
 
 def test_what_rides_on_an_object_is_what_rests_on_it_directly_or_higher_up():
-    on = {("b", "a"), ("c", "b"), ("e", "d")}  # c on b on a; e on d (resting: above and in contact)
+    on = {("b", "a"), ("c", "b"), ("e", "d")}  # c on b on a; e on d (over: above, no board between)
     assert riders(on, {"a"}) == {("b", "a"), ("c", "a")}
     assert riders(on, {"b", "d"}) == {("c", "b"), ("e", "d")}
     assert riders(on, {"c"}) == set()  # a block on a shelf's upper board is above one below, and rests on neither
     assert _clear_tops(on, ["b", "c"]) == ["c"]  # the top of the stack comes off first
     assert _clear_tops({("b", "a"), ("a", "b")}, ["a", "b"]) == ["a", "b"]  # none is clear: all of them
+
+
+def test_a_block_over_another_with_a_shelf_board_between_them_is_not_over_it():
+    from types import SimpleNamespace
+    from tamp.predicates.thresholds import Thresholds
+    # u on the upper board; a on the lower board under it; b on a
+    true = {("u", "a"), ("u", "b"), ("b", "a"), ("u", "board_1"), ("board_1", "a"), ("board_1", "b"), ("a", "board_0"),
+            ("b", "board_0"), ("u", "board_0"), ("board_1", "board_0")}
+
+    class Rollout:
+        def compile(self, atoms):
+            return atoms
+
+        def probabilities(self, latent, atoms):
+            return torch.tensor([[0.9 if tuple(a.args) in true else 0.1 for a in atoms]])
+    run = SimpleNamespace(names=["board_0", "board_1", "a", "b", "u"], rollout=Rollout(), thresholds=Thresholds())
+    assert stacked_over(run, None, ["a", "b", "u"]) == {("b", "a")}
 
 
 def test_the_whole_goals_cem_moves_only_objects_of_literals_still_open(monkeypatch):
