@@ -289,10 +289,10 @@ def _refined(result: SearchResult, search, config: PlanConfig, t0: float) -> Sea
     bounded amount of work. A plan of several steps whose doubtful literals are all the last step's own (each unmet
     before it) is kept as it is (``last_steps_own``): every earlier step is sure, and what the last step achieves is as
     sure as the predicates get for that move (the top block of a tall tower, where the stricter search spent its
-    whole budget and found nothing)."""
+    whole budget and found nothing). Nor is one whose doubtful literals were each sure once (``guessed_earlier``)."""
     if not result.steps or config.confident <= config.threshold or float(np.min(result.steps[-1].probs)) > config.confident:
         return result
-    if last_steps_own(result, config):
+    if last_steps_own(result, config) or not guessed_earlier(result, config):
         return result
     budget = max(REFINE_MIN, REFINE_FACTOR * result.cem_calls)
     if config.max_expansions is not None:
@@ -314,6 +314,20 @@ def last_steps_own(result: SearchResult, config: PlanConfig) -> bool:
         return False
     weak = np.asarray(result.steps[-1].probs) <= config.confident
     return bool(np.all(np.asarray(result.steps[-2].probs)[weak] <= config.threshold))
+
+
+def guessed_earlier(result: SearchResult, config: PlanConfig) -> bool:
+    """True when a goal literal at or below ``config.confident`` after the last step was achieved before it (above
+    ``config.threshold``) and never stood above ``config.confident``: a guess near the rule's boundary, which a stricter
+    search can replace. A literal the predicates were sure of once and doubt only since later steps were set down
+    near it (a crowded board: a block on the upper board at 0.98, then 0.59 once one is placed under it) is no such
+    guess: every plan must set those steps down, and the stricter search spent up to 3 times the plan's work finding
+    none (docs/results.md). A one-step plan: any literal at or below ``config.confident``."""
+    probs = np.asarray([s.probs for s in result.steps], dtype=float)
+    weak = probs[-1] <= config.confident
+    if len(probs) < 2:
+        return bool(weak.any())
+    return bool((weak & (probs[-2] > config.threshold) & ~(probs[:-1] > config.confident).any(0)).any())
 
 
 def _merged(result: SearchResult, backup: SearchResult) -> SearchResult:

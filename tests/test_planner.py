@@ -167,3 +167,31 @@ def test_a_plan_whose_doubt_is_the_last_steps_own_is_not_searched_again():
     assert last_steps_own(own, cfg) and not last_steps_own(earlier, cfg) and not last_steps_own(plan([0.6, 0.9, 0.9]), cfg)
     assert _refined(own, search, cfg, time.perf_counter()) is own and asked == []
     assert min(_refined(earlier, search, cfg, time.perf_counter()).steps[-1].probs) > 0.7 and len(asked) == 1
+
+
+def test_a_plan_whose_doubt_came_with_later_steps_near_a_sure_literal_is_not_searched_again():
+    """``guessed_earlier``: a literal at 0.95 after the step that achieved it and 0.6 after the last step (a block
+    set down near it) is no guess near the rule's boundary; one achieved at 0.65 is, and so is any doubt of a
+    one-step plan."""
+    import time
+
+    import numpy as np
+
+    from tamp.planner import PlanConfig, _refined, guessed_earlier
+    from tamp.search.graph import SearchResult, Step
+
+    def plan(*probs):
+        return SearchResult("solved", [Step("slide", 1, np.zeros(1), np.asarray(p)) for p in probs], np.zeros(3), None, 4, 0.1)
+
+    asked = []
+
+    def search(budget, left):
+        asked.append(budget)
+        return plan([0.9, 0.9, 0.9])
+
+    cfg = PlanConfig()
+    decayed = plan([0.9, 0.1, 0.0], [0.9, 0.95, 0.1], [0.9, 0.6, 0.9])
+    guessed = plan([0.9, 0.1, 0.0], [0.9, 0.65, 0.1], [0.9, 0.6, 0.9])
+    assert not guessed_earlier(decayed, cfg) and guessed_earlier(guessed, cfg) and guessed_earlier(plan([0.6, 0.9]), cfg)
+    assert _refined(decayed, search, cfg, time.perf_counter()) is decayed and asked == []
+    assert min(_refined(guessed, search, cfg, time.perf_counter()).steps[-1].probs) > 0.7 and len(asked) == 1
