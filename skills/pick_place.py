@@ -26,11 +26,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from tamp.geometry import heading, inside_depth, min_area_rect_centre, pull_inside, push_outside, quat_multiply, yaw_quat
+from tamp.geometry import heading, inside_depth, min_area_rect_centre, quat_multiply, yaw_quat
 from tamp.perception.observation import THIN_SIDE
 from tamp.skills._geometry import riders, z_range
 from tamp.skills._sampling import RELEASE_GAP, perceived_placement, sample_placement
 from tamp.skills._shelf import FRONT_CONE, FRONT_PITCH, TOP_OVERHEAD, board_gaps, front_faces, holdable, pitch_down
+from tamp.skills._landing import clear_neighbours, land_on_cover, pull_onto
 from tamp.skills._stacking import steady
 from tamp.skills._waypoints import front_waypoints, top_waypoints
 from tamp.skills.base import Param, Skill, SkillOutcome
@@ -41,7 +42,6 @@ LIFT = 0.02  # m
 TOUCH_DOWN = 0.03  # m: the hand lowers the object past its release height, until it touches down, by at most this
 GRASP_DEPTH = 0.03  # m: the fingertips reach at most this far past the face they enter by (the palm stays clear)
 EDGE_MARGIN = 0.02  # m: a placement's centre stays this far inside a surface's observed outline
-CLEARANCE = 0.01  # m: a placement beside a movable object keeps its footprint this far from the object's observed outline
 SPEED = 0.4  # m/s
 MIN_SEEN_SIDE = THIN_SIDE  # m: an object whose observed footprint is narrower than this on a side is not grasped
 # (one seen only face-on has been given a depth: tamp.perception.observation.face_on_rect)
@@ -105,7 +105,7 @@ class PickPlace(Skill):
         surface is pulled into the nearest one, and landed on an object there
         if that puts its centre over one. A placement whose centre is not
         over a movable object standing on the landing surface but whose
-        footprint, at any heading, would touch it (within ``CLEARANCE``) moves
+        footprint, at any heading, would touch it (within ``_landing.CLEARANCE``) moves
         clear of it, so the object is set down beside it rather than on its
         edge. A placement onto a stack moves towards the middle of what it lands on until the stack's centre of
         mass stays over every level of it (``tamp.skills._stacking.steady``). z becomes the landing top plus half
@@ -133,16 +133,16 @@ class PickPlace(Skill):
                 below = inside & (top <= theta[:, 2:3] - half_h + 0.03)
                 j = np.where(below.any(1), np.where(below, top, -np.inf).argmax(1), np.where(inside, top, np.inf).argmin(1))  # (n,)
                 j = np.where(inside.any(1), j, depth.argmax(1))  # outside everything: the surface it is least outside of
-            j = _land_on_cover(j, depth, ok, mov, lo, hi, top)
+            j = land_on_cover(j, depth, ok, mov, lo, hi, top)
             out = ~inside[np.arange(n), j]
             if not out.any():
                 break
-            _pull_onto(theta, out, j, hulls, ok, margin)
-        _clear_neighbours(theta, j, hulls, ok, lo, hi, mov, margin, 0.5 * float(np.hypot(*(geometry.hi[target, :2] - geometry.lo[target, :2]))))
+            pull_onto(theta, out, j, hulls, ok, margin)
+        clear_neighbours(theta, j, hulls, ok, lo, hi, mov, margin, 0.5 * float(np.hypot(*(geometry.hi[target, :2] - geometry.lo[target, :2]))))
         # one pulled back onto its board after moving clear may now stand over another block: it lands there (so a
         # repaired placement repairs to itself, and the model is asked about the placement the executor makes)
         depth = np.stack([inside_depth(theta[:, :2], h) if len(h) >= 3 else np.full(n, -1.0) for h in hulls], axis=1)
-        j = _land_on_cover(j, depth, ok, mov, lo, hi, top)
+        j = land_on_cover(j, depth, ok, mov, lo, hi, top)
         steady(geometry, target, theta, np.asarray(sup)[j], carried)  # a stack keeps its centre of mass over every level
         theta[:, 2] = hi[j, 2] + half_h + RELEASE_GAP
         return self.clip(theta)
@@ -364,44 +364,3 @@ def _over_neighbours(corners: np.ndarray, carried: set[int], at: np.ndarray, bot
     over = others & (lo[:, 2] > bottom + height) & np.all((lo[:, :2] <= at[:2]) & (hi[:, :2] >= at[:2]), axis=1)
     room = float(lo[over, 2].min() - bottom - height - 0.01) if over.any() else np.inf
     return float(min(need, max(LIFT, room)))
-
-
-def _land_on_cover(j: np.ndarray, depth: np.ndarray, ok, mov, lo, hi, top) -> np.ndarray:
-    """The landing surfaces ``j`` (n,) with each placement whose centre is over a movable object standing on its
-    surface (``depth`` (n, S) into each outline) landed on that object, up a stack of them."""
-    for _ in range(3):
-        t = hi[j, 2][:, None]  # (n, 1)
-        cover = ok[None] & (depth >= 0) & mov[None] & (lo[None, :, 2] <= t + 0.01) & (top > t + 0.01)
-        if not cover.any():
-            break
-        j = np.where(cover.any(1), np.where(cover, top, -np.inf).argmax(1), j)
-    return j
-
-
-def _clear_neighbours(theta: np.ndarray, j: np.ndarray, hulls, ok, lo, hi, mov, margin, radius: float) -> None:
-    """Move placements (in place) whose footprint of ``radius`` (the target's half-diagonal) would touch a movable
-    support standing on their landing surface ``j`` without the centre over it, ``CLEARANCE`` clear of its outline;
-    one pushed off its landing surface is pulled back onto it."""
-    top = hi[j, 2]  # (n,) the landing surfaces' heights
-    pushed = np.zeros(len(theta), bool)
-    for s in np.flatnonzero(mov & ok):
-        standing = (lo[s, 2] <= top + 0.01) & (hi[s, 2] > top + 0.01) & (j != s)
-        d = inside_depth(theta[:, :2], hulls[s])
-        sel = standing & (d < 0) & (d > -(radius + CLEARANCE))
-        if sel.any():
-            theta[sel, :2] = push_outside(theta[sel, :2], hulls[s], radius + CLEARANCE)
-            pushed |= sel
-    off = np.zeros(len(theta), bool)  # pushed off their landing surface
-    for s in np.unique(j[pushed]):
-        on = pushed & (j == s)
-        if ok[s]:
-            off[on] = inside_depth(theta[on, :2], hulls[s]) < margin[s]
-    _pull_onto(theta, off, j, hulls, ok, margin)
-
-
-def _pull_onto(theta: np.ndarray, sel: np.ndarray, j: np.ndarray, hulls, ok, margin) -> None:
-    """Pull the selected placements (in place) ``margin`` deep into the outline of their surface ``j``."""
-    for s in np.unique(j[sel]):
-        on = sel & (j == s)
-        if ok[s]:
-            theta[on, :2] = pull_inside(theta[on, :2], hulls[s], float(margin[s]))

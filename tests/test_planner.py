@@ -142,31 +142,35 @@ def test_a_plan_ending_with_a_doubtful_literal_is_searched_again_at_the_confiden
     assert asked == []
 
 
+def _plan_of(*probs):
+    """A solved plan of one step per entry of ``probs`` (the goal literals' probabilities after it)."""
+    import numpy as np
+
+    from tamp.search.graph import SearchResult, Step
+    return SearchResult("solved", [Step("slide", 1, np.zeros(1), np.asarray(p)) for p in probs], np.zeros(3), None, 4, 0.1)
+
+
+def _strict(asked: list):
+    """A stricter search that records its budget and finds a sure plan."""
+    def search(budget, left):
+        asked.append(budget)
+        return _plan_of([0.9, 0.9, 0.9])
+    return search
+
+
 def test_a_plan_whose_doubt_is_the_last_steps_own_is_not_searched_again():
     """``last_steps_own``: when every doubtful literal was unmet before the last step (the top block of a tall tower),
     no stricter search runs; a doubtful literal an earlier step achieved still calls for one, and so does a one-step plan."""
     import time
 
-    import numpy as np
-
     from tamp.planner import PlanConfig, _refined, last_steps_own
-    from tamp.search.graph import SearchResult, Step
 
-    def plan(*probs):
-        return SearchResult("solved", [Step("slide", 1, np.zeros(1), np.asarray(p)) for p in probs], np.zeros(3), None, 4, 0.1)
-
-    asked = []
-
-    def search(budget, left):
-        asked.append(budget)
-        return plan([0.9, 0.9, 0.9])
-
-    cfg = PlanConfig()
-    own = plan([0.9, 0.1, 0.0], [0.9, 0.9, 0.1], [0.9, 0.85, 0.6])  # the third literal, at 0.6, is the last step's
-    earlier = plan([0.9, 0.1, 0.0], [0.9, 0.65, 0.1], [0.9, 0.6, 0.9])  # the second, now 0.6, was achieved a step before
-    assert last_steps_own(own, cfg) and not last_steps_own(earlier, cfg) and not last_steps_own(plan([0.6, 0.9, 0.9]), cfg)
-    assert _refined(own, search, cfg, time.perf_counter()) is own and asked == []
-    assert min(_refined(earlier, search, cfg, time.perf_counter()).steps[-1].probs) > 0.7 and len(asked) == 1
+    asked, cfg = [], PlanConfig()
+    own = _plan_of([0.9, 0.1, 0.0], [0.9, 0.9, 0.1], [0.9, 0.85, 0.6])  # the third literal, at 0.6, is the last step's
+    earlier = _plan_of([0.9, 0.1, 0.0], [0.9, 0.65, 0.1], [0.9, 0.6, 0.9])  # the second, now 0.6, was achieved a step before
+    assert last_steps_own(own, cfg) and not last_steps_own(earlier, cfg) and not last_steps_own(_plan_of([0.6, 0.9, 0.9]), cfg)
+    assert _refined(own, _strict(asked), cfg, time.perf_counter()) is own and asked == []
+    assert min(_refined(earlier, _strict(asked), cfg, time.perf_counter()).steps[-1].probs) > 0.7 and len(asked) == 1
 
 
 def test_a_plan_whose_doubt_came_with_later_steps_near_a_sure_literal_is_not_searched_again():
@@ -175,23 +179,11 @@ def test_a_plan_whose_doubt_came_with_later_steps_near_a_sure_literal_is_not_sea
     one-step plan."""
     import time
 
-    import numpy as np
-
     from tamp.planner import PlanConfig, _refined, guessed_earlier
-    from tamp.search.graph import SearchResult, Step
 
-    def plan(*probs):
-        return SearchResult("solved", [Step("slide", 1, np.zeros(1), np.asarray(p)) for p in probs], np.zeros(3), None, 4, 0.1)
-
-    asked = []
-
-    def search(budget, left):
-        asked.append(budget)
-        return plan([0.9, 0.9, 0.9])
-
-    cfg = PlanConfig()
-    decayed = plan([0.9, 0.1, 0.0], [0.9, 0.95, 0.1], [0.9, 0.6, 0.9])
-    guessed = plan([0.9, 0.1, 0.0], [0.9, 0.65, 0.1], [0.9, 0.6, 0.9])
-    assert not guessed_earlier(decayed, cfg) and guessed_earlier(guessed, cfg) and guessed_earlier(plan([0.6, 0.9]), cfg)
-    assert _refined(decayed, search, cfg, time.perf_counter()) is decayed and asked == []
-    assert min(_refined(guessed, search, cfg, time.perf_counter()).steps[-1].probs) > 0.7 and len(asked) == 1
+    asked, cfg = [], PlanConfig()
+    decayed = _plan_of([0.9, 0.1, 0.0], [0.9, 0.95, 0.1], [0.9, 0.6, 0.9])
+    guessed = _plan_of([0.9, 0.1, 0.0], [0.9, 0.65, 0.1], [0.9, 0.6, 0.9])
+    assert not guessed_earlier(decayed, cfg) and guessed_earlier(guessed, cfg) and guessed_earlier(_plan_of([0.6, 0.9]), cfg)
+    assert _refined(decayed, _strict(asked), cfg, time.perf_counter()) is decayed and asked == []
+    assert min(_refined(guessed, _strict(asked), cfg, time.perf_counter()).steps[-1].probs) > 0.7 and len(asked) == 1

@@ -291,7 +291,8 @@ def test_placements_stay_on_a_rotated_top_not_its_bounding_box():
 def test_a_placement_beside_a_block_moves_clear_of_it_and_one_over_it_stacks():
     from tamp.geometry import inside_depth
     from tamp.perception.observation import Geometry
-    from tamp.skills.pick_place import CLEARANCE, PickPlace
+    from tamp.skills._landing import CLEARANCE
+    from tamp.skills.pick_place import PickPlace
 
     # a board (top 0.15) with a 6 cm block on it; the 5 cm target elsewhere
     geo = Geometry(["board", "block", "target"], np.array([[0.5, -0.4, 0.13], [0.7, 0.0, 0.15], [0.6, 0.3, 0.15]]),
