@@ -289,7 +289,8 @@ def _refined(result: SearchResult, search, config: PlanConfig, t0: float) -> Sea
     bounded amount of work. A plan of several steps whose doubtful literals are all the last step's own (each unmet
     before it) is kept as it is (``last_steps_own``): every earlier step is sure, and what the last step achieves is as
     sure as the predicates get for that move (the top block of a tall tower, where the stricter search spent its
-    whole budget and found nothing). Nor is one whose doubtful literals were each sure once (``guessed_earlier``)."""
+    whole budget and found nothing). Nor is one whose doubtful literals are each the last step's own or were sure
+    after an earlier step (``guessed_earlier``)."""
     if not result.steps or config.confident <= config.threshold or float(np.min(result.steps[-1].probs)) > config.confident:
         return result
     if last_steps_own(result, config) or not guessed_earlier(result, config):
