@@ -127,22 +127,25 @@ class PickPlace(Skill):
         top = np.broadcast_to(hi[None, :, 2], (n, len(sup)))  # (n, S)
         j = None
         for _ in range(2):  # a second pass for the placements pulled onto a surface: they may now be over an object
-            depth = np.stack([inside_depth(theta[:, :2], h) if len(h) >= 3 else np.full(n, -1.0) for h in hulls], axis=1)  # (n, S)
+            depth = _depths(theta[:, :2], hulls)  # (n, S)
             inside = ok[None] & (depth >= margin[None])
             if j is None:
                 below = inside & (top <= theta[:, 2:3] - half_h + 0.03)
                 j = np.where(below.any(1), np.where(below, top, -np.inf).argmax(1), np.where(inside, top, np.inf).argmin(1))  # (n,)
                 j = np.where(inside.any(1), j, depth.argmax(1))  # outside everything: the surface it is least outside of
             j = land_on_cover(j, depth, ok, mov, lo, hi, top)
+            checked = theta[:, :2].copy()  # where each placement's landing was last decided
             out = ~inside[np.arange(n), j]
             if not out.any():
                 break
             pull_onto(theta, out, j, hulls, ok, margin)
         clear_neighbours(theta, j, hulls, ok, lo, hi, mov, margin, 0.5 * float(np.hypot(*(geometry.hi[target, :2] - geometry.lo[target, :2]))))
-        # one pulled back onto its board after moving clear may now stand over another block: it lands there (so a
-        # repaired placement repairs to itself, and the model is asked about the placement the executor makes)
-        depth = np.stack([inside_depth(theta[:, :2], h) if len(h) >= 3 else np.full(n, -1.0) for h in hulls], axis=1)
-        j = land_on_cover(j, depth, ok, mov, lo, hi, top)
+        # one moved since (pulled onto its surface, or clear of a block and back onto its board) may now stand over
+        # another block: it lands there (so a repaired placement repairs to itself, and the model is asked about the
+        # placement the executor makes); only those are decided again
+        moved = np.any(theta[:, :2] != checked, axis=1)
+        if moved.any():
+            j[moved] = land_on_cover(j[moved], _depths(theta[moved, :2], hulls), ok, mov, lo, hi, top[moved])
         steady(geometry, target, theta, np.asarray(sup)[j], carried)  # a stack keeps its centre of mass over every level
         theta[:, 2] = hi[j, 2] + half_h + RELEASE_GAP
         return self.clip(theta)
@@ -350,6 +353,11 @@ class PickPlace(Skill):
         # a slanted front grasp backed off 8 cm along its approach can put the hand into a side panel: every
         # front grasp again with the short back-off, after all the others
         return [(*gr, PRE_GRASP_BACK[0]) for gr in grasps] + [(*gr, PRE_GRASP_BACK[1]) for gr in grasps if gr[0] == "front"]
+
+
+def _depths(xy: np.ndarray, hulls) -> np.ndarray:
+    """(n, S): how deep each (x, y) lies inside each surface's outline (-1 for a segment without one)."""
+    return np.stack([inside_depth(xy, h) if len(h) >= 3 else np.full(len(xy), -1.0) for h in hulls], axis=1)
 
 
 def _over_neighbours(corners: np.ndarray, carried: set[int], at: np.ndarray, bottom: float, height: float) -> float:
