@@ -27,6 +27,7 @@ import torch
 from tamp.geometry import wrap_angle
 from tamp.models.common import Latent, LatentModel, latent_cat, latent_index
 from tamp.predicates.grounding import CompiledGoal, LiteralScorer
+from tamp.search.frame import rider_table, touched
 from tamp.search.walk import Order, by_score, past, reachable_first, taboo
 
 
@@ -108,14 +109,17 @@ class LatentRollout:
     """The learned latent dynamics and decoders as CEM's simulator.
 
     A state is a ``Latent`` (a batch of one for the search's nodes).
-    ``frame`` = (rotation, origin) maps world-frame parameters into the frame
-    the network sees.
+    ``view`` = (rotation, origin) maps world-frame parameters into the frame
+    the network sees. ``frame``: a step changes only the latents of the
+    segments it touches (``tamp.search.frame``; off for the ablation).
     """
 
-    def __init__(self, model: LatentModel, grounding: LiteralScorer, frame: tuple[np.ndarray, np.ndarray], batched: bool = True) -> None:
-        self.model, self.grounding, self.frame, self.batched = model, grounding, frame, batched
+    def __init__(self, model: LatentModel, grounding: LiteralScorer, view: tuple[np.ndarray, np.ndarray], batched: bool = True,
+                 frame: bool = True) -> None:
+        self.model, self.grounding, self.view, self.batched, self.frame = model, grounding, view, batched, frame
         self.dynamics_calls = 0
         self._base: tuple[Latent, Latent] | None = None  # (state, state repeated M times) of the latest batched rollout
+        self._riders: tuple[object, list[list[int]]] | None = None  # (geometry, its rider_table) of the latest rollout
 
     @property
     def names(self) -> list[str]:
@@ -138,9 +142,12 @@ class LatentRollout:
         return latent_index(states, torch.tensor([m]))
 
     @torch.no_grad()
-    def rollout(self, state: Latent, pairs: list[tuple["Operator", int]], thetas: list[np.ndarray], goal: CompiledGoal):
-        """Next states of all candidates (M = pairs x n) and their literal probabilities (M, L)."""
-        rot, origin = self.frame
+    def rollout(self, state: Latent, pairs: list[tuple["Operator", int]], thetas: list[np.ndarray], goal: CompiledGoal,
+                geometry=None):
+        """Next states of all candidates (M = pairs x n) and their literal probabilities (M, L). With ``geometry`` (the
+        skills' world-frame boxes) and ``frame`` on, the segments a candidate does not touch keep their latent
+        (``tamp.search.frame``)."""
+        rot, origin = self.view
         n = len(thetas[0])
         e_max = max(self.model.config.skills.values())
         action = np.zeros((len(pairs) * n, e_max), np.float32)  # (M, E_max)
@@ -149,20 +156,27 @@ class LatentRollout:
         skill_idx = torch.tensor(np.repeat([op.index for op, _ in pairs], n), dtype=torch.long)  # (M,)
         target = torch.tensor(np.repeat([t for _, t in pairs], n), dtype=torch.long)  # (M,)
         act = torch.from_numpy(action)
+        kept = None  # (M, N): the segments each candidate does not touch, which keep their latent
+        if self.frame and geometry is not None:
+            if self._riders is None or self._riders[0] is not geometry:  # a node's CEM calls share its geometry
+                self._riders = (geometry, rider_table(geometry))
+            kept = torch.from_numpy(np.concatenate([~touched(geometry, op.skill, t, thetas[p], riders=self._riders[1]) for p, (op, t) in enumerate(pairs)]))
         if self.batched:
             if self._base is None or self._base[0] is not state or next(iter(self._base[1].values())).shape[0] != len(target):  # CEM's iterations share it
                 self._base = (state, latent_index(state, torch.zeros(len(target), dtype=torch.long)))  # (M, ...)
             nxt = self.model.step(self._base[1], skill_idx, target, act)  # one batched rollout of all candidates
             self.dynamics_calls += 1
+            if kept is not None:
+                nxt = self.model.hold(self._base[1], nxt, kept)
             return nxt, self.grounding.probabilities(nxt, goal)
         outs = []
         for m in range(len(target)):  # one candidate at a time: the comparison for the speed benchmark
             one = self.model.step(state, skill_idx[m:m + 1], target[m:m + 1], act[m:m + 1])
             self.dynamics_calls += 1
+            if kept is not None:
+                one = self.model.hold(state, one, kept[m:m + 1])
             outs.append((one, self.grounding.probabilities(one, goal)))
         return latent_cat([o[0] for o in outs]), torch.cat([o[1] for o in outs])
-
-
 
 
 def _fit(skill, elites: np.ndarray, min_std: float) -> tuple[np.ndarray, np.ndarray]:
@@ -248,7 +262,8 @@ class _CEM:
         for it in range(self.config.iterations):
             if it > 0 and past(self.deadline):
                 break  # the best of the iterations done so far; one batched call past the deadline at most
-            nxt, probs = self.rollout.rollout(self.state, [self.pairs[p] for p in active], [self.thetas[p] for p in active], self.goal)
+            nxt, probs = self.rollout.rollout(self.state, [self.pairs[p] for p in active], [self.thetas[p] for p in active], self.goal,
+                                              geometry=self.geometry)
             score = self.objective(probs).reshape(len(active), self.n)  # (active pairs, n); probs (M, L)
             if self.reach is not None:
                 score = self._reach_scores(score, probs, active)

@@ -273,7 +273,7 @@ class _Run(SearchRun):
         keep = self.rollout.compile([self.goal_atoms[i] for i in kept])
         checker, fsk, n = cfg.reach.checker, self.owner._skills[f.skill], cfg.cem.samples
         thetas = [op.skill.repair(data["geometry"], t, op.skill.propose(data["geometry"], t, self.owner.rng, n)) for op, t in moves]
-        nxt, probs = self.rollout.rollout(data["latent"], moves, thetas, keep)  # (M, L_kept)
+        nxt, probs = self.rollout.rollout(data["latent"], moves, thetas, keep, geometry=data["geometry"])  # (M, L_kept)
         self.owner.cem_calls += 1
         score = LiteralScorer.score(probs)
         checks = 0

@@ -89,7 +89,7 @@ class PhysicsRollout:
     def select(self, states: np.ndarray, m: int) -> np.ndarray:
         return states[m:m + 1]
 
-    def rollout(self, state: np.ndarray, pairs, thetas: list[np.ndarray], goal: PhysicsGoal):
+    def rollout(self, state: np.ndarray, pairs, thetas: list[np.ndarray], goal: PhysicsGoal, geometry=None):
         """Simulate every candidate from ``state`` (1, N, 7): next states (M, N, 7), probabilities (M, L)."""
         nxt, probs = [], []
         fail = np.full(len(goal.atoms), EPS)

@@ -22,6 +22,22 @@ def land_on_cover(j: np.ndarray, depth: np.ndarray, ok, mov, lo, hi, top) -> np.
     return j
 
 
+def land_in_crowd(j: np.ndarray, theta: np.ndarray, hulls, ok, lo, hi, mov, inner: float) -> np.ndarray:
+    """The landing surfaces ``j`` (n,) with each placement whose centre, not over a movable object standing on its
+    surface, is still within ``inner`` (half the target's shorter side) of one's outline, landed on the highest such
+    object: ``clear_neighbours`` found no room between two of them, and the released object comes down on one."""
+    top = hi[j, 2]  # (n,)
+    out, best = j.copy(), np.full(len(j), -np.inf)
+    for s in np.flatnonzero(mov & ok):
+        standing = (lo[s, 2] <= top + 0.01) & (hi[s, 2] > top + 0.01) & (j != s)
+        if not standing.any():
+            continue
+        d = inside_depth(theta[:, :2], hulls[s])
+        sel = standing & (d < 0) & (d > -inner) & (hi[s, 2] > best)
+        out[sel], best[sel] = s, hi[s, 2]
+    return out
+
+
 def clear_neighbours(theta: np.ndarray, j: np.ndarray, hulls, ok, lo, hi, mov, margin, radius: float) -> None:
     """Move placements (in place) whose footprint of ``radius`` (the target's half-diagonal) would touch a movable
     support standing on their landing surface ``j`` without the centre over it, ``CLEARANCE`` clear of its outline;

@@ -62,6 +62,10 @@ class Skill(ABC):
     # the skill lifts its target clear of what it stands on and sets it down elsewhere, so the cost search takes it
     # for clearing steps (tamp.search.clearing); where no skill of a plan does, every skill may clear
     lifts: ClassVar[bool] = False
+    # where the target goes (``displacement``): it slides there along the floor of its path (``sweeps``), and it may
+    # turn on the way (``turns``); the step's frame (``tamp.search.frame``) reads them
+    sweeps: ClassVar[bool] = False
+    turns: ClassVar[bool] = False
 
     @property
     def dim(self) -> int:
@@ -167,6 +171,11 @@ class Skill(ABC):
         Only proposals use it; the learned dynamics decide what happens.
         """
         return geometry
+
+    def displacement(self, geometry: Any, target: int, theta: np.ndarray) -> np.ndarray | None:
+        """(n, 3) how far each candidate moves the target's box (and what rests on it), as ``imagine`` moves it; None:
+        not declared, and the search takes the step to change any segment (``tamp.search.frame``)."""
+        return None
 
     # ------------------------------------------------------------------ for the arm (tamp.motion.reach)
     def key_poses(self, geometry: Any, target: int, theta: np.ndarray, context: Any) -> list | str | None:

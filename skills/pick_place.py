@@ -31,7 +31,7 @@ from tamp.perception.observation import THIN_SIDE
 from tamp.skills._geometry import riders, z_range
 from tamp.skills._sampling import RELEASE_GAP, perceived_placement, sample_placement
 from tamp.skills._shelf import FRONT_CONE, FRONT_PITCH, TOP_OVERHEAD, board_gaps, front_faces, holdable, pitch_down
-from tamp.skills._landing import clear_neighbours, land_on_cover, pull_onto
+from tamp.skills._landing import clear_neighbours, land_in_crowd, land_on_cover, pull_onto
 from tamp.skills._stacking import steady
 from tamp.skills._waypoints import front_waypoints, top_waypoints
 from tamp.skills.base import Param, Skill, SkillOutcome
@@ -55,6 +55,7 @@ class PickPlace(Skill):
     fixed_poses = ("pre_grasp", "grasp", "lift", "withdraw")  # key poses the parameters do not move (see tamp.search.cem)
     reach_names = ("object", "goal")
     lifts = True  # a clearing step's skill (tamp.search.clearing)
+    turns = True  # set down at any heading
     params = (
         Param("x", "m", -0.2, 1.5, "goal x of the object's box centre", frame="x"),
         Param("y", "m", -0.9, 0.9, "goal y of the object's box centre", frame="y"),
@@ -107,7 +108,8 @@ class PickPlace(Skill):
         over a movable object standing on the landing surface but whose
         footprint, at any heading, would touch it (within ``_landing.CLEARANCE``) moves
         clear of it, so the object is set down beside it rather than on its
-        edge. A placement onto a stack moves towards the middle of what it lands on until the stack's centre of
+        edge; one still within half the target's shorter side of such an object (no room between two of them) lands on
+        it (``_landing.land_in_crowd``). A placement onto a stack moves towards the middle of what it lands on until the stack's centre of
         mass stays over every level of it (``tamp.skills._stacking.steady``). z becomes the landing top plus half
         the target's height.
         """
@@ -146,16 +148,20 @@ class PickPlace(Skill):
         moved = np.any(theta[:, :2] != checked, axis=1)
         if moved.any():
             j[moved] = land_on_cover(j[moved], _depths(theta[moved, :2], hulls), ok, mov, lo, hi, top[moved])
+        j = land_in_crowd(j, theta, hulls, ok, lo, hi, mov, 0.5 * float(np.min(geometry.hi[target, :2] - geometry.lo[target, :2])))
         steady(geometry, target, theta, np.asarray(sup)[j], carried)  # a stack keeps its centre of mass over every level
         theta[:, 2] = hi[j, 2] + half_h + RELEASE_GAP
         return self.clip(theta)
+
+    def displacement(self, geometry, target: int, theta: np.ndarray) -> np.ndarray:
+        """(n, 3) from the target's box centre to where it comes to rest, as ``imagine`` moves it."""
+        return np.asarray(theta, dtype=np.float64)[:, :3] - geometry.centre(target) - [0.0, 0.0, RELEASE_GAP]
 
     def imagine(self, geometry, target: int, theta: np.ndarray):
         """The target's box (and what rests on it) moves to the placement, at rest ``RELEASE_GAP`` below its release
         height (a stack imagined at release heights would grow by the gap at every level)."""
         g = geometry.copy()
-        c = geometry.centre(target)
-        d = np.asarray(theta[:3], dtype=np.float64) - c - [0.0, 0.0, RELEASE_GAP]
+        d = self.displacement(geometry, target, np.asarray(theta)[None])[0]
         for k in [target, *geometry.resting_on(target)]:
             g.shift(k, d)
         return g

@@ -41,6 +41,7 @@ SPEED = 0.2  # m/s
 
 class Push(Skill):
     name = "push"
+    sweeps = turns = True  # the target slides along the stroke and may turn
     reach_names = ("push_start", "push_end")
     params = (
         Param("height", "1", 0.15, 0.85, "contact height, fraction of object height"),
@@ -103,10 +104,15 @@ class Push(Skill):
         theta[:, 1] = np.clip(rng.normal(0.0, 0.01, size=n), -0.03, 0.03)
         return theta
 
+    def displacement(self, geometry, target: int, theta: np.ndarray) -> np.ndarray:
+        """(n, 3) ``length`` along ``direction``: where the push ends, as ``imagine`` moves the target."""
+        theta = np.asarray(theta, dtype=np.float64)
+        return theta[:, 3:4] * np.stack([np.cos(theta[:, 2]), np.sin(theta[:, 2]), np.zeros(len(theta))], axis=1)
+
     def imagine(self, geometry, target: int, theta: np.ndarray):
         """The target and what rests on it slide by ``length`` along ``direction``."""
         g = geometry.copy()
-        d = float(theta[3]) * np.array([np.cos(theta[2]), np.sin(theta[2]), 0.0])
+        d = self.displacement(geometry, target, np.asarray(theta)[None])[0]
         for k in [target, *geometry.resting_on(target)]:
             g.shift(k, d)
         return g

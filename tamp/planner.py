@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from tamp.models.common import LatentModel
-from tamp.perception.observation import Observation
+from tamp.perception.observation import Geometry, Observation
 from tamp.predicates import GroundAtom
 from tamp.predicates.grounding import MOVABLE, LiteralScorer
 from tamp.predicates.thresholds import MOVABLE_CUTOFF
@@ -48,6 +48,7 @@ class PlanConfig:
     batched: bool = True  # False: CEM rolls candidates out one at a time (the speed benchmark's comparison)
     enabling: bool = True  # with reachability: an unreachable step may first have its obstacle or target moved (search.graph)
     clearing: bool = True  # the cost search may first take an object off one the goal stacks (search.clearing)
+    frame: bool = True  # a step changes only the latents of the segments it touches (search.frame); False: the ablation
     search: str = "cost"  # "cost": cost-bounded deepening (search.cost); "exhaustive": every subgoal subset per depth (search.graph)
     max_expansions: int | None = None  # a budget of CEM calls (the same plan for a seed on any machine load)
     weight: float = WEIGHT  # the cost search's heuristic weight: f = g + weight * h
@@ -152,18 +153,22 @@ class Planner:
         with torch.no_grad():
             return self.model.encode(torch.from_numpy(np.ascontiguousarray(pts, np.float32)), mask, ids)
 
-    def rescore(self, problem: Problem, perceived: Observation, steps: list) -> np.ndarray:
+    def rescore(self, problem: Problem, perceived: Observation, steps: list, frame: bool = True) -> np.ndarray:
         """(len(steps), L) the goal literals' probabilities after each of ``steps`` (search ``Step``s), rolled out from
-        ``perceived``: whether the rest of a plan still reaches the goal from a new observation."""
+        ``perceived``, as the search rolls them out (``frame``: ``PlanConfig.frame``): whether the rest of a plan still
+        reaches the goal from a new observation."""
         grounding = LiteralScorer(self.model, perceived.names)
-        rollout = LatentRollout(self.model, grounding, perceived.frame())
+        rollout = LatentRollout(self.model, grounding, perceived.frame(), frame=frame)
         ops = operators(self.model, {s.skill: self.skills[s.skill] for s in steps})
         goal = grounding.compile(problem.atoms)
         state, out = self.encode(perceived), []
+        geometry = planning_geometry(perceived, grounding.movable_probability(state))
         with torch.no_grad():
             for s in steps:
-                nxt, probs = rollout.rollout(state, [(ops[s.skill], s.target)], [np.asarray(s.theta, float)[None]], goal)
+                theta = np.asarray(s.theta, float)
+                nxt, probs = rollout.rollout(state, [(ops[s.skill], s.target)], [theta[None]], goal, geometry=geometry)
                 state = rollout.select(nxt, 0)
+                geometry = self.skills[s.skill].imagine(geometry, s.target, theta)
                 out.append(probs[0].numpy())
         return np.stack(out)
 
@@ -196,10 +201,9 @@ class Planner:
         from tamp.search.cem import ReachConfig
 
         rc = ReachConfig(reach) if reach is not None else None
-        rollout = simulator if simulator is not None else LatentRollout(self.model, grounding, perceived.frame(), batched=config.batched)
-        geometry = perceived.geometry()
-        if pm is not None:
-            geometry.movable = (pm > MOVABLE_CUTOFF).numpy()
+        rollout = simulator if simulator is not None else LatentRollout(self.model, grounding, perceived.frame(), batched=config.batched,
+                                                                        frame=config.frame)
+        geometry = planning_geometry(perceived, pm)
         result = _search(rollout, pairs, config, rc, latent if simulator is None else simulator.capture, goal, geometry)
         out = PlanOutcome(problem, perceived, result, goal, cands, pruned, time.perf_counter() - t0, reach_checked=rc is not None)
         if rc is not None and not result.solved and rc.failures:
@@ -208,6 +212,15 @@ class Planner:
             if np.all(best.probs > config.threshold):
                 out.unreachable = best
         return out
+
+
+def planning_geometry(perceived: Observation, pm) -> Geometry:
+    """The perceived boxes the skills propose from, with the movable head's verdict (``pm``: its probabilities, or None
+    for a model without one)."""
+    geometry = perceived.geometry()
+    if pm is not None:
+        geometry.movable = (pm > MOVABLE_CUTOFF).numpy()
+    return geometry
 
 
 def _check_fixed_literals(problem: Problem, p0: np.ndarray, threshold: float) -> None:

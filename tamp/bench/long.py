@@ -41,7 +41,8 @@ TIMEOUT = 600.0  # s: the wall-clock limit beside the budget, a safety net only
 # planner settings a run may change from the defaults, each keyed into its trials (and their file names by the tag)
 # (max_replans: the closed loop's searches after a step that did not hold, ``tamp plan --max-replans``)
 PLAN_SETTINGS = {"unmet_floor": "f", "threshold": "t", "confident": "c", "narrow": "n", "max_replans": "r",
-                 "clearing": "k"}  # narrow: CEMConfig's; clearing: 0 for the search without clearing steps
+                 "clearing": "k", "frame": "F"}  # narrow: CEMConfig's; clearing, frame: 0 for the ablations
+SWITCHES = ("clearing", "frame")  # settings that are on or off
 ARM_CASES = {"quick": [], "full": [("sort", "shelf", k, 0) for k in (4, 5)] + [("swap", "shelf", 4, 0), ("tower", "table", 4, 0)]
              + [("arrange", "table", 4, k) for k in (4, 6)]}
 
@@ -71,7 +72,7 @@ def family_trial(inst, folder: Path, search: str, seed: int, robot: bool = False
     settings = dict(settings or {})
     loop = {"max_replans": int(settings.pop("max_replans"))} if "max_replans" in settings else {}  # else the session's default
     for name, value in settings.items():
-        setattr(cfg.cem if name == "narrow" else cfg, name, bool(value) if name == "clearing" else value)
+        setattr(cfg.cem if name == "narrow" else cfg, name, bool(value) if name in SWITCHES else value)
     with PlanningSession.open(folder / "problems" / f"{inst.name}.pddl", checkpoint=checkpoint, robot=robot,
                               reach=robot, seed=seed) as session:
         t0 = time.perf_counter()

@@ -196,6 +196,9 @@ def add_search_arguments(p: argparse.ArgumentParser, timeout: float = 60.0) -> N
     p.add_argument("--no-prune", action="store_true", help="keep segments the movable head calls immobile (ablation)")
     p.add_argument("--no-clearing", action="store_true",
                    help="no clearing steps: the cost search never first takes an object off one the goal stacks (ablation)")
+    p.add_argument("--no-frame", action="store_true",
+                   help="a step may change the latent of every segment, not only of those it touches (ablation; "
+                        "docs/planning.md, 'The frame of a step')")
     p.add_argument("--no-enabling", action="store_true",
                    help="no enabling steps: never move an obstacle, or reposition a target, first to make a step reachable (ablation)")
 
@@ -208,7 +211,7 @@ def plan_config(args: argparse.Namespace, **override):
     fields = dict(seed=getattr(args, "seed", 0), timeout=args.timeout, max_depth=args.max_depth, threshold=args.threshold,
                   hold_threshold=args.hold_threshold, prune=not args.no_prune,
                   cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites, narrow=args.narrow),
-                  enabling=not args.no_enabling, clearing=not args.no_clearing,
+                  enabling=not args.no_enabling, clearing=not args.no_clearing, frame=not args.no_frame,
                   search=args.search, max_expansions=args.max_expansions, weight=args.weight,
                   confident=args.confident)
     return PlanConfig(**{**fields, **override})

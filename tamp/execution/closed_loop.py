@@ -209,7 +209,7 @@ class ClosedLoop:
         literal hold (above the threshold) as the model predicts; then no new search is needed."""
         if not self.steps:
             return False
-        probs = self.planner.rescore(self.problem, self.perceived, self.steps)
+        probs = self.planner.rescore(self.problem, self.perceived, self.steps, frame=self.config.frame)
         return bool(np.all(probs[-1] > self.thresholds.holds))
 
     def _result(self) -> dict[str, Any]:

@@ -12,7 +12,6 @@ from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
 
 from tamp.relations import RELATIONS
@@ -212,6 +211,22 @@ class LatentModel(nn.Module):
     def latent_sq_error(self, a: Latent, b: Latent, mask: Tensor) -> Tensor:
         """(B,) mean squared difference over real segments (and their pairs)."""
         raise NotImplementedError
+
+    # the latent's per-segment and per-pair entries (B, N, ...) and (B, N, N, ...), for ``hold``
+    segment_keys: tuple[str, ...] = ()
+    pair_keys: tuple[str, ...] = ()
+
+    def hold(self, before: Latent, after: Latent, kept: Tensor) -> Latent:
+        """``after`` with the segments ``kept`` (B, N) bool as they were ``before``: their entries, and those of the
+        pairs of two kept segments (the frame of a step, ``tamp.search.frame``). A family that names no
+        ``segment_keys`` keeps nothing."""
+        out = dict(after)
+        for k in self.segment_keys:
+            out[k] = torch.where(kept.reshape(*kept.shape, *[1] * (after[k].dim() - 2)), before[k], after[k])
+        both = kept[:, :, None] & kept[:, None, :]  # (B, N, N)
+        for k in self.pair_keys:
+            out[k] = torch.where(both.reshape(*both.shape, *[1] * (after[k].dim() - 3)), before[k], after[k])
+        return out
 
     def step(self, latent: Latent, skill_index: Tensor, target: Tensor, action: Tensor) -> Latent:
         """One skill per scene: skill_index (B,) into config.skills order, target (B,), action (B, E_max)."""

@@ -57,6 +57,8 @@ def _encoder(d: int, heads: int, ffn: int, layers: int, dropout: float) -> nn.Tr
 
 
 class ERDTransformer(LatentModel):
+    segment_keys = ("x",)  # the tokens; an outline never changes
+
     def __init__(self, config: ERDTConfig) -> None:
         super().__init__()
         self.config = config

@@ -50,6 +50,8 @@ class GraphRound(nn.Module):
 
 
 class RelationalGNN(LatentModel):
+    segment_keys, pair_keys = ("v",), ("e",)
+
     def __init__(self, config: GNNConfig) -> None:
         super().__init__()
         self.config = c = config

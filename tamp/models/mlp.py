@@ -23,6 +23,8 @@ class PairMLPConfig(ModelConfig):
 
 
 class PairwiseMLP(LatentModel):
+    segment_keys, pair_keys = ("f",), ("z",)
+
     def __init__(self, config: PairMLPConfig) -> None:
         super().__init__()
         self.config = c = config

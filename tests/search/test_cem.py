@@ -17,7 +17,7 @@ from tamp.search.graph import SearchConfig
 class _TwoModes:
     """A rollout whose single literal peaks at x = 0.9 (0.99) and at x = 0.2 (0.8) of a Slide's parameter."""
 
-    def rollout(self, state, pairs, thetas, goal):
+    def rollout(self, state, pairs, thetas, goal, geometry=None):
         x = torch.from_numpy(np.concatenate([t[:, 0] for t in thetas]))
         p = 0.99 * torch.exp(-((x - 0.9) ** 2) / 0.005) + 0.8 * torch.exp(-((x - 0.2) ** 2) / 0.005)
         return None, p.clamp(1e-6, 1.0)[:, None].float()
@@ -259,7 +259,7 @@ def test_a_narrowed_cem_iterates_on_its_best_pairs_only_and_keeps_every_pairs_be
         def __init__(self):
             self.batches = []
 
-        def rollout(self, state, pairs, thetas, goal):
+        def rollout(self, state, pairs, thetas, goal, geometry=None):
             self.batches.append([t for _, t in pairs])
             return super().rollout(state, pairs, thetas, goal)
 

@@ -393,3 +393,21 @@ def test_a_placement_pulled_back_over_a_block_after_moving_clear_lands_on_it():
     for k in (names.index("block_0"), names.index("block_1")):
         over = upper & np.all((once[:, :2] >= geo.lo[k, :2]) & (once[:, :2] <= geo.hi[k, :2]), axis=1)
         assert over.any() and (once[over, 2] > geo.hi[k, 2]).all()  # centred over the block: set on it, not into it
+
+
+def test_a_placement_in_a_gap_too_narrow_for_it_lands_on_a_block_and_one_in_a_wide_gap_on_the_board():
+    from tamp.perception.observation import Geometry
+    from tamp.skills.pick_place import PickPlace
+
+    # a board (top 0.50) with blocks b and c 6 cm apart across, where the 5 cm target needs 9 cm (the boxes of a
+    # replayed swap of 8 blocks), and blocks d and e 9 cm apart. Moved clear of c, the first placement still reaches
+    # 1.4 cm over b: it comes down on b (the swap's plan believed it on the board at 0.99)
+    lo = [[0.575, -0.357, 0.482], [0.648, -0.046, 0.502], [0.716, -0.024, 0.502], [0.710, -0.142, 0.502], [0.60, -0.3, 0.502],
+          [0.74, -0.3, 0.502], [0.6, 0.3, 0.502]]
+    hi = [[0.901, 0.353, 0.502], [0.696, 0.002, 0.551], [0.7625, 0.022, 0.550], [0.769, -0.083, 0.561], [0.65, -0.25, 0.552],
+          [0.79, -0.25, 0.552], [0.65, 0.35, 0.552]]
+    geo = Geometry(["board", "a", "b", "c", "d", "e", "target"], np.array(lo), np.array(hi), movable=np.array([False] + [True] * 6))
+    out = PickPlace().repair(geo, 6, np.array([[0.7282, -0.0606, 0.5324, -2.8844], [0.695, -0.275, 0.532, 0.0]]))
+    assert out[0, 2] == pytest.approx(0.550 + 0.025 + 0.005)  # on b, not on the board beside it
+    assert out[1, 2] == pytest.approx(0.502 + 0.025 + 0.005)  # 9 cm: room for it, on the board between d and e
+    assert np.allclose(PickPlace().repair(geo, 6, out), out)  # a repaired placement repairs to itself
