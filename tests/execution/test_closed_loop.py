@@ -227,7 +227,7 @@ def test_a_kept_plan_does_not_spend_the_replan_budget(monkeypatch):
         out = planner.plan(problem, perceive(world), cfg, None)
         assert out.result.solved and len(out.result.steps) == 2
         monkeypatch.setattr(tp, "observed_probabilities", lambda *a, **k: np.zeros(len(out.goal)))  # nothing verifies
-        monkeypatch.setattr(planner, "rescore", lambda problem, perceived, steps: np.ones((len(steps), len(out.goal))))
+        monkeypatch.setattr(planner, "rescore", lambda problem, perceived, steps, frame=True: np.ones((len(steps), len(out.goal))))
         res = tp.execute_closed_loop(world, planner, problem, out, cfg, max_replans=0)
     assert res["executed_steps"] == 2 and res["replans"] == 0
     assert res["replan_log"][0]["status"] == "kept" and res["replan_log"][0]["after_step"] == 1

@@ -24,6 +24,12 @@ class Nudge(Skill):
     def sample(self, world, target, rng):
         return self.uniform(rng)
 
+    def displacement(self, geometry, target, theta):
+        """(n, 3) where the nudge moves the target: the planner keeps what it does not touch as it was
+        (``tamp.search.frame``)."""
+        theta = np.asarray(theta, dtype=np.float64)
+        return theta[:, 1:2] * np.stack([np.cos(theta[:, 0]), np.sin(theta[:, 0]), np.zeros(len(theta))], axis=1)
+
     def execute(self, world, target, theta):
         self.check_target(world, target)
         direction, distance = self.validate(theta)
