@@ -21,6 +21,8 @@ import sys
 
 import torch
 
+from tamp.argtypes import real
+from tamp.data.generate import DatasetError
 from tamp.models.common import latent_index, pair_mask
 from tamp.training.checkpoint import CheckpointError, load_checkpoint
 from tamp.training.data import DataError, load_sequences
@@ -50,12 +52,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("checkpoint")
     ap.add_argument("data", nargs="+", help="dataset folders (tamp generate)")
-    ap.add_argument("--margin", type=float, default=0.03, help="m (default: the planner's, 0.03)")
+    ap.add_argument("--margin", type=real("--margin", 0.0, 0.5), default=0.03, help="m (default: the planner's, 0.03)")
     args = ap.parse_args(argv)
     try:
         model, _ = load_checkpoint(args.checkpoint)
         data = load_sequences(args.data, skills=dict(model.config.skills), max_segments=model.config.max_segments)
-    except (CheckpointError, DataError, OSError) as e:
+    except (CheckpointError, DataError, DatasetError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
     if data.boxes is None:
