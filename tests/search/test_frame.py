@@ -153,3 +153,25 @@ def test_no_frame_on_the_command_line_and_in_the_benchmark_turns_it_off():
     add_search_arguments(p)
     assert plan_config(p.parse_args([])).frame and not plan_config(p.parse_args(["--no-frame"])).frame
     assert "frame" in PLAN_SETTINGS  # benchmarks/long_reduced.py --no-frame keys its trials apart
+
+
+def test_the_closed_loops_rollout_of_a_plan_gives_the_probabilities_the_search_planned_with():
+    """``Planner.rescore`` (the closed loop's check of the rest of a plan) rolls the steps out as the search did, the
+    frame included: from the same observation it gives the same probabilities."""
+    from support.motion import SHELF
+    from tamp.pddl import read_problem
+    from tamp.perception.observation import perceive
+    from tamp.planner import PlanConfig, Planner
+    from tamp.scenefile import load_scene
+    from tamp.training.checkpoint import load_checkpoint
+    from tamp.world.sim import World
+
+    problem = read_problem(SHELF / "problems" / "swap2_s0.pddl")
+    planner = Planner(load_checkpoint("erdt-shelf")[0])
+    with World(load_scene(problem.scene)) as world:
+        per = perceive(world)
+        for frame in (True, False):
+            out = planner.plan(problem, per, PlanConfig(cem=CEMConfig(samples=100), max_expansions=20, frame=frame), None)
+            assert out.result.solved and len(out.result.steps) == 2
+            planned = np.array([s.probs for s in out.result.steps])
+            assert np.allclose(planner.rescore(problem, per, out.result.steps, frame=frame), planned, atol=1e-4)
