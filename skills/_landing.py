@@ -10,6 +10,13 @@ from tamp.geometry import inside_depth, pull_inside, push_outside
 CLEARANCE = 0.01  # m: a placement beside a movable object keeps its footprint this far from the object's observed outline
 
 
+def _standing(s: int, j: np.ndarray, lo, hi) -> np.ndarray:
+    """(n,) bool: segment ``s`` stands on each placement's landing surface ``j`` (its bottom at that top, its own top
+    above it), and is not that surface."""
+    top = hi[j, 2]
+    return (lo[s, 2] <= top + 0.01) & (hi[s, 2] > top + 0.01) & (j != s)
+
+
 def land_on_cover(j: np.ndarray, depth: np.ndarray, ok, mov, lo, hi, top) -> np.ndarray:
     """The landing surfaces ``j`` (n,) with each placement whose centre is over a movable object standing on its
     surface (``depth`` (n, S) into each outline) landed on that object, up a stack of them."""
@@ -25,11 +32,11 @@ def land_on_cover(j: np.ndarray, depth: np.ndarray, ok, mov, lo, hi, top) -> np.
 def land_in_crowd(j: np.ndarray, theta: np.ndarray, hulls, ok, lo, hi, mov, inner: float) -> np.ndarray:
     """The landing surfaces ``j`` (n,) with each placement whose centre, not over a movable object standing on its
     surface, is still within ``inner`` (half the target's shorter side) of one's outline, landed on the highest such
-    object: ``clear_neighbours`` found no room between two of them, and the released object comes down on one."""
-    top = hi[j, 2]  # (n,)
+    object: ``clear_neighbours`` found no room between two of them, and the released object comes down on one. Only a
+    placement ``clear_neighbours`` moved can be one (it moves every other one that near)."""
     out, best = j.copy(), np.full(len(j), -np.inf)
     for s in np.flatnonzero(mov & ok):
-        standing = (lo[s, 2] <= top + 0.01) & (hi[s, 2] > top + 0.01) & (j != s)
+        standing = _standing(s, j, lo, hi)
         if not standing.any():
             continue
         d = inside_depth(theta[:, :2], hulls[s])
@@ -42,10 +49,9 @@ def clear_neighbours(theta: np.ndarray, j: np.ndarray, hulls, ok, lo, hi, mov, m
     """Move placements (in place) whose footprint of ``radius`` (the target's half-diagonal) would touch a movable
     support standing on their landing surface ``j`` without the centre over it, ``CLEARANCE`` clear of its outline;
     one pushed off its landing surface is pulled back onto it."""
-    top = hi[j, 2]  # (n,) the landing surfaces' heights
     pushed = np.zeros(len(theta), bool)
     for s in np.flatnonzero(mov & ok):
-        standing = (lo[s, 2] <= top + 0.01) & (hi[s, 2] > top + 0.01) & (j != s)
+        standing = _standing(s, j, lo, hi)
         d = inside_depth(theta[:, :2], hulls[s])
         sel = standing & (d < 0) & (d > -(radius + CLEARANCE))
         if sel.any():

@@ -148,7 +148,8 @@ class PickPlace(Skill):
         moved = np.any(theta[:, :2] != checked, axis=1)
         if moved.any():
             j[moved] = land_on_cover(j[moved], _depths(theta[moved, :2], hulls), ok, mov, lo, hi, top[moved])
-        j = land_in_crowd(j, theta, hulls, ok, lo, hi, mov, 0.5 * float(np.min(geometry.hi[target, :2] - geometry.lo[target, :2])))
+            inner = 0.5 * float(np.min(geometry.hi[target, :2] - geometry.lo[target, :2]))
+            j[moved] = land_in_crowd(j[moved], theta[moved], hulls, ok, lo, hi, mov, inner)
         steady(geometry, target, theta, np.asarray(sup)[j], carried)  # a stack keeps its centre of mass over every level
         theta[:, 2] = hi[j, 2] + half_h + RELEASE_GAP
         return self.clip(theta)
