@@ -28,7 +28,8 @@ holds above probability T (default 0.5; ``tamp plan --threshold``). ``--confiden
 ending with a goal literal at or below C is searched again at that threshold (default 0.7; 0: off;
 ``tamp plan --confident``). ``--max-replans R``: the closed loop's searches after a step that did not hold (default
 2; ``tamp plan --max-replans``). ``--no-clearing``: the cost search without its clearing steps (``tamp plan
---no-clearing``), and ``--no-frame`` without the step's frame (``tamp plan --no-frame``), each keyed into each trial. ``--checkpoint shelf=PATH`` (repeatable): plan a domain with a candidate
+--no-clearing``), ``--no-frame`` without the step's frame (``tamp plan --no-frame``) and ``--no-preconditions``
+without the actions' preconditions (``tamp plan --no-preconditions``), each keyed into each trial. ``--checkpoint shelf=PATH`` (repeatable): plan a domain with a candidate
 checkpoint instead of the shipped ``erdt-DOMAIN``; its weights key its kept trials, so a candidate's and the
 shipped model's trials can share a ``--keep`` folder. ``--arm``: the arm's rows instead (``tamp.bench.long.ARM_CASES["full"]``, the
 cost search, the Franka Panda in closed loop, reachability checked in
@@ -81,6 +82,8 @@ def main() -> None:
                     help="the closed loop's searches after a step that did not hold (default: 2; tamp plan --max-replans)")
     ap.add_argument("--no-clearing", action="store_true", help="the cost search without clearing steps (tamp plan --no-clearing)")
     ap.add_argument("--no-frame", action="store_true", help="every segment's latent stepped, touched or not (tamp plan --no-frame)")
+    ap.add_argument("--no-preconditions", action="store_true",
+                    help="every skill tried on every segment, whatever the domain's preconditions (tamp plan --no-preconditions)")
     ap.add_argument("--checkpoint", action="append", default=[], metavar="DOMAIN=PATH", type=domain_checkpoint,
                     help="the checkpoint a domain plans with (default: the shipped erdt-DOMAIN); repeatable")
     args = ap.parse_args()
@@ -91,7 +94,8 @@ def main() -> None:
             ap.error(f"--checkpoint {domain}={path}: {e}")
     settings = {k: v for k, v in (("unmet_floor", args.unmet_floor), ("threshold", args.threshold), ("confident", args.confident),
                                   ("narrow", args.narrow), ("max_replans", args.max_replans),
-                                  ("clearing", 0 if args.no_clearing else None), ("frame", 0 if args.no_frame else None))
+                                  ("clearing", 0 if args.no_clearing else None), ("frame", 0 if args.no_frame else None),
+                                  ("preconditions", 0 if args.no_preconditions else None))
                 if v is not None}
     rows, t0 = [], time.time()
     store = TrialStore(args.keep, dict(args.checkpoint))

@@ -27,6 +27,7 @@ import torch
 from tamp.geometry import wrap_angle
 from tamp.models.common import Latent, LatentModel, latent_cat, latent_index
 from tamp.predicates.grounding import CompiledGoal, LiteralScorer
+from tamp.search.applicable import APPLIES, applicable
 from tamp.search.frame import rider_table, touched
 from tamp.search.walk import Order, by_score, past, reachable_first, taboo
 
@@ -41,6 +42,9 @@ class CEMConfig:
     # after the first iteration only this many pairs, the best-scored, iterate on (0: every pair); the others keep
     # their first iteration's best candidate
     narrow: int = 0
+    # a (skill, segment) pair whose action precondition holds below this in the state CEM starts from is not tried
+    # (tamp.search.applicable)
+    applies: float = APPLIES
 
 
 @dataclass
@@ -90,6 +94,7 @@ class Operator:
     skill: object  # tamp.skills.base.Skill
     index: int
     width: int
+    applies: dict | None = field(default=None, compare=False)  # {segment: ground precondition} (tamp.search.applicable)
 
 
 def operators(model: LatentModel, skills: dict[str, object]) -> dict[str, Operator]:
@@ -220,7 +225,8 @@ def cem(
 
     ``rollout`` is a ``LatentRollout`` (or any object with its interface),
     ``state`` one state of it (for the latent: a batch of one), ``goal`` the
-    subgoal compiled by ``rollout.compile``. With ``reach``, the list is the
+    subgoal compiled by ``rollout.compile``. Pairs whose action precondition
+    does not hold in ``state`` are not tried (``tamp.search.applicable``). With ``reach``, the list is the
     first ``want`` candidates found reachable in the walk's ``order`` (default
     best-scored first; ``tamp.search.walk``, ``ReachConfig``);
     it is empty when none is, in "reject" mode (after the wide
@@ -231,6 +237,7 @@ def cem(
     probabilities to the (M,) scores CEM maximises (default: the log-probability
     that every literal holds, ``LiteralScorer.score``).
     """
+    pairs = applicable(rollout, state, pairs, config.applies)
     if not pairs:
         return []
     run = _CEM(rollout, state, goal, pairs, geometry, rng, config, reach, wide, avoid, deadline, objective, order, want)

@@ -24,6 +24,8 @@ from tamp.predicates.grounding import MOVABLE, LiteralScorer
 from tamp.predicates.thresholds import MOVABLE_CUTOFF
 from tamp.pddl import FIXTURE_TYPE, Problem, ProblemError
 from tamp.relations import RELATIONS
+from tamp.pddl.formula import atoms
+from tamp.search.applicable import ground_preconditions
 from tamp.search.cem import CEMConfig, LatentRollout, operators
 from tamp.search.cost import CostSearch
 from tamp.search.graph import UNMET_FLOOR, WEIGHT, SearchConfig, SearchResult, SubgoalSearch
@@ -49,6 +51,7 @@ class PlanConfig:
     enabling: bool = True  # with reachability: an unreachable step may first have its obstacle or target moved (search.graph)
     clearing: bool = True  # the cost search may first take an object off one the goal stacks (search.clearing)
     frame: bool = True  # a step changes only the latents of the segments it touches (search.frame); False: the ablation
+    preconditions: bool = True  # a pair is tried only where its action's precondition holds (search.applicable); False: ablation
     search: str = "cost"  # "cost": cost-bounded deepening (search.cost); "exhaustive": every subgoal subset per depth (search.graph)
     max_expansions: int | None = None  # a budget of CEM calls (the same plan for a seed on any machine load)
     weight: float = WEIGHT  # the cost search's heuristic weight: f = g + weight * h
@@ -198,6 +201,9 @@ class Planner:
             raise ProblemError(f"{problem.domain.path}: action(s) {missing} have no skill loaded in the planner")
         pm = grounding.movable_probability(latent)
         pairs, cands, pruned = _pairs(problem, names, ops, pm if config.prune else None)
+        if config.preconditions:
+            ground_preconditions(problem, names, pairs)
+            _check_precondition_vocabulary(problem, pairs)
         from tamp.search.cem import ReachConfig
 
         rc = ReachConfig(reach) if reach is not None else None
@@ -230,6 +236,17 @@ def _check_fixed_literals(problem: Problem, p0: np.ndarray, threshold: float) ->
         fixed = a.predicate == MOVABLE or all(problem.domain.is_a(problem.objects.get(x, "segment"), FIXTURE_TYPE) for x in a.args)
         if fixed and p <= threshold:
             raise ProblemError(f"{problem.path}:{lit.line}: goal literal {a} does not hold and needs an immobile segment to move")
+
+
+def _check_precondition_vocabulary(problem: Problem, pairs: list) -> None:
+    """Every atom an action's ground precondition reads must be one the model decodes."""
+    for op in {id(op): op for op, _ in pairs}.values():
+        for f in (op.applies or {}).values():
+            for atom in atoms(f):
+                if atom.predicate not in (*RELATIONS, MOVABLE):
+                    action = problem.domain.actions[op.skill.name]
+                    raise ProblemError(f"{problem.domain.path}:{action.line}: action {action.name!r}: its precondition reads "
+                                       f"{atom.predicate!r}, which is not in the model's vocabulary")
 
 
 def _pairs(problem: Problem, names: list[str], ops: dict, pm) -> tuple[list, list[str], list[str]]:

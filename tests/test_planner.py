@@ -102,6 +102,39 @@ def test_the_search_flags_choose_the_search_and_its_budget(slide_registered, tmp
         PlanConfig(search="greedy")
 
 
+def test_a_step_is_planned_only_where_its_actions_precondition_holds_in_the_state_it_starts_from(slide_registered, tmp_path):
+    """Only the leftmost movable segment may slide: (left s1 s2) is then reached by sliding s2 (the leftmost), where
+    without the precondition (the planner's flag off) the search slides s1."""
+    from tamp.planner import PlanConfig, Planner
+
+    leftmost = ":precondition (forall (?x - movable) (not (left ?x ?o))))"
+    line_problem(tmp_path, "(left s1 s2)")
+    (tmp_path / "domain.pddl").write_text(SLIDE_DOMAIN.replace("(:action slide :parameters (?o - movable)))",
+                                                               f"(:action slide :parameters (?o - movable) {leftmost})"))
+    prob = read_problem(tmp_path / "p.pddl")
+    assert prob.domain.actions["slide"].precondition is not None
+    per, _ = line_scene([0.0, 0.5, 0.0, 0.9])  # wall, s1, s2, s3: s2 is the leftmost movable
+    planner = Planner(LineModel(immobile=(0,)), {"slide": Slide()})
+    for seed in (0, 1):
+        out = planner.plan(prob, per, PlanConfig(seed=seed, cem=CEMConfig(samples=60)))
+        assert out.status == "solved" and [per.names[s.target] for s in out.result.steps] == ["s2"]
+        out = planner.plan(prob, per, PlanConfig(seed=seed, cem=CEMConfig(samples=60), preconditions=False))
+        assert out.status == "solved" and [per.names[s.target] for s in out.result.steps] == ["s1"]
+
+
+def test_a_precondition_the_model_cannot_read_is_an_error_naming_the_action(slide_registered, tmp_path):
+    from tamp.planner import Planner
+
+    domain = SLIDE_DOMAIN.replace("(movable ?a - segment))", "(movable ?a - segment) (heavy ?a - segment))").replace(
+        "(:action slide :parameters (?o - movable)))", "(:action slide :parameters (?o - movable) :precondition (not (heavy ?o))))")
+    prob = line_problem(tmp_path, "(left s1 s2)")
+    (tmp_path / "domain.pddl").write_text(domain)
+    prob = read_problem(tmp_path / "p.pddl")
+    per, _ = line_scene([0.0, 0.5, 0.0, -0.5])
+    with pytest.raises(ProblemError, match=r"domain.pddl:5: action 'slide': its precondition reads 'heavy', which is not in "):
+        Planner(LineModel(immobile=(0,)), {"slide": Slide()}).plan(prob, per)
+
+
 def _result(status: str, last: list[float] | None, calls: int):
     import numpy as np
 

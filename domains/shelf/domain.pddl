@@ -1,9 +1,10 @@
 ; The shelf domain: the learned relations are the predicates, the skills are the actions.
 ; Effects are learned (latent dynamics), so the actions declare empty ones (the file stays portable PDDL).
 ; `on` is derived from the learned predicates: resting on top of, in contact.
+; Preconditions are read with the learned predicates too: a push slides one object, never one of a stack.
 ; @checkpoint erdt-shelf
 (define (domain shelf)
-  (:requirements :strips :typing :negative-preconditions :derived-predicates)
+  (:requirements :strips :typing :negative-preconditions :universal-preconditions :derived-predicates)
   (:types movable fixture - segment)
   (:predicates
     (left ?a - segment ?b - segment)
@@ -17,5 +18,7 @@
     (movable ?a - segment)
     (on ?a - segment ?b - segment))
   (:derived (on ?a - segment ?b - segment) (and (above ?a ?b) (contact ?a ?b)))
-  (:action push :parameters (?o - movable) :precondition (and) :effect (and))
+  (:action push :parameters (?o - movable)
+    :precondition (forall (?x - movable) (and (not (on ?o ?x)) (not (on ?x ?o))))
+    :effect (and))
   (:action pick_place :parameters (?o - movable) :precondition (and) :effect (and)))

@@ -41,8 +41,8 @@ TIMEOUT = 600.0  # s: the wall-clock limit beside the budget, a safety net only
 # planner settings a run may change from the defaults, each keyed into its trials (and their file names by the tag)
 # (max_replans: the closed loop's searches after a step that did not hold, ``tamp plan --max-replans``)
 PLAN_SETTINGS = {"unmet_floor": "f", "threshold": "t", "confident": "c", "narrow": "n", "max_replans": "r",
-                 "clearing": "k", "frame": "F"}  # narrow: CEMConfig's; clearing, frame: 0 for the ablations
-SWITCHES = ("clearing", "frame")  # settings that are on or off
+                 "clearing": "k", "frame": "F", "preconditions": "P"}  # narrow: CEMConfig's; the switches: 0 for the ablations
+SWITCHES = ("clearing", "frame", "preconditions")  # settings that are on or off
 ARM_CASES = {"quick": [], "full": [("sort", "shelf", k, 0) for k in (4, 5)] + [("swap", "shelf", 4, 0), ("tower", "table", 4, 0)]
              + [("arrange", "table", 4, k) for k in (4, 6)]}
 
@@ -101,7 +101,7 @@ class TrialStore:
     """Finished trials kept as one JSON file each under ``folder``, so an interrupted run continues where it stopped.
 
     A trial is reused when everything that decides it is the same: the instance, the search and its settings, the
-    executor, and the weights of the domain's checkpoint (their SHA-256). The code version that ran it is
+    executor, the weights of the domain's checkpoint and the shipped domain file (their SHA-256). The code version that ran it is
     recorded with it and reported (``versions``), not compared: a run assembled over several sessions says which
     code versions made it. ``folder=None`` keeps nothing. ``checkpoints`` ({"shelf": PATH}) plans a domain with
     another checkpoint than its shipped ``erdt-DOMAIN`` (a candidate, measured before it is shipped).
@@ -127,11 +127,19 @@ class TrialStore:
             self._weights[domain] = hashlib.sha256(data).hexdigest()[:16]
         return self._weights[domain]
 
+    def domain_file(self, domain: str) -> str:
+        """The SHA-256 of the shipped domain file (its actions' preconditions decide trials too)."""
+        import hashlib
+
+        from tamp.pddl.reader import shipped_domain_file
+
+        return hashlib.sha256(shipped_domain_file(domain).read_bytes()).hexdigest()[:16]
+
     def run(self, key: dict[str, Any], trial) -> dict[str, Any]:
         """The stored record of ``key``, or ``trial()``'s, stored (written whole or not at all)."""
         from tamp.version import code_version
 
-        key = {**key, "weights": self.weights(key["domain"])}
+        key = {**key, "weights": self.weights(key["domain"]), "domain_file": self.domain_file(key["domain"])}
         path = None
         if self.folder is not None:
             name = "-".join(str(key[k]) for k in ("instance", "search", "samples", "weight", "timeout", "weights"))

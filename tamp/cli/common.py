@@ -199,6 +199,9 @@ def add_search_arguments(p: argparse.ArgumentParser, timeout: float = 60.0) -> N
     p.add_argument("--no-frame", action="store_true",
                    help="a step may change the latent of every segment, not only of those it touches (ablation; "
                         "docs/planning.md, 'The frame of a step')")
+    p.add_argument("--no-preconditions", action="store_true",
+                   help="try every skill on every segment, whatever the domain's action preconditions say (ablation; "
+                        "docs/planning.md, 'Preconditions')")
     p.add_argument("--no-enabling", action="store_true",
                    help="no enabling steps: never move an obstacle, or reposition a target, first to make a step reachable (ablation)")
 
@@ -212,6 +215,7 @@ def plan_config(args: argparse.Namespace, **override):
                   hold_threshold=args.hold_threshold, prune=not args.no_prune,
                   cem=CEMConfig(samples=args.samples, iterations=args.iterations, elites=args.elites, narrow=args.narrow),
                   enabling=not args.no_enabling, clearing=not args.no_clearing, frame=not args.no_frame,
+                  preconditions=not args.no_preconditions,
                   search=args.search, max_expansions=args.max_expansions, weight=args.weight,
                   confident=args.confident)
     return PlanConfig(**{**fields, **override})

@@ -3,8 +3,9 @@
 A domain declares types (``movable`` and ``fixture``, both ``segment``), the
 predicates (the relation vocabulary plus ``movable``) and one action per
 skill with one typed object parameter. Effects are learned, so an action
-prints with an empty ``:precondition`` and ``:effect``, which keeps the files
-portable to classical planners' parsers. A problem's initial state is
+prints its ``:precondition`` (a formula over the learned predicates,
+``tamp.pddl.formula``; empty unless written) and an empty ``:effect``, which
+keeps the files portable to classical planners' parsers. A problem's initial state is
 perceived, never written, so it prints an empty ``(:init)`` unless facts are
 given (``tamp ground``).
 """
@@ -14,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from tamp.pddl.formula import Formula, requirements
 from tamp.predicates import GroundAtom
 
 MOVABLE_TYPE, FIXTURE_TYPE, SEGMENT_TYPE = "movable", "fixture", "segment"
@@ -29,9 +31,11 @@ class Action:
     param: str  # variable name, e.g. ?o
     param_type: str
     line: int = 0
+    precondition: Formula | None = None  # where the skill applies, read with the learned predicates; None: anywhere
 
     def pddl_str(self) -> str:
-        return f"(:action {self.name}\n    :parameters ({self.param} - {self.param_type})\n    :precondition (and)\n    :effect (and))"
+        pre = self.precondition.pddl_str() if self.precondition is not None else "(and)"
+        return f"(:action {self.name}\n    :parameters ({self.param} - {self.param_type})\n    :precondition {pre}\n    :effect (and))"
 
 
 @dataclass(frozen=True)
@@ -88,7 +92,8 @@ class Domain:
         derived = "".join(f"{d.pddl_str()}\n  " for d in self.derived.values())
         actions = "\n  ".join(a.pddl_str() for a in self.actions.values())
         head = f"; @checkpoint {self.checkpoint}\n" if self.checkpoint else ""
-        req = ":strips :typing :negative-preconditions" + (" :derived-predicates" if self.derived else "")
+        extra = sorted(set().union(*(requirements(a.precondition) for a in self.actions.values() if a.precondition is not None)))
+        req = " ".join([":strips :typing :negative-preconditions", *extra] + ([":derived-predicates"] if self.derived else []))
         return (f"{head}(define (domain {self.name})\n  (:requirements {req})\n"
                 f"  (:types {types})\n  (:predicates\n    {preds})\n  {derived}{actions})\n")
 

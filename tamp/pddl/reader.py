@@ -14,6 +14,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from tamp.pddl.formula import QUANTIFIERS, Atom, Formula, Junction, Not, Quantified
 from tamp.pddl.model import FIXTURE_TYPE, MOVABLE_TYPE, SEGMENT_TYPE, Action, Derived, Domain, Literal, Problem, ProblemError
 from tamp.pddl.sexpr import Node, Tok, directives, name_of, parse_sexpr, sections, typed
 from tamp.predicates import GroundAtom
@@ -49,11 +50,10 @@ def read_domain(path: str | Path) -> Domain:
         if t not in types:
             raise ProblemError(f"{p}:{(tnode or root).line}: domain must declare type {t!r} (movable objects and fixtures)")
     preds = _predicates(secs.get(":predicates"), types, p)
-    actions, derived = {}, {}
+    actions, derived, action_nodes = {}, {}, []
     for node in root.items[1:]:
         if isinstance(node, Node) and node.head() == ":action":
-            a = _action(node, types, p)
-            actions[a.name] = a
+            action_nodes.append(node)  # read once every derived predicate is known: a precondition may use one
         elif isinstance(node, Node) and node.head() == ":derived":
             d = _derived(node, types, preds, p)
             if d.name in derived:
@@ -63,6 +63,11 @@ def read_domain(path: str | Path) -> Domain:
                                    f"in (:predicates ...)")
             derived[d.name] = d
             preds[d.name] = [t for _, t in d.params]  # declared in (:predicates ...) as PDDL 2.2 asks, or only here
+    for node in action_nodes:
+        a = _action(node, types, preds, p)
+        if a.name in actions:
+            raise ProblemError(f"{p}:{node.line}: action {a.name!r} is defined twice (line {actions[a.name].line})")
+        actions[a.name] = a
     if not actions:
         raise ProblemError(f"{p}:{root.line}: domain declares no actions; add one (:action SKILL :parameters (?o - movable)) per skill")
     ck = directives(text).get("checkpoint")
@@ -114,19 +119,73 @@ def _predicates(node: Node | None, types: dict[str, str | None], p: str) -> dict
     return preds
 
 
-def _action(node: Node, types: dict[str, str | None], p: str) -> Action:
+def _action(node: Node, types: dict[str, str | None], preds: dict[str, list[str]], p: str) -> Action:
     name = node.items[1].value if len(node.items) > 1 and isinstance(node.items[1], Tok) else "?"
     params: list[tuple[str, str]] = []
-    items = node.items
+    items, pre = node.items, None
     for k, it in enumerate(items):
         if isinstance(it, Tok) and it.value.lower() == ":parameters" and k + 1 < len(items) and isinstance(items[k + 1], Node):
             params = typed(items[k + 1].items, p, items[k + 1].line)
+        if isinstance(it, Tok) and it.value.lower() == ":precondition":
+            if k + 1 >= len(items) or not isinstance(items[k + 1], Node):
+                raise ProblemError(f"{p}:{it.line}: action {name!r}: :precondition takes one formula, e.g. (and)")
+            pre = items[k + 1]
     if len(params) != 1:
         raise ProblemError(f"{p}:{node.line}: action {name!r} must take exactly one object parameter (its target), got {len(params)}")
     var, typ = params[0]
     if typ not in types and typ != "object":
         raise ProblemError(f"{p}:{node.line}: action {name!r}: unknown type {typ!r} (domain types: {', '.join(types)})")
-    return Action(name, var, typ, node.line)
+    formula = _formula(pre, {var}, types, preds, (p, name)) if pre is not None else None
+    return Action(name, var, typ, node.line, formula)
+
+
+def _formula(node, scope: set[str], types: dict[str, str | None], preds: dict[str, list[str]], where: tuple[str, str]) -> Formula | None:
+    """A precondition over the variables in ``scope`` (``tamp.pddl.formula``); ``(and)``: None (no precondition).
+    ``where``: (file, action name), for the errors."""
+    def fail(n, what: str):
+        return ProblemError(f"{where[0]}:{n.line}: action {where[1]!r}: precondition: {what}")
+
+    if not isinstance(node, Node) or node.head() is None:
+        raise fail(node, f"expected a formula, got {getattr(node, 'value', '()')[:40]!r}")
+    head = node.head()
+    if head in ("and", "or"):
+        parts = tuple(_formula(x, scope, types, preds, where) for x in node.items[1:])
+        parts = tuple(x for x in parts if x is not None)
+        return None if not parts else parts[0] if len(parts) == 1 else Junction(head, parts)
+    if head == "not":
+        if len(node.items) != 2:
+            raise fail(node, "(not ...) takes one formula")
+        body = _formula(node.items[1], scope, types, preds, where)
+        if body is None:
+            raise fail(node, "(not (and)) is never true")
+        return Not(body)
+    if head in QUANTIFIERS:
+        if len(node.items) != 3 or not isinstance(node.items[1], Node):
+            raise fail(node, f"({head} (?x - TYPE) FORMULA)")
+        bound = typed(node.items[1].items, where[0], node.items[1].line)
+        for v, t in bound:
+            if not v.startswith("?") or (t != "object" and t not in types) or v in scope:
+                raise fail(node, f"{head}: {v!r} - {t!r} needs a new ?variable of a domain type")
+        body = _formula(node.items[2], scope | {v for v, _ in bound}, types, preds, where)
+        if body is None or not bound:
+            raise fail(node, f"({head} ...) needs a variable and a non-empty formula")
+        for v, t in reversed(bound):
+            body = Quantified(head, v, SEGMENT_TYPE if t == "object" else t, body)
+        return body
+    if head in CONNECTIVES:
+        raise fail(node, f"{head!r} is not supported in a precondition (and, or, not, forall, exists)")
+    args = [t.value for t in node.items[1:] if isinstance(t, Tok)]
+    if head not in preds:
+        raise fail(node, f"unknown predicate {head!r} (domain predicates: {', '.join(preds)})")
+    if len(args) != len(node.items) - 1 or len(args) != len(preds[head]):
+        raise fail(node, f"({head} ...) takes {len(preds[head])} argument(s), each a ?variable")
+    for a in args:
+        if a not in scope:
+            raise fail(node, f"{a!r} in ({head} {' '.join(args)}) is not the action's parameter or a quantified variable "
+                             f"(in scope: {', '.join(sorted(scope))})")
+    if len(set(args)) != len(args):
+        raise fail(node, f"({head} {' '.join(args)}) relates a segment to itself")
+    return Atom(head, tuple(args))
 
 
 def read_problem(path: str | Path, domain: Domain | None = None) -> Problem:
