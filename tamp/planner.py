@@ -25,7 +25,7 @@ from tamp.predicates.thresholds import MOVABLE_CUTOFF
 from tamp.pddl import FIXTURE_TYPE, Problem, ProblemError
 from tamp.relations import RELATIONS
 from tamp.pddl.formula import atoms
-from tamp.search.applicable import ground_preconditions
+from tamp.search.applicable import applicable, ground_preconditions
 from tamp.search.cem import CEMConfig, LatentRollout, operators
 from tamp.search.cost import CostSearch
 from tamp.search.graph import UNMET_FLOOR, WEIGHT, SearchConfig, SearchResult, SubgoalSearch
@@ -204,6 +204,8 @@ class Planner:
         if config.preconditions:
             ground_preconditions(problem, names, pairs)
             _check_precondition_vocabulary(problem, pairs)
+            if simulator is None and log.isEnabledFor(logging.INFO):
+                _log_inapplicable(LatentRollout(self.model, grounding, perceived.frame()), latent, pairs, names)
         from tamp.search.cem import ReachConfig
 
         rc = ReachConfig(reach) if reach is not None else None
@@ -247,6 +249,17 @@ def _check_precondition_vocabulary(problem: Problem, pairs: list) -> None:
                     action = problem.domain.actions[op.skill.name]
                     raise ProblemError(f"{problem.domain.path}:{action.line}: action {action.name!r}: its precondition reads "
                                        f"{atom.predicate!r}, which is not in the model's vocabulary")
+
+
+def _log_inapplicable(rollout, latent, pairs: list, names: list[str]) -> None:
+    """Log (``tamp -v``) the pairs whose action precondition does not hold in the observed state."""
+    kept = {(op.skill.name, t) for op, t in applicable(rollout, latent, pairs)}
+    dropped: dict[str, list[str]] = {}
+    for op, t in pairs:
+        if (op.skill.name, t) not in kept:
+            dropped.setdefault(op.skill.name, []).append(names[t])
+    for skill, objs in dropped.items():
+        log.info("precondition of %s does not hold at the start for %s", skill, ", ".join(objs))
 
 
 def _pairs(problem: Problem, names: list[str], ops: dict, pm) -> tuple[list, list[str], list[str]]:

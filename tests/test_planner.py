@@ -102,7 +102,7 @@ def test_the_search_flags_choose_the_search_and_its_budget(slide_registered, tmp
         PlanConfig(search="greedy")
 
 
-def test_a_step_is_planned_only_where_its_actions_precondition_holds_in_the_state_it_starts_from(slide_registered, tmp_path):
+def test_a_step_is_planned_only_where_its_actions_precondition_holds_in_the_state_it_starts_from(slide_registered, tmp_path, caplog):
     """Only the leftmost movable segment may slide: (left s1 s2) is then reached by sliding s2 (the leftmost), where
     without the precondition (the planner's flag off) the search slides s1."""
     from tamp.planner import PlanConfig, Planner
@@ -116,8 +116,10 @@ def test_a_step_is_planned_only_where_its_actions_precondition_holds_in_the_stat
     per, _ = line_scene([0.0, 0.5, 0.0, 0.9])  # wall, s1, s2, s3: s2 is the leftmost movable
     planner = Planner(LineModel(immobile=(0,)), {"slide": Slide()})
     for seed in (0, 1):
-        out = planner.plan(prob, per, PlanConfig(seed=seed, cem=CEMConfig(samples=60)))
+        with caplog.at_level("INFO", logger="tamp.planner"):
+            out = planner.plan(prob, per, PlanConfig(seed=seed, cem=CEMConfig(samples=60)))
         assert out.status == "solved" and [per.names[s.target] for s in out.result.steps] == ["s2"]
+        assert "precondition of slide does not hold at the start for s1, s3" in caplog.text  # tamp -v says so
         out = planner.plan(prob, per, PlanConfig(seed=seed, cem=CEMConfig(samples=60), preconditions=False))
         assert out.status == "solved" and [per.names[s.target] for s in out.result.steps] == ["s1"]
 
