@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tamp.pddl import ProblemError, read_domain
 from tamp.pddl.formula import atoms, ground, probability
@@ -85,3 +87,46 @@ def test_a_precondition_prints_back_as_it_reads_with_the_requirements_it_needs(t
         assert req in text
     (tmp_path / "again.pddl").write_text(text)
     assert read_domain(tmp_path / "again.pddl").actions["push"].precondition == dom.actions["push"].precondition
+
+
+
+@st.composite
+def ground_formulas(draw, depth: int = 3):
+    """A ground formula (``tamp.pddl.formula.Ground``) over the atoms (p x0) .. (p x3)."""
+    if depth == 0 or draw(st.booleans()):
+        return GroundAtom("p", (f"x{draw(st.integers(0, 3))}",))
+    op = draw(st.sampled_from(["and", "or", "not"]))
+    if op == "not":
+        return ("not", (draw(ground_formulas(depth - 1)),))
+    return (op, tuple(draw(st.lists(ground_formulas(depth - 1), max_size=3))))
+
+
+def _truth(g, world: dict) -> bool:
+    if isinstance(g, GroundAtom):
+        return world[g]
+    op, parts = g
+    if op == "not":
+        return not _truth(parts[0], world)
+    return all(_truth(x, world) for x in parts) if op == "and" else any(_truth(x, world) for x in parts)
+
+
+def _negated(g):
+    """``(not g)`` pushed down to the atoms by De Morgan's laws."""
+    if isinstance(g, GroundAtom):
+        return ("not", (g,))
+    op, parts = g
+    return parts[0] if op == "not" else ("or" if op == "and" else "and", tuple(_negated(x) for x in parts))
+
+
+ATOMS = [GroundAtom("p", (f"x{k}",)) for k in range(4)]
+
+
+@settings(max_examples=200, deadline=None)
+@given(ground_formulas(), st.lists(st.floats(0.0, 1.0), min_size=4, max_size=4), st.lists(st.booleans(), min_size=4, max_size=4))
+def test_precondition_probabilities_are_probabilities_obey_de_morgan_and_are_logic_on_certain_atoms(g, ps, bits):
+    p = dict(zip(ATOMS, ps))
+    v = probability(g, p)
+    assert -1e-9 <= v <= 1 + 1e-9
+    assert probability(_negated(g), p) == pytest.approx(1.0 - v, abs=1e-9)  # (not (and a b)) = (or (not a) (not b))
+    world = dict(zip(ATOMS, bits))
+    assert probability(g, {a: float(b) for a, b in world.items()}) == float(_truth(g, world))
