@@ -204,13 +204,13 @@ class Planner:
         if config.preconditions:
             ground_preconditions(problem, names, pairs)
             _check_precondition_vocabulary(problem, pairs)
-            if simulator is None and log.isEnabledFor(logging.INFO):
-                _log_inapplicable(LatentRollout(self.model, grounding, perceived.frame()), latent, pairs, names)
         from tamp.search.cem import ReachConfig
 
         rc = ReachConfig(reach) if reach is not None else None
         rollout = simulator if simulator is not None else LatentRollout(self.model, grounding, perceived.frame(), batched=config.batched,
                                                                         frame=config.frame)
+        if config.preconditions and simulator is None and log.isEnabledFor(logging.INFO):
+            _log_inapplicable(rollout, latent, pairs, names)
         geometry = planning_geometry(perceived, pm)
         result = _search(rollout, pairs, config, rc, latent if simulator is None else simulator.capture, goal, geometry)
         out = PlanOutcome(problem, perceived, result, goal, cands, pruned, time.perf_counter() - t0, reach_checked=rc is not None)

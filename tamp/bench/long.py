@@ -113,6 +113,7 @@ class TrialStore:
         self.reused = 0
         self.versions: dict[str, int] = {}
         self._weights: dict[str, str] = {}
+        self._domain_files: dict[str, str] = {}
 
     def checkpoint(self, domain: str) -> str:
         return self.checkpoints.get(domain, f"erdt-{domain}")
@@ -129,11 +130,13 @@ class TrialStore:
 
     def domain_file(self, domain: str) -> str:
         """The SHA-256 of the shipped domain file (its actions' preconditions decide trials too)."""
-        import hashlib
+        if domain not in self._domain_files:
+            import hashlib
 
-        from tamp.pddl.reader import shipped_domain_file
+            from tamp.pddl.reader import shipped_domain_file
 
-        return hashlib.sha256(shipped_domain_file(domain).read_bytes()).hexdigest()[:16]
+            self._domain_files[domain] = hashlib.sha256(shipped_domain_file(domain).read_bytes()).hexdigest()[:16]
+        return self._domain_files[domain]
 
     def run(self, key: dict[str, Any], trial) -> dict[str, Any]:
         """The stored record of ``key``, or ``trial()``'s, stored (written whole or not at all)."""

@@ -201,7 +201,7 @@ def add_search_arguments(p: argparse.ArgumentParser, timeout: float = 60.0) -> N
                         "docs/planning.md, 'The frame of a step')")
     p.add_argument("--no-preconditions", action="store_true",
                    help="try every skill on every segment, whatever the domain's action preconditions say (ablation; "
-                        "docs/planning.md, 'Preconditions')")
+                        "docs/planning.md, 'Domain files')")
     p.add_argument("--no-enabling", action="store_true",
                    help="no enabling steps: never move an obstacle, or reposition a target, first to make a step reachable (ablation)")
 

@@ -4,7 +4,7 @@ A precondition is built from atoms over the action's parameter and quantified
 variables, ``and``, ``or``, ``not``, ``forall`` and ``exists``::
 
     (:action push :parameters (?o - movable)
-      :precondition (forall (?x - movable) (and (not (above ?o ?x)) (not (above ?x ?o)))))
+      :precondition (forall (?x - movable) (and (not (on ?o ?x)) (not (on ?x ?o)))))
 
 The planner grounds it for each target (``ground``: a quantifier ranges over
 the problem's objects of its type, other than those already bound, since a
